@@ -1,0 +1,433 @@
+"""Scenario specifications: frozen dataclasses, named presets, overrides, YAML/JSON.
+
+A scenario *is* its spec (STYLE.md): ``Scenario`` nests a ``WorldSpec``, a
+``RobotSpec`` (the team), a ``TaskSpec``, a ``FaultSpec`` and a ``RewardSpec``.
+Field names are unique across the nested specs, so any field can be
+overridden by its bare name::
+
+    make_scenario("hetero", n_robots=5, n_faults=1)
+
+Unknown names raise ``TypeError`` listing the allowed ones; impossible values
+raise ``ValueError`` naming the value and what is allowed. A scenario
+round-trips through ``to_dict``/``from_dict`` (and so YAML/JSON) unchanged.
+
+Units: metres, seconds, metres per second.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field, fields, replace
+from typing import Any
+
+KINDS: tuple[str, ...] = ("ugv", "uav")
+"""Robot capability kinds, in the column order used by every requirement array."""
+
+PRIORS = ("unknown", "free")
+PROGRESS_MODES = ("simultaneous", "proportional")
+MAP_VIEWS = ("full", "crop")
+
+
+@dataclass(frozen=True)
+class WorldSpec:
+    """The map, the clock and the mission's end condition."""
+
+    width: float = 50.0
+    """Map width in metres (x axis, grid columns)."""
+    height: float = 50.0
+    """Map height in metres (y axis, grid rows)."""
+    cell_size: float = 1.0
+    """Side of one grid cell in metres."""
+    n_obstacles: tuple[int, int] = (5, 15)
+    """Inclusive range the number of random obstacles is drawn from."""
+    obstacle_size: tuple[float, float] = (3.0, 8.0)
+    """Inclusive range of an obstacle's bounding-box side, metres."""
+    layout: tuple[str, ...] | None = None
+    """Hand-built map instead of random obstacles: rows of ``.`` free, ``#``
+    obstacle, ``H`` home, ``T`` task location; row 0 is y = 0. Overrides
+    width/height (from the row count and length times ``cell_size``)."""
+    prior: str = "free"
+    """What robots assume of unsensed cells when planning: ``"unknown"``
+    (Ch. 2, unknown cells are not traversable) or ``"free"`` (Ch. 3–5)."""
+    home: tuple[float, float] = (2.5, 2.5)
+    """Home base centre, metres; robots start around it."""
+    home_radius: float = 2.0
+    """A robot is *home* within this distance of ``home``, metres."""
+    dt: float = 0.5
+    """Simulated seconds per step."""
+    max_time: float = 600.0
+    """Episode truncation time, simulated seconds."""
+    coverage_required: bool = True
+    """Whether the mission needs the map covered before it ends."""
+    coverage_target: float = 0.95
+    """Fraction of free cells someone must have sensed for coverage to count
+    as done (1.0 can be unreachable for cells boxed in by obstacles' corners
+    the lidar disc never reaches from free space)."""
+    line_of_sight: bool = False
+    """When True, obstacles block sensing (cells behind an obstacle stay unsensed)."""
+    map_view: str = "full"
+    """Observation ``map``: ``"full"`` own known map, or ``"crop"`` egocentric."""
+    crop_cells: int = 21
+    """Side of the egocentric crop in cells (odd) when ``map_view="crop"``."""
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """The team: how many robots, their kinds, speeds and sensors."""
+
+    n_robots: int = 3
+    """Team size."""
+    kinds: tuple[str, ...] = ("ugv",)
+    """Kinds assigned to robots in order, cycling (``("uav", "ugv")`` alternates)."""
+    ugv_speed: float = 2.0
+    """Max UGV speed, m/s."""
+    uav_speed: float = 6.0
+    """Max UAV speed, m/s."""
+    noise_std: float = 0.2
+    """Std of the zero-mean Gaussian process noise per step on each axis, metres (3.1)."""
+    sensing_radius: float = 5.0
+    """Lidar range r_s, metres."""
+    comm_radius: float = 10.0
+    """Disc communication range r_c, metres; ``inf`` = always connected ("ideal")."""
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """Stationary tasks (position, requirement, reward, work), L688/L895."""
+
+    n_tasks: int = 1
+    """Number of tasks placed on free cells (ignored when ``layout`` has ``T`` cells)."""
+    max_tasks: int = 8
+    """Fixed number of task slots in the observation."""
+    required_robots: tuple[int, int] = (1, 1)
+    """Inclusive range of robots a task needs; kinds drawn from the team's kinds."""
+    total_required_max: int | None = None
+    """Cap on the sum of requirements over all tasks (``Σ req ≤ N``, Case II)."""
+    task_radius: float = 2.0
+    """r_t: robots within this distance of a task count as present, metres."""
+    work: float = 5.0
+    """Seconds the requirement must be met (simultaneous) or robot-seconds of
+    work (proportional) to complete a task."""
+    progress: str = "simultaneous"
+    """``"simultaneous"``: progress accrues only while the requirement is met
+    (Ch. 3–4); ``"proportional"``: progress rate = robots present (Ch. 2)."""
+    task_reward: float = 1.0
+    """λ_τ, reward for completing one task."""
+    known_a_priori: bool = False
+    """Tasks known to every robot from the start (Ch. 5) instead of perceived."""
+
+
+@dataclass(frozen=True)
+class FaultSpec:
+    """Scheduled faults: speed drops on random robots at random times."""
+
+    n_faults: int = 0
+    """Number of faults; each hits a distinct random robot."""
+    fault_factors: tuple[float, ...] = (0.5, 0.25)
+    """Speed factors a fault may drop a robot to (0 = stopped)."""
+    fault_window: tuple[float, float] = (0.1, 0.6)
+    """Faults occur uniformly in this fraction of ``max_time``."""
+    hypotheses: tuple[float, ...] = (1.0, 0.5, 0.25)
+    """Belief hypothesis speed factors B, most likely first (nominal = 1)."""
+
+
+@dataclass(frozen=True)
+class RewardSpec:
+    """Team reward weights; every agent receives the same team reward."""
+
+    time_penalty: float = 0.01
+    """Reward per simulated second (subtracted)."""
+    coverage_weight: float = 1.0
+    """Reward for covering the whole free area (scaled by the fraction gained)."""
+    task_weight: float = 1.0
+    """Multiplier on each completed task's ``task_reward``."""
+    mission_bonus: float = 1.0
+    """Reward when the mission terminates successfully."""
+
+
+_SECTIONS: dict[str, type] = {
+    "world": WorldSpec,
+    "robots": RobotSpec,
+    "tasks": TaskSpec,
+    "faults": FaultSpec,
+    "rewards": RewardSpec,
+}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A complete, serializable scenario. Build one with :func:`make_scenario`."""
+
+    name: str = "custom"
+    """Preset name this scenario started from (informational)."""
+    world: WorldSpec = field(default_factory=WorldSpec)
+    robots: RobotSpec = field(default_factory=RobotSpec)
+    tasks: TaskSpec = field(default_factory=TaskSpec)
+    faults: FaultSpec = field(default_factory=FaultSpec)
+    rewards: RewardSpec = field(default_factory=RewardSpec)
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+    # -- convenience -------------------------------------------------------
+    def robot_kinds(self) -> tuple[str, ...]:
+        """The kind of each robot, ``robot_0`` first."""
+        k = self.robots.kinds
+        return tuple(k[i % len(k)] for i in range(self.robots.n_robots))
+
+    def grid_shape(self) -> tuple[int, int]:
+        """(H, W) cells of the map."""
+        w = self.world
+        if w.layout is not None:
+            return len(w.layout), len(w.layout[0])
+        return round(w.height / w.cell_size), round(w.width / w.cell_size)
+
+    def replace(self, **overrides: Any) -> Scenario:
+        """A copy with fields overridden by bare name (see :func:`make_scenario`)."""
+        return _apply_overrides(self, overrides)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain nested dict (lists for tuples) that :func:`from_dict` inverts."""
+        return _to_plain(dataclasses.asdict(self))
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), sort_keys=True)
+
+    def to_yaml(self) -> str:
+        import yaml
+
+        return yaml.safe_dump(self.to_dict(), sort_keys=True)
+
+
+def _to_plain(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _to_plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_to_plain(v) for v in obj]
+    if isinstance(obj, float) and math.isinf(obj):
+        return "inf" if obj > 0 else "-inf"  # JSON has no infinity
+    return obj
+
+
+def _coerce(spec_cls: type, name: str, value: Any) -> Any:
+    """Turn a plain (JSON/YAML) value back into the field's declared type."""
+    default = getattr(spec_cls(), name)
+    if value is None:
+        return None
+    if isinstance(value, str) and value in ("inf", "-inf") and not isinstance(default, str):
+        return float(value)
+    if isinstance(value, list):
+        return tuple(tuple(v) if isinstance(v, list) else v for v in value)
+    if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    return value
+
+
+def _build_section(spec_cls: type, data: dict[str, Any]) -> Any:
+    allowed = {f.name for f in fields(spec_cls)}
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        raise TypeError(
+            f"unknown {spec_cls.__name__} field(s) {unknown}; allowed: {sorted(allowed)}"
+        )
+    return spec_cls(**{k: _coerce(spec_cls, k, v) for k, v in data.items()})
+
+
+def from_dict(data: dict[str, Any]) -> Scenario:
+    """Inverse of :meth:`Scenario.to_dict`; unknown keys raise ``TypeError``."""
+    allowed = {"name", *_SECTIONS}
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        raise TypeError(f"unknown Scenario key(s) {unknown}; allowed: {sorted(allowed)}")
+    kwargs: dict[str, Any] = {"name": data.get("name", "custom")}
+    for section, cls in _SECTIONS.items():
+        if section in data:
+            kwargs[section] = _build_section(cls, data[section])
+    return Scenario(**kwargs)
+
+
+def from_json(text: str) -> Scenario:
+    return from_dict(json.loads(text))
+
+
+def from_yaml(text: str) -> Scenario:
+    import yaml
+
+    return from_dict(yaml.safe_load(text))
+
+
+def field_names() -> dict[str, str]:
+    """Map every overridable bare field name to its section."""
+    out: dict[str, str] = {}
+    for section, cls in _SECTIONS.items():
+        for f in fields(cls):
+            assert f.name not in out, f"field name {f.name} is not unique"
+            out[f.name] = section
+    return out
+
+
+_FIELD_SECTION = field_names()
+
+
+def _apply_overrides(base: Scenario, overrides: dict[str, Any]) -> Scenario:
+    unknown = sorted(k for k in overrides if k not in _FIELD_SECTION and k not in _SECTIONS)
+    if unknown:
+        raise TypeError(
+            f"unknown scenario field(s) {unknown}; allowed: "
+            f"{sorted([*_SECTIONS, *_FIELD_SECTION])}"
+        )
+    per_section: dict[str, dict[str, Any]] = {}
+    whole: dict[str, Any] = {}
+    for key, value in overrides.items():
+        if key in _SECTIONS:
+            whole[key] = value
+        else:
+            per_section.setdefault(_FIELD_SECTION[key], {})[key] = value
+    new = {**whole}
+    for section, vals in per_section.items():
+        cls = _SECTIONS[section]
+        current = new.get(section, getattr(base, section))
+        new[section] = replace(current, **{k: _coerce(cls, k, v) for k, v in vals.items()})
+    return replace(base, **new)
+
+
+# ---------------------------------------------------------------------------
+# validation
+
+
+def _check(cond: bool, msg: str) -> None:
+    if not cond:
+        raise ValueError(msg)
+
+
+def _check_range(name: str, rng: tuple, lo: float) -> None:
+    _check(
+        len(rng) == 2 and lo <= rng[0] <= rng[1],
+        f"{name}={rng!r} must be (low, high) with {lo} <= low <= high",
+    )
+
+
+def validate(s: Scenario) -> None:
+    """Raise ``ValueError`` naming the bad value and what is allowed."""
+    w, r, t, f = s.world, s.robots, s.tasks, s.faults
+    _check(w.prior in PRIORS, f"prior={w.prior!r}; allowed: {PRIORS}")
+    _check(w.map_view in MAP_VIEWS, f"map_view={w.map_view!r}; allowed: {MAP_VIEWS}")
+    _check(t.progress in PROGRESS_MODES, f"progress={t.progress!r}; allowed: {PROGRESS_MODES}")
+    for name in ("width", "height", "cell_size", "dt", "max_time"):
+        _check(getattr(w, name) > 0, f"{name}={getattr(w, name)!r} must be > 0")
+    _check(w.crop_cells >= 3 and w.crop_cells % 2 == 1,
+           f"crop_cells={w.crop_cells!r} must be an odd integer >= 3")
+    _check(0.0 < w.coverage_target <= 1.0,
+           f"coverage_target={w.coverage_target!r} must be in (0, 1]")
+    _check_range("n_obstacles", w.n_obstacles, 0)
+    _check_range("obstacle_size", w.obstacle_size, w.cell_size)
+    H, W = s.grid_shape()
+    _check(H >= 3 and W >= 3, f"map of {H}x{W} cells is too small; need at least 3x3")
+    if w.layout is not None:
+        _check(all(len(row) == W for row in w.layout), "layout rows must all have the same length")
+        bad = sorted({c for row in w.layout for c in row} - set(".#HT"))
+        _check(not bad, f"layout characters {bad} not allowed; allowed: ['.', '#', 'H', 'T']")
+    hx, hy = w.home
+    width, height = W * w.cell_size, H * w.cell_size
+    _check(0 <= hx < width and 0 <= hy < height,
+           f"home={w.home!r} is outside the {width}x{height} m map")
+    _check(r.n_robots >= 1, f"n_robots={r.n_robots!r} must be >= 1")
+    _check(len(r.kinds) >= 1 and all(k in KINDS for k in r.kinds),
+           f"kinds={r.kinds!r}; each must be one of {KINDS}")
+    for name in ("ugv_speed", "uav_speed"):
+        _check(getattr(r, name) > 0, f"{name}={getattr(r, name)!r} must be > 0")
+    _check(r.noise_std >= 0, f"noise_std={r.noise_std!r} must be >= 0")
+    _check(r.sensing_radius > 0, f"sensing_radius={r.sensing_radius!r} must be > 0")
+    _check(r.comm_radius >= 0, f"comm_radius={r.comm_radius!r} must be >= 0")
+    _check(t.n_tasks >= 0, f"n_tasks={t.n_tasks!r} must be >= 0")
+    _check(t.max_tasks >= 1, f"max_tasks={t.max_tasks!r} must be >= 1")
+    n_layout_tasks = sum(row.count("T") for row in w.layout) if w.layout else t.n_tasks
+    _check(n_layout_tasks <= t.max_tasks,
+           f"{n_layout_tasks} tasks exceed max_tasks={t.max_tasks}; raise max_tasks")
+    _check_range("required_robots", t.required_robots, 1)
+    team = s.robot_kinds()
+    need = t.required_robots[1] if t.progress == "simultaneous" else 1
+    _check(need <= len(team),
+           f"required_robots={t.required_robots!r} needs up to {need} robots "
+           f"but the team has n_robots={len(team)}")
+    if t.total_required_max is not None:
+        _check(t.total_required_max >= t.required_robots[0] * n_layout_tasks,
+               f"total_required_max={t.total_required_max!r} is below "
+               f"{n_layout_tasks} tasks x {t.required_robots[0]} robots")
+    _check(t.task_radius > 0, f"task_radius={t.task_radius!r} must be > 0")
+    _check(t.work >= 0, f"work={t.work!r} must be >= 0")
+    _check(0 <= f.n_faults <= r.n_robots,
+           f"n_faults={f.n_faults!r} must be in [0, n_robots={r.n_robots}]")
+    _check(len(f.fault_factors) >= 1 and all(0 <= x < 1 for x in f.fault_factors),
+           f"fault_factors={f.fault_factors!r}: each must be in [0, 1)")
+    _check(0 <= f.fault_window[0] <= f.fault_window[1] <= 1,
+           f"fault_window={f.fault_window!r} must satisfy 0 <= a <= b <= 1")
+    _check(len(f.hypotheses) >= 1 and f.hypotheses[0] == 1.0
+           and all(0 <= x <= 1 for x in f.hypotheses),
+           f"hypotheses={f.hypotheses!r}: the first must be 1.0 (nominal), all in [0, 1]")
+
+
+# ---------------------------------------------------------------------------
+# presets: the seed's studies (DESIGN §8)
+
+PRESETS: dict[str, Scenario] = {}
+
+
+def _preset(name: str, **overrides: Any) -> None:
+    PRESETS[name] = _apply_overrides(Scenario(name=name), overrides)
+
+
+# Ch. 2.5 (L597): unknown maps, 3/5/8 robots, one task of actual length 1000
+# steps done linearly by the robots present; α=β, γ=1 live in the planner.
+_preset("explore", prior="unknown", n_robots=3, n_tasks=1, required_robots=(1, 1),
+        progress="proportional", work=1000 * 0.5, dt=0.5, ugv_speed=2.0,
+        max_time=1500.0, hypotheses=(1.0,), fault_factors=(0.5,))
+# Ch. 3.8 (L837): 2 robots, 50x50 m, 5-15 unknown obstacles, <=7 tasks,
+# particles 2/1/0.5 m/s, r_c 10 m, lidar 5 m, 0/1/2 faults.
+_preset("coverage", n_robots=2, n_obstacles=(5, 15), n_tasks=7, max_tasks=7,
+        required_robots=(1, 2), ugv_speed=2.0, hypotheses=(1.0, 0.5, 0.25),
+        fault_factors=(0.5, 0.25), max_time=900.0)
+# Ch. 4.6.1 (L1185): one task needing k robots, 10-20 obstacles, 3 m/s.
+_preset("single_task", n_robots=3, n_obstacles=(10, 20), n_tasks=1,
+        required_robots=(2, 3), ugv_speed=3.0, hypotheses=(1.0, 0.5, 0.25),
+        max_time=600.0)
+# Ch. 4.6.2 (L1218): unknown number of tasks, Σ req <= N.
+_preset("multi_task", n_robots=5, n_obstacles=(10, 20), n_tasks=3,
+        required_robots=(1, 2), total_required_max=5, ugv_speed=3.0,
+        hypotheses=(1.0, 0.5, 0.25), max_time=600.0)
+# Ch. 4.6.3 (L1240): UAV 6 m/s + UGV 2 m/s, 3 particles (nominal, -40 %, -80 %).
+_preset("hetero", n_robots=4, kinds=("uav", "ugv"), uav_speed=6.0, ugv_speed=2.0,
+        n_obstacles=(5, 15), n_tasks=3, required_robots=(1, 2), total_required_max=4,
+        hypotheses=(1.0, 0.6, 0.2), fault_factors=(0.6, 0.2), max_time=600.0)
+# Ch. 5.4 (L1508): tasks known a priori, visiting completes them, 5 m/s,
+# particles 80/60 %, r_c 5 m, faults include stopping; 30x30 m with 10 tasks.
+_preset("mtsp", n_robots=3, width=30.0, height=30.0, n_obstacles=(0, 0), n_tasks=10,
+        max_tasks=10, required_robots=(1, 1), work=0.0, task_radius=1.0,
+        known_a_priori=True, coverage_required=False, ugv_speed=5.0, comm_radius=5.0,
+        hypotheses=(1.0, 0.8, 0.6, 0.0), fault_factors=(0.8, 0.6, 0.0), n_faults=1,
+        max_time=600.0)
+
+DEFAULT_PRESET = "multi_task"
+
+
+def make_scenario(scenario: str | Scenario | dict | None = None, **overrides: Any) -> Scenario:
+    """Resolve a preset name, a ``Scenario`` or a dict, then apply overrides.
+
+    >>> make_scenario("hetero", n_robots=6).robots.n_robots
+    6
+    """
+    if scenario is None:
+        scenario = DEFAULT_PRESET
+    if isinstance(scenario, str):
+        if scenario not in PRESETS:
+            raise ValueError(f"unknown scenario preset {scenario!r}; allowed: {sorted(PRESETS)}")
+        base = PRESETS[scenario]
+    elif isinstance(scenario, Scenario):
+        base = scenario
+    elif isinstance(scenario, dict):
+        base = from_dict(scenario)
+    else:
+        raise TypeError(f"scenario must be a preset name, Scenario or dict, got {type(scenario)}")
+    return _apply_overrides(base, overrides) if overrides else base

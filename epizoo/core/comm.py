@@ -1,0 +1,64 @@
+"""Disc communication with multi-hop connected components (2.1) and merging.
+
+Inside a component robots share everything they know: maps, known tasks and
+the latest state of every robot, the most recent timestamp winning
+((4.8)–(4.12) collapse to this for a connected group).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components
+
+
+def adjacency(positions: np.ndarray, radius: float) -> np.ndarray:
+    """(N, N) bool: i and j are linked when ``‖x_i − x_j‖ ≤ r_c`` (i ≠ j)."""
+    d2 = ((positions[:, None, :] - positions[None, :, :]) ** 2).sum(-1)
+    adj = d2 <= radius * radius
+    np.fill_diagonal(adj, False)
+    return adj
+
+
+def components(adj: np.ndarray) -> np.ndarray:
+    """(N,) component label of each robot: the lowest index of its component.
+
+    Small teams use boolean matrix squaring (transitive closure in
+    ceil(log2 N) products), which beats building a sparse graph by an order
+    of magnitude at N <= 64; larger teams use scipy's csgraph.
+    """
+    n = len(adj)
+    if not adj.any():
+        return np.arange(n)
+    if n > 64:
+        _, labels = connected_components(csr_matrix(adj), directed=False)
+        first = np.full(labels.max() + 1, n)
+        np.minimum.at(first, labels, np.arange(n))
+        return first[labels]
+    reach = (adj | np.eye(n, dtype=bool)).astype(np.int64)
+    for _ in range(max(1, int(np.ceil(np.log2(n))))):
+        nxt = np.minimum(reach @ reach, 1)
+        if np.array_equal(nxt, reach):
+            break
+        reach = nxt
+    return np.argmax(reach > 0, axis=1)
+
+
+def groups(labels: np.ndarray) -> list[np.ndarray]:
+    """Members of every component with two or more robots, lowest label first."""
+    counts = np.bincount(labels, minlength=len(labels))
+    return [np.flatnonzero(labels == lab) for lab in np.flatnonzero(counts > 1)]
+
+
+def merge_latest(times: np.ndarray, values: list[np.ndarray], members: np.ndarray) -> None:
+    """For each subject j, give every member the entry of the member with the
+    newest ``times[:, j]``; ties go to the lowest-index member (deterministic).
+
+    ``times``: (N, N) float, row = holder, column = subject; each array in
+    ``values`` is (N, N, ...) indexed the same way. Updated in place.
+    """
+    sub = times[members]  # (M, N)
+    best = members[np.argmax(sub, axis=0)]  # (N,) holder with newest info on j
+    cols = np.arange(times.shape[1])
+    for arr in (times, *values):
+        arr[members] = arr[best, cols][None]

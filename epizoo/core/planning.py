@@ -1,0 +1,429 @@
+"""Grid planning primitives: frontiers, partitions, distance fields and paths.
+
+Conventions (shared by the whole package):
+
+* grids are numpy arrays indexed ``[row, col]``;
+* a position is ``(x, y)`` in metres with ``col = floor(x / cell_size)`` and
+  ``row = floor(y / cell_size)``;
+* a *known map* is int8 ``(H, W)`` with -1 = unknown, 0 = free, 1 = occupied;
+* a *traversable* mask is bool ``(H, W)``; anything outside the grid is
+  treated as not traversable.
+
+Motion model: 8-connected grid moves (orthogonal step ``cell_size``, diagonal
+step ``sqrt(2) * cell_size``). A diagonal move is allowed only when both
+orthogonal side cells are traversable too, so a path never cuts the corner
+of an obstacle cell or slips between two obstacles that touch only at a
+corner. ``distance_field``, ``shortest_path`` and ``line_is_free`` all use
+this same rule, so a path exists exactly where the distance field is finite
+and every path segment passes ``line_is_free``.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+from scipy import ndimage
+from scipy.cluster.vq import kmeans2
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+from scipy.spatial.distance import cdist
+
+__all__ = [
+    "cell_of",
+    "center_of",
+    "distance_field",
+    "frontier_mask",
+    "frontier_points",
+    "kmeans_partition",
+    "line_is_free",
+    "nearest_traversable_cell",
+    "shortest_path",
+    "smooth_path",
+    "weighted_voronoi",
+]
+
+UNKNOWN, FREE, OCCUPIED = -1, 0, 1
+# Sobel responses on the {0, 0.5, 1} image are multiples of 0.5, so this
+# threshold only removes floating-point noise.
+_SOBEL_EPS = 1e-6
+# Obstacle cells are grown by this many cells in `line_is_free`, so a
+# segment that only grazes an obstacle (touches an edge or corner) is
+# reported blocked even if rounding puts it a hair outside.
+_TOUCH_EPS = 1e-9
+_SQRT2 = float(np.sqrt(2.0))
+
+
+def cell_of(xy: np.ndarray, cell_size: float, shape: tuple[int, int]) -> np.ndarray:
+    """``(..., 2)`` positions ``(x, y)`` in metres -> ``(..., 2)`` int ``(row, col)``.
+
+    Clipped into a grid of ``shape`` ``(H, W)`` so callers can index with the
+    result even for positions slightly outside.
+    """
+    _check_cell_size(cell_size)
+    xy = np.asarray(xy, dtype=float)
+    col = np.floor(xy[..., 0] / cell_size).astype(np.intp)
+    row = np.floor(xy[..., 1] / cell_size).astype(np.intp)
+    row = np.clip(row, 0, shape[0] - 1)
+    col = np.clip(col, 0, shape[1] - 1)
+    return np.stack([row, col], axis=-1)
+
+
+def center_of(cells: np.ndarray, cell_size: float) -> np.ndarray:
+    """``(..., 2)`` int ``(row, col)`` -> ``(..., 2)`` cell-centre ``(x, y)`` metres.
+
+    Inverse of :func:`cell_of`: ``x = (col + 0.5) * cs``, ``y = (row + 0.5) * cs``.
+    """
+    _check_cell_size(cell_size)
+    cells = np.asarray(cells)
+    x = (cells[..., 1] + 0.5) * cell_size
+    y = (cells[..., 0] + 0.5) * cell_size
+    return np.stack([x, y], axis=-1).astype(float)
+
+
+def frontier_mask(known: np.ndarray) -> np.ndarray:
+    """Frontier cells of a known map by Sobel edge detection.
+
+    Follows Sec. 2.4.1: each cell is given its measurement level
+    h in {0, 0.5, 1} (free, unknown, occupied), the Sobel gradient magnitude
+    of that image is thresholded, and edge cells on obstacles are removed.
+    We keep only known-free cells that have an unknown 8-neighbour, so the
+    result is exactly the free side of the free/unknown boundary (obstacle
+    edges and the unknown side are never frontiers). Out-of-grid counts as
+    not unknown.
+
+    Note: Sobel can cancel to zero in symmetric layouts (e.g. a one-cell-wide
+    free strip with unknown on both sides); such cells are not frontiers,
+    as in the seed method.
+
+    Takes an int8 ``(H, W)`` known map, returns a bool ``(H, W)`` mask.
+    """
+    known = np.asarray(known)
+    if known.ndim != 2:
+        raise ValueError(f"known map must be 2-D (H, W), got shape {known.shape}")
+    level = np.where(known == UNKNOWN, 0.5, np.where(known == OCCUPIED, 1.0, 0.0))
+    gx = ndimage.sobel(level, axis=1)
+    gy = ndimage.sobel(level, axis=0)
+    edge = np.hypot(gx, gy) > _SOBEL_EPS
+    # border_value=0: cells outside the grid are not unknown.
+    near_unknown = ndimage.binary_dilation(
+        known == UNKNOWN, structure=np.ones((3, 3), bool), border_value=0
+    )
+    return edge & near_unknown & (known == FREE)
+
+
+def frontier_points(known: np.ndarray, cell_size: float) -> np.ndarray:
+    """``(F, 2)`` metres: centres of frontier cells, row-major (``(0, 2)`` if none)."""
+    cells = np.argwhere(frontier_mask(known))  # argwhere is row-major
+    return center_of(cells, cell_size).reshape(-1, 2)
+
+
+def weighted_voronoi(points: np.ndarray, sites: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Capability-weighted Voronoi labels, dissertation eq. (4.2).
+
+    ``V_j = {f : psi_j ||f - c_j|| <= psi_k ||f - c_k||  for all k != j}``:
+    point ``p`` gets the label ``j`` minimising ``weights[j] * ||p - sites[j]||``.
+    A heavier weight therefore shrinks a site's cell. Ties go to the lowest
+    index (``argmin`` returns the first minimum).
+
+    ``points`` ``(M, 2)`` and ``sites`` ``(K, 2)`` in metres, ``weights``
+    ``(K,)`` finite and non-negative; returns ``(M,)`` int labels in ``[0, K)``.
+    """
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    sites = np.asarray(sites, dtype=float).reshape(-1, 2)
+    weights = np.asarray(weights, dtype=float).reshape(-1)
+    if len(sites) == 0:
+        raise ValueError("weighted_voronoi needs at least one site")
+    if weights.shape != (len(sites),):
+        raise ValueError(f"weights has shape {weights.shape}, expected ({len(sites)},)")
+    if not np.all(np.isfinite(weights)) or np.any(weights < 0):
+        raise ValueError("weights must be finite and non-negative")
+    if len(points) == 0:
+        return np.zeros(0, dtype=np.intp)
+    cost = cdist(points, sites) * weights[None, :]
+    return np.argmin(cost, axis=1).astype(np.intp)
+
+
+def kmeans_partition(points: np.ndarray, k: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Partition points into ``k`` clusters with k-means++ (Sec. 2.4.1).
+
+    Uses ``scipy.cluster.vq.kmeans2(minit="++", rng=default_rng(seed))`` so
+    the result is a pure function of ``(points, k, seed)``.
+
+    When there are at most ``k`` distinct points, k-means is degenerate
+    (k-means++ would divide by zero), so each distinct point becomes its own
+    cluster, in order of first appearance, and the remaining centroids repeat
+    those points cyclically; such clusters are empty. This keeps callers
+    with more robots than frontier points working instead of raising.
+
+    ``points`` is ``(M, D)`` metres with ``M >= 1``; returns ``labels`` ``(M,)``
+    int in ``[0, k)`` and ``centroids`` ``(k, D)`` metres.
+    """
+    points = np.asarray(points, dtype=float)
+    if points.ndim != 2 or len(points) == 0:
+        raise ValueError(
+            f"kmeans_partition needs a non-empty (M, D) array, got shape {points.shape}"
+        )
+    if k < 1:
+        raise ValueError(f"k must be >= 1, got {k}")
+    if len(np.unique(points, axis=0)) <= k:
+        return _distinct_clusters(points, k)
+    with warnings.catch_warnings():
+        # An empty cluster keeps its previous centroid; that is acceptable
+        # here and would otherwise warn on every environment step.
+        warnings.filterwarnings("ignore", message="One of the clusters is empty")
+        centroids, labels = kmeans2(points, k, minit="++", rng=np.random.default_rng(seed))
+    return labels.astype(np.intp), centroids
+
+
+def distance_field(
+    traversable: np.ndarray, goal_cell: tuple[int, int], cell_size: float
+) -> np.ndarray:
+    """Shortest travel distance from every cell to ``goal_cell``.
+
+    8-connected moves; diagonals only when both side cells are traversable
+    (see module docstring). On an open grid this is the octile distance
+    ``(max(dr, dc) + (sqrt(2) - 1) * min(dr, dc)) * cell_size``.
+    This is the ``||f_p - x_k||`` travel term of the frontier cost (2.6).
+
+    Returns float ``(H, W)`` metres, ``np.inf`` where unreachable or not
+    traversable (everywhere if the goal cell is not traversable). Raises
+    ValueError if ``goal_cell`` ``(row, col)`` is outside the grid.
+    """
+    trav = _as_traversable(traversable)
+    _check_cell_size(cell_size)
+    goal = _check_in_grid(goal_cell, trav.shape, "goal_cell")
+    if not trav[goal]:
+        return np.full(trav.shape, np.inf)
+    src = np.ravel_multi_index(goal, trav.shape)
+    dist = dijkstra(_grid_graph(trav), directed=False, indices=src)
+    return dist.reshape(trav.shape) * cell_size
+
+
+def shortest_path(
+    traversable: np.ndarray,
+    start_xy: np.ndarray,
+    goal_xy: np.ndarray,
+    cell_size: float,
+) -> np.ndarray | None:
+    """Shortest grid path from ``start_xy`` to ``goal_xy``, then smoothed.
+
+    The raw polyline is ``start_xy``, the centres of the intermediate cells
+    of the shortest cell path, then ``goal_xy``; :func:`smooth_path` then
+    drops points that line-of-sight makes unnecessary.
+
+    Returns ``(P, 2)`` metres, ``P >= 2``, first row exactly ``start_xy`` and
+    last row exactly ``goal_xy``; ``None`` when either endpoint is off the
+    grid or on a non-traversable cell, or the goal is unreachable. Every
+    segment passes :func:`line_is_free`, except that an endpoint lying
+    within ``1e-9`` cells of an obstacle's border fails its touch tolerance.
+    """
+    trav = _as_traversable(traversable)
+    _check_cell_size(cell_size)
+    start_xy = np.asarray(start_xy, dtype=float).reshape(2)
+    goal_xy = np.asarray(goal_xy, dtype=float).reshape(2)
+    start, goal = (
+        _cell_or_none(start_xy, cell_size, trav),
+        _cell_or_none(goal_xy, cell_size, trav),
+    )
+    if start is None or goal is None:
+        return None
+    src, dst = (np.ravel_multi_index(c, trav.shape) for c in (start, goal))
+    graph = _grid_graph(trav)
+    _, pred = dijkstra(graph, directed=False, indices=src, return_predecessors=True)
+    cells = _trace(pred, src, dst)
+    if cells is None:
+        return None
+    rc = np.stack(np.unravel_index(cells, trav.shape), axis=-1)
+    inner = center_of(rc[1:-1], cell_size).reshape(-1, 2)
+    raw = np.vstack([start_xy, inner, goal_xy])
+    return smooth_path(trav, raw, cell_size)
+
+
+def line_is_free(
+    traversable: np.ndarray, a_xy: np.ndarray, b_xy: np.ndarray, cell_size: float
+) -> bool:
+    """Whether the segment ``a_xy``-``b_xy`` (``(2,)`` metres) avoids obstacles.
+
+    Exact, conservative supercover: the segment is clipped against every
+    column slab it spans, giving every cell whose *closed* square (grown by
+    ``1e-9`` cells) it meets; all of them must be inside the grid and
+    traversable. So grazing an obstacle's edge or corner also counts as
+    blocked; sampling was not used because it can miss thin corner clips.
+    Every point of a free segment therefore maps (by :func:`cell_of`) to a
+    traversable cell, whichever way ties on cell borders are rounded.
+    """
+    _check_cell_size(cell_size)
+    a = np.asarray(a_xy, dtype=float).reshape(2) / cell_size
+    b = np.asarray(b_xy, dtype=float).reshape(2) / cell_size
+    return _segment_free(_blocked_prefix(_as_traversable(traversable)), a, b)
+
+
+def smooth_path(traversable: np.ndarray, path_xy: np.ndarray, cell_size: float) -> np.ndarray:
+    """Greedy line-of-sight shortcutting of a polyline.
+
+    From the current point, jump to the farthest later point joined to it by
+    a free straight line (:func:`line_is_free`); if none is, keep the next
+    point so the input segment is preserved. First and last points are kept.
+    Returns ``(Q, 2)`` metres, ``Q <= P``, a subsequence of ``path_xy`` ``(P, 2)``.
+    """
+    trav = _as_traversable(traversable)
+    _check_cell_size(cell_size)
+    path = np.asarray(path_xy, dtype=float).reshape(-1, 2)
+    if len(path) <= 2:
+        return path.copy()
+    # Validate once and test in cell units: this loop is O(P^2) line tests
+    # in the worst case (mazes), so per-call overhead matters.
+    cells = path / cell_size
+    blocked = _blocked_prefix(trav)
+    keep = [0]
+    while (i := keep[-1]) < len(path) - 1:
+        later = range(len(path) - 1, i + 1, -1)  # farthest first
+        free = (j for j in later if _segment_free(blocked, cells[i], cells[j]))
+        keep.append(next(free, i + 1))
+    return path[keep]
+
+
+def nearest_traversable_cell(traversable: np.ndarray, cell: tuple[int, int]) -> tuple[int, int]:
+    """Nearest traversable cell to ``cell`` by Euclidean cell distance.
+
+    Uses the feature transform of ``scipy.ndimage.distance_transform_edt``;
+    a traversable ``cell`` returns itself.
+    Raises ValueError if ``cell`` is off the grid or nothing is traversable.
+    """
+    trav = _as_traversable(traversable)
+    rc = _check_in_grid(cell, trav.shape, "cell")
+    if not trav.any():
+        raise ValueError("no traversable cell in the grid")
+    if trav[rc]:
+        return rc
+    # EDT measures distance to the nearest zero, so feed it the obstacle
+    # mask: zeros are traversable cells, indices point at the nearest one.
+    idx = ndimage.distance_transform_edt(~trav, return_distances=False, return_indices=True)
+    return int(idx[0][rc]), int(idx[1][rc])
+
+
+def _distinct_clusters(points: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """One cluster per distinct point (first-appearance order), centroids cycled.
+
+    k-means++ samples seeds by squared distance, which is all zero once every
+    distinct point is a centre, so this case is assigned directly.
+    """
+    uniq, first, inverse = np.unique(points, axis=0, return_index=True, return_inverse=True)
+    order = np.argsort(first)  # unique() sorts; restore first-appearance order
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    centroids = uniq[order][np.arange(k) % len(uniq)]
+    return rank[inverse.reshape(-1)].astype(np.intp), centroids
+
+
+def _grid_graph(trav: np.ndarray) -> csr_matrix:
+    """Undirected 8-connected graph over cells, edge weights in cells.
+
+    Diagonals exist only inside fully traversable 2x2 blocks: that is the
+    no-corner-cutting rule, and it is why this is not
+    ``skimage.graph.MCP_Geometric``, whose per-cell costs cannot forbid a
+    diagonal step between two obstacles that share a corner.
+    """
+    h, w = trav.shape
+    idx = np.arange(h * w).reshape(h, w)
+    block = trav[:-1, :-1] & trav[:-1, 1:] & trav[1:, :-1] & trav[1:, 1:]
+    edges = [
+        (idx[:, :-1], idx[:, 1:], trav[:, :-1] & trav[:, 1:], 1.0),
+        (idx[:-1, :], idx[1:, :], trav[:-1, :] & trav[1:, :], 1.0),
+        (idx[:-1, :-1], idx[1:, 1:], block, _SQRT2),
+        (idx[:-1, 1:], idx[1:, :-1], block, _SQRT2),
+    ]
+    src = np.concatenate([u[m] for u, _, m, _ in edges])
+    dst = np.concatenate([v[m] for _, v, m, _ in edges])
+    wts = np.concatenate([np.full(int(m.sum()), c) for _, _, m, c in edges])
+    return csr_matrix((wts, (src, dst)), shape=(h * w, h * w))
+
+
+def _trace(pred: np.ndarray, start: int, goal: int) -> np.ndarray | None:
+    """Flat cell indices start..goal from a dijkstra predecessor array."""
+    if start != goal and pred[goal] < 0:
+        return None
+    cells = [goal]
+    while cells[-1] != start:
+        cells.append(int(pred[cells[-1]]))
+    return np.asarray(cells[::-1])
+
+
+def _blocked_prefix(trav: np.ndarray) -> np.ndarray:
+    """``(H + 1, W)`` column-wise prefix counts of non-traversable cells.
+
+    Lets :func:`_segment_free` count the blocked cells of a whole vertical
+    run of cells with two lookups instead of one per cell.
+    """
+    cum = np.zeros((trav.shape[0] + 1, trav.shape[1]), np.int32)
+    np.cumsum(~trav, axis=0, out=cum[1:])
+    return cum
+
+
+def _segment_free(blocked: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
+    """:func:`line_is_free` on a :func:`_blocked_prefix`, endpoints in cells."""
+    cols, r_lo, r_hi = _touched_runs(a, b)
+    h, w = blocked.shape[0] - 1, blocked.shape[1]
+    if cols[0] < 0 or cols[-1] >= w or r_lo.min() < 0 or r_hi.max() >= h:
+        return False  # outside the grid counts as not traversable
+    return not (blocked[r_hi + 1, cols] - blocked[r_lo, cols]).any()
+
+
+def _touched_runs(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cells whose closed square grown by ``_TOUCH_EPS`` meets segment a-b.
+
+    ``a`` and ``b`` are ``(x, y)`` in cell units. For each column slab
+    ``[c - eps, c + 1 + eps]`` the segment spans, take the y-range of the
+    segment inside it; every row whose grown y-range overlaps it is touched.
+    Returns ``(cols, r_lo, r_hi)``: column ``cols[i]`` is touched in rows
+    ``r_lo[i]..r_hi[i]`` inclusive (``cols`` ascending, never empty).
+    """
+    eps = _TOUCH_EPS
+    ax, ay, bx, by = float(a[0]), float(a[1]), float(b[0]), float(b[1])
+    if ax > bx:
+        ax, ay, bx, by = bx, by, ax, ay
+    cols = np.arange(np.ceil(ax - 1 - eps), np.floor(bx + eps) + 1)
+    # Slab limits clipped to the segment's own x-extent.
+    xl = np.maximum(cols - eps, ax)
+    xh = np.minimum(cols + 1 + eps, bx)
+    dx = bx - ax
+    if dx > 0:
+        yl, yh = ay + (by - ay) * ((xl - ax) / dx), ay + (by - ay) * ((xh - ax) / dx)
+    else:
+        yl, yh = np.full_like(cols, ay), np.full_like(cols, by)
+    # Clip away rounding overshoot of the line equation on steep segments.
+    lo, hi = min(ay, by), max(ay, by)
+    ylo = np.maximum(np.minimum(yl, yh), lo)
+    yhi = np.minimum(np.maximum(yl, yh), hi)
+    r_lo = np.ceil(ylo - 1 - eps).astype(np.intp)
+    r_hi = np.floor(yhi + eps).astype(np.intp)
+    return cols.astype(np.intp), r_lo, r_hi
+
+
+def _cell_or_none(xy: np.ndarray, cell_size: float, trav: np.ndarray) -> tuple[int, int] | None:
+    """Unclipped cell of ``xy`` if it lies in the grid on a traversable cell."""
+    col, row = (int(v) for v in np.floor(xy / cell_size))
+    h, w = trav.shape
+    if not (0 <= row < h and 0 <= col < w) or not trav[row, col]:
+        return None
+    return row, col
+
+
+def _check_in_grid(cell: tuple[int, int], shape: tuple[int, int], name: str) -> tuple[int, int]:
+    row, col = (int(v) for v in np.asarray(cell).reshape(2))
+    if not (0 <= row < shape[0] and 0 <= col < shape[1]):
+        raise ValueError(f"{name} {(row, col)} is outside the grid of shape {shape}")
+    return row, col
+
+
+def _check_cell_size(cell_size: float) -> None:
+    if not (np.isfinite(cell_size) and cell_size > 0):
+        raise ValueError(f"cell_size must be a positive finite number of metres, got {cell_size}")
+
+
+def _as_traversable(traversable: np.ndarray) -> np.ndarray:
+    trav = np.asarray(traversable, dtype=bool)
+    if trav.ndim != 2:
+        raise ValueError(f"traversable must be 2-D (H, W), got shape {trav.shape}")
+    return trav

@@ -1,0 +1,113 @@
+"""Lidar-disc sensing into each robot's *own* known map (L505–L520).
+
+A known map is int8 ``(H, W)``: -1 unknown, 0 free, 1 occupied. The ternary
+update is the limit of the recursive Bayesian update with a perfect sensor:
+a sensed cell takes its true value, an unsensed one keeps what it had.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+UNKNOWN, FREE, OCCUPIED = -1, 0, 1
+
+
+def _visible(mask: np.ndarray, rs: slice, cs: slice, x: float, y: float,
+             sub: np.ndarray, cell_size: float, origin: tuple[int, int]) -> np.ndarray:
+    """Drop cells whose line of sight from (x, y) crosses an obstacle before them.
+
+    ``sub`` is the true occupancy of the window whose top-left grid cell is
+    ``origin`` (out-of-map cells occupied). Samples each ray at a quarter
+    cell; an obstacle cell itself is visible (the lidar return), cells
+    behind it are not.
+    """
+    rows, cols = np.nonzero(mask)
+    tx = (cols + cs.start + 0.5) * cell_size
+    ty = (rows + rs.start + 0.5) * cell_size
+    dist = np.hypot(tx - x, ty - y)
+    n = max(2, int(np.ceil(dist.max(initial=0) / (0.25 * cell_size))) + 1)
+    s = np.linspace(0.0, 1.0, n)[None, :-1]  # exclude the target cell itself
+    px = x + (tx[:, None] - x) * s
+    py = y + (ty[:, None] - y) * s
+    pr = np.clip((py // cell_size).astype(int) - origin[0], 0, sub.shape[0] - 1)
+    pc = np.clip((px // cell_size).astype(int) - origin[1], 0, sub.shape[1] - 1)
+    own = (pr == rows[:, None]) & (pc == cols[:, None])
+    blocked = (sub[pr, pc] & ~own).any(axis=1)
+    out = mask.copy()
+    out[rows[blocked], cols[blocked]] = False
+    return out
+
+
+class Sensor:
+    """Every robot's known map and own-sensing record, updated for the whole team at once.
+
+    The maps live inside arrays padded by one lidar window on every side, so
+    each robot's window is a fixed ``K x K`` block that never leaves the
+    array and the update is a single gather/scatter instead of a Python
+    loop with edge cases. ``known``, ``sensed_by`` and ``covered`` are views
+    of the unpadded interiors.
+    """
+
+    def __init__(self, truth: np.ndarray, n: int, radius: float, cell_size: float,
+                 line_of_sight: bool = False) -> None:
+        H, W = truth.shape
+        self.K = 2 * int(np.ceil(radius / cell_size)) + 3
+        P = self.P = self.K
+        self.radius, self.cell_size, self.los = radius, cell_size, line_of_sight
+        self.truth_p = np.pad(truth, P, constant_values=True).astype(np.int8)
+        self.inside_p = np.pad(np.ones((H, W), dtype=bool), P, constant_values=False)
+        self.known_p = np.full((n, H + 2 * P, W + 2 * P), UNKNOWN, dtype=np.int8)
+        self.sensed_p = np.zeros((n, H + 2 * P, W + 2 * P), dtype=bool)
+        self.covered_p = np.zeros((H + 2 * P, W + 2 * P), dtype=bool)
+        self.known = self.known_p[:, P:P + H, P:P + W]
+        self.sensed_by = self.sensed_p[:, P:P + H, P:P + W]
+        self.covered = self.covered_p[P:P + H, P:P + W]
+        self.offsets = np.arange(self.K) - self.K // 2
+
+    def sense(self, positions: np.ndarray) -> np.ndarray:
+        """Write the true value of every cell within r_s into each robot's map.
+
+        Returns (N,) counts of cells each robot newly learned by sensing.
+        """
+        cs, P, n = self.cell_size, self.P, len(positions)
+        cells = np.floor(positions[:, ::-1] / cs).astype(np.int64)  # (N, 2) row, col
+        rows = cells[:, :1] + self.offsets[None, :] + P  # (N, K) padded indices
+        cols = cells[:, 1:] + self.offsets[None, :] + P
+        dy = (rows - P + 0.5) * cs - positions[:, 1:2]
+        dx = (cols - P + 0.5) * cs - positions[:, 0:1]
+        R, C = rows[:, :, None], cols[:, None, :]
+        mask = (dy[:, :, None] ** 2 + dx[:, None, :] ** 2 <= self.radius ** 2)
+        mask &= self.inside_p[R, C]
+        if self.los:
+            for i in range(n):
+                mask[i] = _visible_window(mask[i], rows[i], cols[i], P, positions[i],
+                                          self.truth_p, cs)
+        idx = np.arange(n)[:, None, None]
+        win = self.known_p[idx, R, C]
+        gained = (mask & (win == UNKNOWN)).sum(axis=(1, 2))
+        self.known_p[idx, R, C] = np.where(mask, self.truth_p[R, C], win)
+        self.sensed_p[idx, R, C] |= mask
+        hit = np.broadcast_to(R, mask.shape)[mask], np.broadcast_to(C, mask.shape)[mask]
+        self.covered_p[hit] = True
+        return gained
+
+
+def _visible_window(mask: np.ndarray, rows_p: np.ndarray, cols_p: np.ndarray, P: int,
+                    pos: np.ndarray, truth_p: np.ndarray, cell_size: float) -> np.ndarray:
+    """Line-of-sight filter for one robot's ``K x K`` window (padded indices).
+
+    Rays from the robot to cells of its window stay inside the window (a box
+    around the robot), so the padded truth slice is all they can touch.
+    """
+    sub = truth_p[rows_p[0]:rows_p[-1] + 1, cols_p[0]:cols_p[-1] + 1].astype(bool)
+    r0, c0 = int(rows_p[0]) - P, int(cols_p[0]) - P
+    rs, cs_ = slice(r0, r0 + len(rows_p)), slice(c0, c0 + len(cols_p))
+    return _visible(mask, rs, cs_, float(pos[0]), float(pos[1]), sub, cell_size, (r0, c0))
+
+
+def within(positions: np.ndarray, targets: np.ndarray, radius: float) -> np.ndarray:
+    """(N, M) bool: target m lies within ``radius`` of robot n."""
+    if len(targets) == 0:
+        return np.zeros((len(positions), 0), dtype=bool)
+    d2 = ((positions[:, None, :] - targets[None, :, :]) ** 2).sum(-1)
+    return d2 <= radius * radius

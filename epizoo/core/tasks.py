@@ -1,0 +1,109 @@
+"""Stationary tasks with capability requirements (L688, L895) and their progress."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from epizoo.config import KINDS, Scenario
+
+
+@dataclass
+class Tasks:
+    """All tasks of an episode as parallel arrays; T may be 0.
+
+    ``requirement[k, c]`` is the number of robots of kind ``KINDS[c]`` task k
+    needs at once; ``remaining`` is work left in seconds (simultaneous) or
+    robot-seconds (proportional).
+    """
+
+    pos: np.ndarray  # (T, 2) metres
+    requirement: np.ndarray  # (T, len(KINDS)) int
+    work: np.ndarray  # (T,) seconds
+    reward: np.ndarray  # (T,)
+    remaining: np.ndarray  # (T,)
+    done: np.ndarray  # (T,) bool
+    done_time: np.ndarray  # (T,) seconds, nan until done
+
+    @property
+    def n(self) -> int:
+        return len(self.pos)
+
+    def progress(self) -> np.ndarray:
+        """Fraction of each task's work done, in [0, 1]."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            frac = 1.0 - self.remaining / self.work
+        return np.where(self.work > 0, np.clip(frac, 0.0, 1.0), self.done.astype(float))
+
+
+def draw_requirements(scenario: Scenario, n: int, rng: np.random.Generator) -> np.ndarray:
+    """Requirements for ``n`` tasks, always satisfiable by the team.
+
+    Each task needs k robots, k drawn from ``required_robots``; the kinds are
+    those of k distinct team members drawn at random, so a requirement never
+    asks for more robots of a kind than exist. ``total_required_max`` caps the
+    sum by shrinking later tasks (never below one robot).
+    """
+    t = scenario.tasks
+    team = np.array([KINDS.index(k) for k in scenario.robot_kinds()])
+    req = np.zeros((n, len(KINDS)), dtype=np.int64)
+    budget = t.total_required_max if t.total_required_max is not None else np.inf
+    for i in range(n):
+        k = int(rng.integers(t.required_robots[0], t.required_robots[1] + 1))
+        k = int(max(1, min(k, budget - (n - i - 1), len(team))))
+        members = rng.choice(len(team), size=k, replace=False)
+        np.add.at(req[i], team[members], 1)
+        budget -= k
+    return req
+
+
+def make_tasks(scenario: Scenario, positions: list[tuple[float, float]],
+               rng: np.random.Generator) -> Tasks:
+    n = len(positions)
+    t = scenario.tasks
+    work = np.full(n, float(t.work))
+    return Tasks(
+        pos=np.asarray(positions, dtype=float).reshape(n, 2),
+        requirement=draw_requirements(scenario, n, rng),
+        work=work,
+        reward=np.full(n, float(t.task_reward)),
+        remaining=work.copy(),
+        done=np.zeros(n, dtype=bool),
+        done_time=np.full(n, np.nan),
+    )
+
+
+def present_counts(tasks: Tasks, positions: np.ndarray, kinds: np.ndarray,
+                   radius: float) -> np.ndarray:
+    """(T, len(KINDS)) robots of each kind within ``radius`` of each task."""
+    if tasks.n == 0:
+        return np.zeros((0, len(KINDS)), dtype=np.int64)
+    d2 = ((tasks.pos[:, None, :] - positions[None, :, :]) ** 2).sum(-1)
+    inside = d2 <= radius * radius  # (T, N)
+    onehot = np.eye(len(KINDS), dtype=np.int64)[kinds]  # (N, K)
+    return inside.astype(np.int64) @ onehot
+
+
+def advance_tasks(tasks: Tasks, counts: np.ndarray, mode: str, dt: float,
+                  now: float) -> np.ndarray:
+    """Drain work for ``dt`` seconds; return the bool mask of tasks completed now.
+
+    ``"simultaneous"`` (Ch. 3–4): work drains at 1 s/s only while every
+    per-kind requirement is met at once; progress is kept if robots leave.
+    ``"proportional"`` (Ch. 2): work drains at one robot-second per robot
+    present, whatever the requirement.
+    """
+    if tasks.n == 0:
+        return np.zeros(0, dtype=bool)
+    if mode == "simultaneous":
+        rate = np.all(counts >= tasks.requirement, axis=1).astype(float)
+    else:
+        rate = counts.sum(axis=1).astype(float)
+    active = ~tasks.done & (rate > 0)
+    tasks.remaining[active] -= rate[active] * dt
+    newly = active & (tasks.remaining <= 1e-9)
+    tasks.remaining[newly] = 0.0
+    tasks.done[newly] = True
+    tasks.done_time[newly] = now
+    return newly

@@ -1,0 +1,329 @@
+"""The simulator: true world state plus each robot's own knowledge, advanced by ``step``.
+
+Pure numpy. ``World.step(velocities)`` moves the robots (single integrator,
+per-kind max speed times fault factor, Gaussian actuation noise (3.1), UGVs
+stopped by obstacles, UAVs flying over), senses, drains task work, then lets
+every connected component merge what its members know. Every quantity a
+robot *knows* lives in an array whose first axis is the holder: ``known``,
+``task_known``, ``kb_*``. The true state (``occupancy``, ``positions``,
+``tasks``) is never copied into a robot's rows except by its own sensing or
+by a merge with teammates in range.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from epizoo.config import KINDS, Scenario
+from epizoo.core import comm, maps, sensing
+from epizoo.core.tasks import Tasks, advance_tasks, make_tasks, present_counts
+
+UGV, UAV = KINDS.index("ugv"), KINDS.index("uav")
+
+
+@dataclass
+class Faults:
+    """Fault schedule: robot ``robot[f]`` drops to ``factor[f]`` at ``time[f]`` seconds."""
+
+    robot: np.ndarray
+    time: np.ndarray
+    factor: np.ndarray
+
+
+@dataclass
+class World:
+    """Mutable episode state. Build with :func:`build_world`."""
+
+    scenario: Scenario
+    occupancy: np.ndarray  # (H, W) bool, true obstacles
+    home: np.ndarray  # (2,) metres
+    kinds: np.ndarray  # (N,) int index into KINDS
+    max_speed: np.ndarray  # (N,) m/s, nominal
+    positions: np.ndarray  # (N, 2) metres
+    tasks: Tasks
+    faults: Faults
+    rng: np.random.Generator  # process noise only
+    factor: np.ndarray = field(init=False)  # (N,) current speed factor, 1 = nominal
+    known: np.ndarray = field(init=False)  # (N, H, W) int8 own known map
+    sensed_by: np.ndarray = field(init=False)  # (N, H, W) bool sensed by robot itself
+    covered: np.ndarray = field(init=False)  # (H, W) bool sensed by anyone
+    _coverage: float = field(init=False, default=0.0)
+    task_known: np.ndarray = field(init=False)  # (N, T) bool
+    task_progress_seen: np.ndarray = field(init=False)  # (N, T) last seen progress
+    kb_time: np.ndarray = field(init=False)  # (N, N) when holder last learned subject's state
+    kb_pos: np.ndarray = field(init=False)  # (N, N, 2) subject position then
+    kb_factor: np.ndarray = field(init=False)  # (N, N) subject speed factor then
+    sync_time: np.ndarray = field(init=False)  # (N,) last global sync each robot knows of
+    links: np.ndarray = field(init=False)  # (N, N) bool direct links
+    labels: np.ndarray = field(init=False)  # (N,) component labels
+    sees: np.ndarray = field(init=False)  # (N, N) bool robot j within holder's r_s
+    distance: np.ndarray = field(init=False)  # (N,) metres travelled
+    contacts: np.ndarray = field(init=False)  # (N,) new-link events
+    time: float = 0.0
+    steps: int = 0
+
+    def __post_init__(self) -> None:
+        n, (_H, _W), t = len(self.kinds), self.occupancy.shape, self.tasks.n
+        self.factor = np.ones(n)
+        w = self.scenario.world
+        self._sensor = sensing.Sensor(self.occupancy, n, self.sensing_radius, w.cell_size,
+                                      w.line_of_sight)
+        self.known, self.sensed_by, self.covered = (
+            self._sensor.known, self._sensor.sensed_by, self._sensor.covered)
+        self._free = ~self.occupancy
+        self.free_cells = int((~self.occupancy).sum())
+        self.task_known = np.zeros((n, t), dtype=bool)
+        if self.scenario.tasks.known_a_priori:
+            self.task_known[:] = True
+        self.task_progress_seen = np.zeros((n, t))
+        # Initial positions are known to everyone (L666, L905).
+        self.kb_time = np.zeros((n, n))
+        self.kb_pos = np.repeat(self.positions[None].copy(), n, axis=0)
+        self.kb_factor = np.ones((n, n))
+        self.sync_time = np.zeros(n)
+        self.links = np.zeros((n, n), dtype=bool)
+        self.labels = np.arange(n)
+        self.sees = np.zeros((n, n), dtype=bool)
+        self.distance = np.zeros(n)
+        self.contacts = np.zeros(n, dtype=np.int64)
+        self._observe()
+        self._communicate()
+
+    # -- derived quantities -------------------------------------------------
+    @property
+    def n_robots(self) -> int:
+        return len(self.kinds)
+
+    @property
+    def cell_size(self) -> float:
+        return self.scenario.world.cell_size
+
+    @property
+    def sensing_radius(self) -> float:
+        return self.scenario.robots.sensing_radius
+
+    @property
+    def comm_radius(self) -> float:
+        return self.scenario.robots.comm_radius
+
+    @property
+    def task_radius(self) -> float:
+        return self.scenario.tasks.task_radius
+
+    @property
+    def home_radius(self) -> float:
+        return self.scenario.world.home_radius
+
+    @property
+    def task_pos(self) -> np.ndarray:
+        return self.tasks.pos
+
+    @property
+    def task_requirement(self) -> np.ndarray:
+        return self.tasks.requirement
+
+    @property
+    def task_progress(self) -> np.ndarray:
+        return self.tasks.progress()
+
+    @property
+    def task_done(self) -> np.ndarray:
+        return self.tasks.done
+
+    @property
+    def faulted(self) -> np.ndarray:
+        return self.factor < 1.0
+
+    def coverage(self) -> float:
+        """Fraction of free cells sensed by at least one robot."""
+        return self._coverage
+
+    def at_home(self) -> np.ndarray:
+        d2 = ((self.positions - self.home) ** 2).sum(-1)
+        return d2 <= self.home_radius ** 2
+
+    def mission_complete(self) -> bool:
+        """All tasks done, coverage done where required, everyone home."""
+        w = self.scenario.world
+        covered = not w.coverage_required or self.coverage() >= w.coverage_target - 1e-12
+        return bool(self.tasks.done.all() and covered and self.at_home().all())
+
+    # -- dynamics -------------------------------------------------------------
+    def speed_limit(self) -> np.ndarray:
+        """(N,) current max speed, m/s: nominal times the fault factor."""
+        return self.max_speed * self.factor
+
+    def step(self, velocity: np.ndarray) -> dict[str, np.ndarray]:
+        """Advance ``dt`` seconds under commanded velocities (N, 2) m/s.
+
+        Commands faster than a robot's current speed limit are scaled down to
+        it (that is the robot's physics, e.g. a fault, not input clipping).
+        Returns the step's events: ``newly_done`` tasks, ``new_contacts`` and
+        ``cells_gained`` per robot.
+        """
+        dt = self.scenario.world.dt
+        self._apply_faults()
+        v = np.asarray(velocity, dtype=float).reshape(self.n_robots, 2)
+        speed = np.hypot(v[:, 0], v[:, 1])
+        limit = self.speed_limit()
+        scale = np.where(speed > limit, limit / np.maximum(speed, 1e-12), 1.0)
+        disp = v * scale[:, None] * dt
+        moving = (speed > 0) & (limit > 0)
+        std = self.scenario.robots.noise_std * np.sqrt(dt)
+        noise = self.rng.normal(0.0, std, size=disp.shape)
+        disp = disp + noise * moving[:, None]  # actuation noise: a parked robot stays put
+        old = self.positions.copy()
+        self.positions = self._move(old, disp)
+        self.distance += np.hypot(*(self.positions - old).T)
+        self.time += dt
+        self.steps += 1
+        counts = present_counts(self.tasks, self.positions, self.kinds, self.task_radius)
+        newly = advance_tasks(self.tasks, counts, self.scenario.tasks.progress, dt, self.time)
+        gained = self._observe()
+        new_contacts = self._communicate()
+        return {"newly_done": newly, "new_contacts": new_contacts, "cells_gained": gained}
+
+    def _apply_faults(self) -> None:
+        due = self.faults.time <= self.time + 1e-12
+        for r, f in zip(self.faults.robot[due], self.faults.factor[due], strict=False):
+            self.factor[r] = min(self.factor[r], f)
+
+    def _move(self, start: np.ndarray, disp: np.ndarray) -> np.ndarray:
+        """Move along ``disp``; a UGV stops at the last free point before an obstacle.
+
+        The segment is sampled every quarter cell so a fast UGV cannot tunnel
+        through a one-cell wall.
+        """
+        w = self.scenario.world
+        H, W = self.occupancy.shape
+        cs = w.cell_size
+        hi = np.array([W * cs, H * cs]) - 1e-6
+        target = np.clip(start + disp, 0.0, hi)  # the map's walls
+        out = target.copy()
+        ugv = np.flatnonzero(self.kinds == UGV)
+        if len(ugv) == 0:
+            return out
+        seg = target[ugv] - start[ugv]
+        n = int(np.ceil(np.abs(seg).max(initial=0) / (0.25 * cs))) + 1
+        s = np.linspace(0.0, 1.0, n + 1)[1:]  # (S,) excludes the start point
+        pts = start[ugv, None, :] + seg[:, None, :] * s[None, :, None]  # (U, S, 2)
+        rows = np.clip((pts[..., 1] // cs).astype(int), 0, H - 1)
+        cols = np.clip((pts[..., 0] // cs).astype(int), 0, W - 1)
+        blocked = self.occupancy[rows, cols]  # (U, S)
+        hit = blocked.any(axis=1)
+        first = np.argmax(blocked, axis=1)  # first blocked sample
+        for u in np.flatnonzero(hit):
+            k = first[u]
+            out[ugv[u]] = pts[u, k - 1] if k > 0 else start[ugv[u]]
+        return out
+
+    # -- knowledge ------------------------------------------------------------
+    def _observe(self) -> np.ndarray:
+        """Own sensing: map cells, tasks and robots within r_s."""
+        r = self.sensing_radius
+        gained = self._sensor.sense(self.positions)
+        covered_free = int(np.count_nonzero(self.covered & self._free))
+        self._coverage = 1.0 if self.free_cells == 0 else covered_free / self.free_cells
+        see_task = sensing.within(self.positions, self.tasks.pos, r)
+        self.task_known |= see_task
+        prog = self.tasks.progress()
+        self.task_progress_seen = np.where(see_task, prog[None, :], self.task_progress_seen)
+        self.sees = sensing.within(self.positions, self.positions, r)
+        np.fill_diagonal(self.sees, False)
+        holder, subject = np.nonzero(self.sees | np.eye(self.n_robots, dtype=bool))
+        self.kb_time[holder, subject] = self.time
+        self.kb_pos[holder, subject] = self.positions[subject]
+        own = np.arange(self.n_robots)
+        self.kb_factor[own, own] = self.factor  # a robot knows its own fault
+        return gained
+
+    def _communicate(self) -> np.ndarray:
+        """Link by disc range, then merge everything inside each component."""
+        adj = comm.adjacency(self.positions, self.comm_radius)
+        new_contacts = (adj & ~self.links).sum(axis=1)
+        self.contacts += new_contacts
+        self.links = adj
+        self.labels = comm.components(adj)
+        for members in comm.groups(self.labels):
+            self.known[members] = self.known[members].max(axis=0)
+            self.task_known[members] = self.task_known[members].any(axis=0)
+            self.task_progress_seen[members] = self.task_progress_seen[members].max(axis=0)
+            comm.merge_latest(self.kb_time, [self.kb_pos, self.kb_factor], members)
+            self.sync_time[members] = self.sync_time[members].max()
+        if not self.labels.any():
+            self.sync_time[:] = self.time  # everyone connected: a global sync
+        return new_contacts
+
+
+def _start_positions(home: np.ndarray, n: int, radius: float, occ: np.ndarray,
+                     cell_size: float, kinds: np.ndarray) -> np.ndarray:
+    """Robots start on a small ring inside the home area, ``robot_0`` east of home."""
+    H, W = occ.shape
+    ang = 2 * np.pi * np.arange(n) / n
+    ring = 0.5 * radius if n > 1 else 0.0
+    pos = home[None] + ring * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    pos = np.clip(pos, 0.0, np.array([W, H]) * cell_size - 1e-6)
+    cells = (pos[:, ::-1] // cell_size).astype(int)
+    bad = [i for i in range(n) if kinds[i] == UGV and occ[cells[i, 0], cells[i, 1]]]
+    if bad:
+        raise ValueError(f"start positions of robots {bad} around home={tuple(home)!r} fall on "
+                         "obstacles; allowed: a home with free cells within home_radius / 2")
+    return pos
+
+
+def _schedule_faults(scenario: Scenario, rng: np.random.Generator) -> Faults:
+    f, n = scenario.faults, scenario.robots.n_robots
+    robot = rng.choice(n, size=f.n_faults, replace=False)
+    lo, hi = f.fault_window
+    time = rng.uniform(lo, hi, size=f.n_faults) * scenario.world.max_time
+    factor = rng.choice(np.asarray(f.fault_factors), size=f.n_faults)
+    return Faults(robot=robot.astype(np.int64), time=time, factor=factor)
+
+
+def _random_task_positions(scenario: Scenario, occ: np.ndarray, home: np.ndarray,
+                           rng: np.random.Generator) -> list[tuple[float, float]]:
+    t, w = scenario.tasks, scenario.world
+    cs = w.cell_size
+    rows, cols = np.nonzero(~occ)
+    cx, cy = (cols + 0.5) * cs, (rows + 0.5) * cs
+    # Keep tasks out of the home area so finding them takes exploring.
+    far = (cx - home[0]) ** 2 + (cy - home[1]) ** 2 > (w.home_radius + t.task_radius) ** 2
+    idx = np.flatnonzero(far)
+    if len(idx) < t.n_tasks:
+        raise ValueError(f"n_tasks={t.n_tasks} but only {len(idx)} free cells lie outside "
+                         "the home area; allowed: fewer tasks or a larger map")
+    pick = rng.choice(idx, size=t.n_tasks, replace=False)
+    return [(float(cx[k]), float(cy[k])) for k in pick]
+
+
+def build_world(scenario: Scenario, seed: int | None) -> World:
+    """Generate the map, tasks and fault schedule from ``seed`` (same seed, same world)."""
+    ss = np.random.SeedSequence(seed)
+    map_ss, task_ss, fault_ss, noise_ss = ss.spawn(4)
+    w = scenario.world
+    home = np.asarray(w.home, dtype=float)
+    if w.layout is not None:
+        occ, task_positions = maps.parse_layout(scenario)
+        home = maps.layout_home(scenario, home)
+        maps.check_layout(scenario, occ, home)
+    else:
+        occ = maps.random_occupancy(scenario, np.random.default_rng(map_ss))
+        task_positions = None
+    task_rng = np.random.default_rng(task_ss)
+    if task_positions is None:
+        task_positions = _random_task_positions(scenario, occ, home, task_rng)
+    kinds = np.array([KINDS.index(k) for k in scenario.robot_kinds()], dtype=np.int64)
+    speeds = np.array([scenario.robots.ugv_speed, scenario.robots.uav_speed])[kinds]
+    return World(
+        scenario=scenario,
+        occupancy=occ,
+        home=home,
+        kinds=kinds,
+        max_speed=speeds,
+        positions=_start_positions(home, len(kinds), w.home_radius, occ, w.cell_size, kinds),
+        tasks=make_tasks(scenario, task_positions, task_rng),
+        faults=_schedule_faults(scenario, np.random.default_rng(fault_ss)),
+        rng=np.random.default_rng(noise_ss),
+    )

@@ -1,0 +1,1 @@
+"""PettingZoo environments. Import the module of an id from :mod:`epizoo.registration`."""

@@ -1,0 +1,152 @@
+"""Action spaces, strict validation, and the controllers that turn actions into velocities.
+
+Controllers only read each robot's *own* known map and own position, so a
+waypoint robot plans with what it knows, never with the true map.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from epizoo.core import planning
+from epizoo.core.sensing import FREE, OCCUPIED
+from epizoo.core.world import UAV, World
+
+# 0 = stay, then counter-clockwise from east in 45° steps (+y is "north").
+_ANGLES = np.deg2rad(np.arange(8) * 45.0)
+DIRECTIONS = np.vstack([[0.0, 0.0], np.column_stack([np.cos(_ANGLES), np.sin(_ANGLES)])])
+
+
+def action_space(mode: str, world: World) -> spaces.Space:
+    if mode == "primitive":
+        return spaces.Discrete(len(DIRECTIONS))
+    H, W = world.occupancy.shape
+    hi = np.array([W, H], dtype=np.float32) * np.float32(world.cell_size)
+    return spaces.Box(low=np.zeros(2, dtype=np.float32), high=hi, dtype=np.float32)
+
+
+def validate(mode: str, space: spaces.Space, agent: str, action: Any) -> Any:
+    """Return the action as an int or a (2,) float array, or raise ``ValueError``."""
+    if mode == "primitive":
+        a = np.asarray(action)
+        ok = a.shape == () and np.issubdtype(a.dtype, np.integer) and 0 <= a < space.n
+        if not ok:
+            raise ValueError(f"action {action!r} for {agent} is not in Discrete({space.n}); "
+                             f"allowed: an integer 0..{space.n - 1}")
+        return int(a)
+    a = np.asarray(action, dtype=float) if _is_numeric(action) else None
+    ok = (a is not None and a.shape == (2,) and np.isfinite(a).all()
+          and (a >= space.low).all() and (a <= space.high).all())
+    if not ok:
+        raise ValueError(f"action {action!r} for {agent} is not a waypoint in the map; "
+                         f"allowed: (x, y) with 0 <= x <= {space.high[0]:g}, "
+                         f"0 <= y <= {space.high[1]:g} metres")
+    return a
+
+
+def _is_numeric(x: Any) -> bool:
+    try:
+        return np.asarray(x).dtype.kind in "iuf"
+    except (TypeError, ValueError):
+        return False
+
+
+class PrimitiveController:
+    """``Discrete(9)``: stay or full speed in one of 8 directions."""
+
+    def velocities(self, world: World, actions: list[int]) -> np.ndarray:
+        return DIRECTIONS[np.asarray(actions)] * world.speed_limit()[:, None]
+
+
+def traversable(world: World, i: int) -> np.ndarray:
+    """Cells robot ``i`` believes it can drive through, from its own map and the prior."""
+    known = world.known[i]
+    if world.scenario.world.prior == "free":
+        return known != 1
+    return known == FREE
+
+
+class WaypointController:
+    """``Box(2)`` target in metres, followed along a shortest path on the robot's own map.
+
+    Replans only when the target changes or a cell of the remaining path is
+    now believed blocked, so the per-step cost is a lookup, not a search.
+    """
+
+    def __init__(self, world: World) -> None:
+        n = world.n_robots
+        self.target = np.full((n, 2), np.nan)
+        self.paths: list[np.ndarray | None] = [None] * n
+        self.cursor = np.zeros(n, dtype=np.int64)
+        self.checks: list[np.ndarray] = [np.zeros((0, 2), dtype=np.int64)] * n
+
+    def velocities(self, world: World, targets: list[np.ndarray]) -> np.ndarray:
+        v = np.zeros((world.n_robots, 2))
+        limit = world.speed_limit()
+        dt = world.scenario.world.dt
+        for i, goal in enumerate(targets):
+            if world.kinds[i] == UAV:
+                path = np.vstack([world.positions[i], goal])  # UAVs fly over obstacles
+                self.paths[i], self.cursor[i] = path, 1
+            elif not np.array_equal(goal, self.target[i]) or self._blocked(world, i):
+                self._plan(world, i, goal)
+            self.target[i] = goal
+            v[i] = self._follow(world, i, limit[i], dt)
+        return v
+
+    def _plan(self, world: World, i: int, goal: np.ndarray) -> None:
+        trav = traversable(world, i)
+        cs, shape = world.cell_size, trav.shape
+        start = world.positions[i]
+        gcell = tuple(planning.cell_of(goal, cs, shape))
+        if not trav[gcell]:
+            gcell = planning.nearest_traversable_cell(trav, gcell)
+            goal = planning.center_of(np.asarray(gcell), cs)
+        scell = tuple(planning.cell_of(start, cs, shape))
+        grid = trav.copy()
+        grid[scell] = True  # the robot stands here whatever its map says
+        path = planning.shortest_path(grid, start, goal, cs)
+        self.paths[i], self.cursor[i] = path, 1
+        self.checks[i] = _path_cells(path, cs, shape)
+
+    def _blocked(self, world: World, i: int) -> bool:
+        """A cell the path crosses is now believed occupied (the robot's map changed)."""
+        if self.paths[i] is None:
+            return True
+        cells = self.checks[i]
+        return bool((world.known[i][cells[:, 0], cells[:, 1]] == OCCUPIED).any())
+
+    def _follow(self, world: World, i: int, speed: float, dt: float) -> np.ndarray:
+        path = self.paths[i]
+        if path is None or speed <= 0:
+            return np.zeros(2)
+        pos, k = world.positions[i], self.cursor[i]
+        tol = 0.25 * world.cell_size
+        while k < len(path) - 1 and np.hypot(*(path[k] - pos)) <= max(tol, speed * dt * 0.5):
+            k += 1
+        self.cursor[i] = k
+        delta = path[min(k, len(path) - 1)] - pos
+        dist = float(np.hypot(*delta))
+        if dist <= 1e-9:
+            return np.zeros(2)
+        # Slow down to land on the waypoint rather than overshoot it.
+        return delta / dist * min(speed, dist / dt)
+
+
+def _path_cells(path: np.ndarray | None, cell_size: float,
+                shape: tuple[int, int]) -> np.ndarray:
+    """(M, 2) cells a polyline crosses, sampled every quarter cell."""
+    if path is None:
+        return np.zeros((0, 2), dtype=np.int64)
+    pts = [path[:1]]
+    for a, b in zip(path[:-1], path[1:], strict=False):
+        n = max(1, int(np.ceil(np.hypot(*(b - a)) / (0.25 * cell_size))))
+        pts.append(a + (b - a) * np.linspace(0, 1, n + 1)[1:, None])
+    return np.unique(planning.cell_of(np.vstack(pts), cell_size, shape), axis=0)
+
+
+def make_controller(mode: str, world: World) -> PrimitiveController | WaypointController:
+    return PrimitiveController() if mode == "primitive" else WaypointController(world)

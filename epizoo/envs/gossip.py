@@ -1,0 +1,255 @@
+"""
+# Gossip (`epizoo/gossip-v0`)
+
+A team of ground (UGV) and aerial (UAV) robots explores a cluttered map,
+finds stationary tasks that need several robots at once, and returns home,
+while communicating only within a disc range `r_c` (multi-hop). Each robot
+keeps its *own* occupancy map and knowledge of teammates and tasks, merged
+with whoever it is connected to.
+
+```python
+import epizoo, pettingzoo
+env = pettingzoo.make("parallel", "epizoo/gossip-v0", scenario="hetero", n_robots=4)
+obs, infos = env.reset(seed=0)
+```
+
+| | |
+|---|---|
+| API | Parallel (AEC through `env()`) |
+| Agents | `robot_0 … robot_{N-1}`; all act every step and end together |
+| Actions | `primitive`: `Discrete(9)`; `waypoint`: `Box(2)` |
+| Observations | `Dict` (below), identical layout for every agent |
+| State | `Box(0, 1, (S,))` true global state, centralized critics only |
+
+## Observation (per agent; float32; relative coordinates are divided by the map's size)
+- `self` (8,): x, y (normalized), is_ugv, is_uav, own speed factor (1 =
+  nominal; a robot knows its own fault), time / max_time, time since the last
+  global sync it knows of / max_time, at_home.
+- `map`: own known map, -1 unknown, 0 free, 1 occupied; `(H, W)` for
+  `map_view="full"`, `(crop_cells, crop_cells)` egocentric (outside = 1) for `"crop"`.
+- `team` (N, 5): per teammate, from the robot's knowledge base: dx, dy of
+  the last known position, its age / max_time, the last known speed factor,
+  linked (1 if in my comm component now). Own row: dx = dy = 0, age 0.
+- `tasks` (max_tasks, 7): per known task, in the robot's own discovery order:
+  dx, dy, robots needed per kind / N (ugv, uav), last seen progress, known,
+  done. Unknown slots are zero.
+- `links` (N,): 1 for teammates in my comm component (multi-hop), 0 otherwise and for me.
+
+## Actions
+- `action_mode="primitive"`: `0` stay, `1…8` move at full speed toward
+  east, north-east, north (+y), north-west, west, south-west, south, south-east.
+- `action_mode="waypoint"`: target `(x, y)` in metres inside the map. The env
+  follows a shortest path on the robot's *own* known map (unknown cells are
+  traversable iff `prior="free"`; UAVs fly straight), replanning when its map
+  reveals an obstacle on the path. A target on a known obstacle goes to the
+  nearest cell the robot believes traversable.
+
+Actions outside the space, unknown agent names and missing actions for
+active agents raise `ValueError`; nothing is clipped.
+
+## Reward (team, the same for every agent)
+`-time_penalty·dt + coverage_weight·Δcoverage + task_weight·Σ task_reward
+(completed this step) + mission_bonus` (on success).
+
+## Termination and truncation
+`terminated` when every task is done, coverage ≥ `coverage_target` (if
+`coverage_required`) and every robot is within `home_radius` of home;
+`truncated` at `max_time` simulated seconds or after `max_cycles` steps.
+
+## Info (per agent, numeric, fixed keys)
+`coverage` (team fraction of free cells sensed), `tasks_done`, `tasks_total`,
+`mission_time` (s), `distance` (m this robot travelled), `contacts` (new
+links this robot made), `success` (1.0 on termination).
+
+## Arguments
+`scenario` (preset name, `Scenario` or dict; default `"multi_task"`), any
+scenario field by keyword (see `epizoo.config`), `action_mode`, `max_cycles`,
+`render_mode` (`None`, `"rgb_array"`, `"human"`).
+
+## Version history
+- v0: first release.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import EzPickle
+from pettingzoo import ParallelEnv
+from pettingzoo.utils.conversions import parallel_to_aec
+
+from epizoo.config import Scenario, make_scenario
+from epizoo.core.world import World, build_world
+from epizoo.envs import actions as act
+from epizoo.envs.observations import ObservationEncoder, task_slots
+
+ACTION_MODES = ("primitive", "waypoint")
+RENDER_MODES = ("human", "rgb_array")
+
+
+class GossipEnv(ParallelEnv, EzPickle):
+    """PettingZoo ParallelEnv; see the module docstring for the full reference."""
+
+    metadata = {
+        "name": "gossip_v0",
+        "render_modes": list(RENDER_MODES),
+        "is_parallelizable": True,
+        "render_fps": 10,
+    }
+
+    def __init__(self, scenario: str | Scenario | dict | None = None, *,
+                 action_mode: str = "primitive", max_cycles: int | None = None,
+                 render_mode: str | None = None, **overrides: Any) -> None:
+        EzPickle.__init__(self, scenario, action_mode=action_mode, max_cycles=max_cycles,
+                          render_mode=render_mode, **overrides)
+        if action_mode not in ACTION_MODES:
+            raise ValueError(f"action_mode={action_mode!r}; allowed: {ACTION_MODES}")
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(f"render_mode={render_mode!r}; allowed: {(None, *RENDER_MODES)}")
+        if max_cycles is not None and max_cycles < 1:
+            raise ValueError(f"max_cycles={max_cycles!r}; allowed: None or an int >= 1")
+        self.spec: Scenario = make_scenario(scenario, **overrides)
+        self.action_mode = action_mode
+        self.max_cycles = max_cycles
+        self.render_mode = render_mode
+        self.possible_agents = [f"robot_{i}" for i in range(self.spec.robots.n_robots)]
+        self.agents: list[str] = []
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        self._window = None
+        # A sample world fixes every shape; spaces are built from its observation.
+        self.world: World = build_world(self.spec, 0)
+        self._encoder = ObservationEncoder(self.world)
+        self._slots = np.full((self.world.n_robots, self.world.tasks.n), -1)
+        task_slots(self.world, self._slots)
+        sample = self._encoder.observe_all(self.world, self._slots)[0]
+        obs_space = self._encoder.observation_space(sample)
+        self.observation_spaces = {a: obs_space for a in self.possible_agents}
+        act_space = act.action_space(action_mode, self.world)
+        self.action_spaces = {a: act_space for a in self.possible_agents}
+        self.state_space = self._encoder.state_space(self._encoder.state(self.world))
+        self._controller = act.make_controller(action_mode, self.world)
+
+    # -- PettingZoo API -----------------------------------------------------------
+    def observation_space(self, agent: str) -> spaces.Space:
+        return self.observation_spaces[agent]
+
+    def action_space(self, agent: str) -> spaces.Space:
+        return self.action_spaces[agent]
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        self.world = build_world(self.spec, seed)
+        self._slots = np.full((self.world.n_robots, self.world.tasks.n), -1)
+        task_slots(self.world, self._slots)
+        self._controller = act.make_controller(self.action_mode, self.world)
+        self.agents = list(self.possible_agents)
+        self._last_coverage = self.world.coverage()
+        infos = self._infos(self.agents, success=False)
+        return self._observations(), infos
+
+    def step(self, actions: dict[str, Any]):
+        if not self.agents:
+            raise RuntimeError("step() called on a finished episode; call reset() first")
+        commands = self._validated(actions)
+        velocity = self._controller.velocities(self.world, commands)
+        events = self.world.step(velocity)
+        task_slots(self.world, self._slots)
+        reward = self._team_reward(events)
+        success = self.world.mission_complete()
+        truncate = not success and self._out_of_time()
+        if success:
+            reward += self.spec.rewards.mission_bonus
+        obs = self._observations()
+        agents = self.agents
+        rewards = {a: reward for a in agents}
+        terminations = {a: success for a in agents}
+        truncations = {a: truncate for a in agents}
+        infos = self._infos(agents, success)
+        if success or truncate:
+            self.agents = []
+        if self.render_mode == "human":
+            self.render()
+        return obs, rewards, terminations, truncations, infos
+
+    def state(self) -> np.ndarray:
+        """True global state: for centralized critics only, never for a decentralized policy."""
+        return self._encoder.state(self.world)
+
+    def render(self):
+        if self.render_mode is None:
+            import gymnasium
+
+            gymnasium.logger.warn("render() called without a render_mode; returning None")
+            return None
+        from epizoo.render import HumanWindow, render_frame
+
+        frame = render_frame(self.world)
+        if self.render_mode == "rgb_array":
+            return frame
+        if self._window is None:
+            self._window = HumanWindow(title=self.metadata["name"])
+        self._window.show(frame)
+        return None
+
+    def close(self) -> None:
+        if self._window is not None:
+            self._window.close()
+            self._window = None
+
+    # -- helpers --------------------------------------------------------------------
+    def _validated(self, actions: dict[str, Any]) -> list[Any]:
+        if not isinstance(actions, dict):
+            raise ValueError(f"actions must be a dict keyed by agent name, got {type(actions)}")
+        unknown = sorted(str(k) for k in actions if k not in self._index)
+        if unknown:
+            raise ValueError(f"unknown agent(s) {unknown}; allowed: {self.possible_agents}")
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValueError(f"no action for active agent(s) {missing}")
+        space = self.action_spaces[self.possible_agents[0]]
+        return [act.validate(self.action_mode, space, a, actions[a]) for a in self.possible_agents]
+
+    def _observations(self) -> dict[str, dict[str, np.ndarray]]:
+        obs = self._encoder.observe_all(self.world, self._slots)
+        return {a: obs[self._index[a]] for a in self.agents}
+
+    def _team_reward(self, events: dict[str, np.ndarray]) -> float:
+        r = self.spec.rewards
+        cov = self.world.coverage()
+        gain, self._last_coverage = cov - self._last_coverage, cov
+        done_reward = float(self.world.tasks.reward[events["newly_done"]].sum())
+        return float(-r.time_penalty * self.spec.world.dt + r.coverage_weight * gain
+                     + r.task_weight * done_reward)
+
+    def _out_of_time(self) -> bool:
+        w = self.world
+        over_cycles = self.max_cycles is not None and w.steps >= self.max_cycles
+        return over_cycles or w.time >= self.spec.world.max_time - 1e-9
+
+    def _infos(self, agents: list[str], success: bool) -> dict[str, dict[str, float]]:
+        w = self.world
+        team = {
+            "coverage": w.coverage(),
+            "tasks_done": float(w.tasks.done.sum()),
+            "tasks_total": float(w.tasks.n),
+            "mission_time": float(w.time),
+            "success": float(success),
+        }
+        return {a: {**team, "distance": float(w.distance[self._index[a]]),
+                    "contacts": float(w.contacts[self._index[a]])} for a in agents}
+
+
+def parallel_env(scenario: str | Scenario | dict | None = None, **kwargs: Any) -> GossipEnv:
+    """The Parallel API env (see the module docstring)."""
+    return GossipEnv(scenario, **kwargs)
+
+
+def raw_env(scenario: str | Scenario | dict | None = None, **kwargs: Any):
+    """The AEC form, without PettingZoo's order-enforcing wrappers."""
+    return parallel_to_aec(GossipEnv(scenario, **kwargs))
+
+
+def env(scenario: str | Scenario | dict | None = None, **kwargs: Any):
+    """The AEC API env (``parallel_to_aec`` of :func:`parallel_env`)."""
+    return raw_env(scenario, **kwargs)

@@ -1,0 +1,139 @@
+"""Per-agent observation encoding and the true global state, from a ``World``.
+
+Everything in an agent's observation is read from that robot's own rows of
+the world's knowledge arrays (``known[i]``, ``task_known[i]``, ``kb_*[i]``)
+plus its own true position, kind and fault (a robot knows itself). The true
+state of others enters only through ``state()``, which is for centralized
+critics and must never be fed to a decentralized policy.
+
+Coordinates are relative to the robot and divided by the map's width/height,
+so ``dx, dy`` lie in [-1, 1].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+
+from epizoo.config import KINDS
+from epizoo.core.world import World
+
+SELF_FIELDS = ("x", "y", "is_ugv", "is_uav", "speed_factor", "time", "since_sync", "at_home")
+TEAM_FIELDS = ("dx", "dy", "age", "speed_factor", "linked")
+TASK_FIELDS = ("dx", "dy", "need_ugv", "need_uav", "progress", "known", "done")
+ROBOT_STATE_FIELDS = ("x", "y", "is_ugv", "is_uav", "speed_factor", "at_home")
+TASK_STATE_FIELDS = ("x", "y", "need_ugv", "need_uav", "progress", "done", "exists")
+
+# Bounds per key; shapes come from a sample observation (STYLE.md).
+_BOUNDS: dict[str, tuple[float, float]] = {
+    "self": (0.0, 1.0), "map": (-1.0, 1.0), "team": (-1.0, 1.0),
+    "tasks": (-1.0, 1.0), "links": (0.0, 1.0),
+}
+
+
+def task_slots(world: World, slots: np.ndarray) -> None:
+    """Give newly known tasks the next free slot of each robot, in discovery order.
+
+    ``slots``: (N, T) int, -1 = not known. Slot numbers are the robot's own
+    (tasks it learned of in one step get slots in task order), so the slot
+    layout reveals nothing the robot was not told.
+    """
+    new = world.task_known & (slots < 0)
+    for i, k in zip(*np.nonzero(new), strict=False):
+        slots[i, k] = int((slots[i] >= 0).sum())
+
+
+class ObservationEncoder:
+    """Builds each agent's Dict observation and the global state vector."""
+
+    def __init__(self, world: World) -> None:
+        s = world.scenario
+        self.n = world.n_robots
+        self.max_tasks = s.tasks.max_tasks
+        H, W = world.occupancy.shape
+        self.extent = np.array([W, H], dtype=float) * world.cell_size  # metres (x, y)
+        self.map_view = s.world.map_view
+        self.crop = s.world.crop_cells
+        self.max_time = s.world.max_time
+
+    # -- spaces -----------------------------------------------------------------
+    def observation_space(self, sample: dict[str, np.ndarray]) -> spaces.Dict:
+        return spaces.Dict({
+            key: spaces.Box(*_BOUNDS[key], shape=value.shape, dtype=np.float32)
+            for key, value in sample.items()
+        })
+
+    @staticmethod
+    def state_space(sample: np.ndarray) -> spaces.Box:
+        return spaces.Box(0.0, 1.0, shape=sample.shape, dtype=np.float32)
+
+    # -- per agent ----------------------------------------------------------------
+    def observe_all(self, world: World, slots: np.ndarray) -> list[dict[str, np.ndarray]]:
+        """Every agent's observation, computed for the whole team in a few array ops.
+
+        Row ``i`` of each block reads only robot ``i``'s own knowledge rows.
+        """
+        selfs, team, tasks, links = (self._self(world), self._team(world),
+                                     self._tasks(world, slots), self._links(world))
+        maps = self._maps(world)
+        return [{"self": selfs[i], "map": maps[i], "team": team[i], "tasks": tasks[i],
+                 "links": links[i]} for i in range(self.n)]
+
+    def _self(self, world: World) -> np.ndarray:
+        kind = np.eye(len(KINDS))[world.kinds]
+        t = np.full(self.n, world.time / self.max_time)
+        since_sync = (world.time - world.sync_time) / self.max_time
+        v = np.column_stack([world.positions / self.extent, kind, world.factor, t,
+                             since_sync, world.at_home()])
+        return np.clip(v, 0.0, 1.0).astype(np.float32)
+
+    def _maps(self, world: World) -> np.ndarray:
+        if self.map_view == "full":
+            return world.known.astype(np.float32)
+        h = self.crop // 2
+        padded = np.pad(world.known, ((0, 0), (h, h), (h, h)), constant_values=1)
+        cells = (world.positions[:, ::-1] // world.cell_size).astype(int)
+        return np.stack([padded[i, r:r + self.crop, c:c + self.crop]
+                         for i, (r, c) in enumerate(cells)]).astype(np.float32)
+
+    def _team(self, world: World) -> np.ndarray:
+        rel = (world.kb_pos - world.positions[:, None, :]) / self.extent  # (N, N, 2)
+        age = (world.time - world.kb_time) / self.max_time
+        out = np.concatenate([rel, age[..., None], world.kb_factor[..., None],
+                              self._links(world)[..., None]], axis=-1)
+        return np.clip(out, -1.0, 1.0).astype(np.float32)
+
+    def _tasks(self, world: World, slots: np.ndarray) -> np.ndarray:
+        out = np.zeros((self.n, self.max_tasks, len(TASK_FIELDS)), dtype=np.float32)
+        holder, task = np.nonzero(slots >= 0)
+        if len(holder) == 0:
+            return out
+        t = world.tasks
+        rows = slots[holder, task]
+        seen = world.task_progress_seen[holder, task]
+        rel = (t.pos[task] - world.positions[holder]) / self.extent
+        block = np.column_stack([rel, t.requirement[task] / self.n, seen,
+                                 np.ones_like(seen), seen >= 1.0])
+        out[holder, rows] = block
+        return out
+
+    def _links(self, world: World) -> np.ndarray:
+        linked = world.labels[:, None] == world.labels[None, :]
+        np.fill_diagonal(linked, False)
+        return linked.astype(np.float32)
+
+    # -- centralized state ------------------------------------------------------
+    def state(self, world: World) -> np.ndarray:
+        """True global state (for centralized critics only), flat float32 in [0, 1]."""
+        kinds = np.eye(len(KINDS))[world.kinds]
+        robots = np.column_stack([world.positions / self.extent, kinds, world.factor,
+                                  world.at_home()])
+        tasks = np.zeros((self.max_tasks, len(TASK_STATE_FIELDS)))
+        t = world.tasks
+        if t.n:
+            tasks[:t.n] = np.column_stack([t.pos / self.extent, t.requirement / self.n,
+                                           t.progress(), t.done, np.ones(t.n)])
+        clock = [world.time / self.max_time, world.coverage()]
+        flat = np.concatenate([robots.ravel(), tasks.ravel(), clock,
+                               world.covered.ravel().astype(float)])
+        return np.clip(flat, 0.0, 1.0).astype(np.float32)
