@@ -13,7 +13,14 @@ from scipy.sparse.csgraph import connected_components
 
 
 def adjacency(positions: np.ndarray, radius: float) -> np.ndarray:
-    """(N, N) bool: i and j are linked when ``‖x_i − x_j‖ ≤ r_c`` (i ≠ j)."""
+    """(N, N) bool: i and j are linked when ``‖x_i − x_j‖ ≤ r_c`` (i ≠ j).
+
+    ``r_c = 0`` means no communication at all, even for two robots pinned in
+    the same map corner.
+    """
+    n = len(positions)
+    if radius <= 0:
+        return np.zeros((n, n), dtype=bool)
     d2 = ((positions[:, None, :] - positions[None, :, :]) ** 2).sum(-1)
     adj = d2 <= radius * radius
     np.fill_diagonal(adj, False)

@@ -191,33 +191,47 @@ class World:
             self.factor[r] = min(self.factor[r], f)
 
     def _move(self, start: np.ndarray, disp: np.ndarray) -> np.ndarray:
-        """Move along ``disp``; a UGV stops at the last free point before an obstacle.
+        """Move along ``disp``; a UGV that meets an obstacle slides along it.
 
-        The segment is sampled every quarter cell so a fast UGV cannot tunnel
-        through a one-cell wall.
+        Segments are sampled every quarter cell so a fast UGV cannot tunnel
+        through a one-cell wall. A blocked UGV stops at the last free sample,
+        then spends the rest of its step on the x part, then the y part, of
+        the remaining displacement (axis-separated sliding, so grazing a
+        corner does not pin it in place).
         """
-        w = self.scenario.world
         H, W = self.occupancy.shape
-        cs = w.cell_size
-        hi = np.array([W * cs, H * cs]) - 1e-6
+        hi = np.array([W, H]) * self.cell_size - 1e-6
         target = np.clip(start + disp, 0.0, hi)  # the map's walls
         out = target.copy()
         ugv = np.flatnonzero(self.kinds == UGV)
         if len(ugv) == 0:
             return out
-        seg = target[ugv] - start[ugv]
+        stop, hit = self._advance(start[ugv], target[ugv] - start[ugv])
+        for u in np.flatnonzero(hit):
+            p, rest = stop[u], target[ugv[u]] - stop[u]
+            for axis in (0, 1):
+                step = np.zeros((1, 2))
+                step[0, axis] = rest[axis]
+                p = self._advance(p[None], step)[0][0]
+            out[ugv[u]] = p
+        return out
+
+    def _advance(self, start: np.ndarray, seg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Last free quarter-cell sample along each segment (M, 2), and which were blocked."""
+        cs = self.cell_size
+        H, W = self.occupancy.shape
         n = int(np.ceil(np.abs(seg).max(initial=0) / (0.25 * cs))) + 1
         s = np.linspace(0.0, 1.0, n + 1)[1:]  # (S,) excludes the start point
-        pts = start[ugv, None, :] + seg[:, None, :] * s[None, :, None]  # (U, S, 2)
+        pts = start[:, None, :] + seg[:, None, :] * s[None, :, None]  # (M, S, 2)
         rows = np.clip((pts[..., 1] // cs).astype(int), 0, H - 1)
         cols = np.clip((pts[..., 0] // cs).astype(int), 0, W - 1)
-        blocked = self.occupancy[rows, cols]  # (U, S)
+        blocked = self.occupancy[rows, cols]
         hit = blocked.any(axis=1)
-        first = np.argmax(blocked, axis=1)  # first blocked sample
-        for u in np.flatnonzero(hit):
-            k = first[u]
-            out[ugv[u]] = pts[u, k - 1] if k > 0 else start[ugv[u]]
-        return out
+        first = np.argmax(blocked, axis=1)
+        end = pts[:, -1].copy()
+        for m in np.flatnonzero(hit):
+            end[m] = pts[m, first[m] - 1] if first[m] > 0 else start[m]
+        return end, hit
 
     # -- knowledge ------------------------------------------------------------
     def _observe(self) -> np.ndarray:

@@ -91,7 +91,8 @@ class WaypointController:
             if world.kinds[i] == UAV:
                 path = np.vstack([world.positions[i], goal])  # UAVs fly over obstacles
                 self.paths[i], self.cursor[i] = path, 1
-            elif not np.array_equal(goal, self.target[i]) or self._blocked(world, i):
+            elif (not np.array_equal(goal, self.target[i]) or self._blocked(world, i)
+                  or self._off_course(world, i)):
                 self._plan(world, i, goal)
             self.target[i] = goal
             v[i] = self._follow(world, i, limit[i], dt)
@@ -118,6 +119,14 @@ class WaypointController:
             return True
         cells = self.checks[i]
         return bool((world.known[i][cells[:, 0], cells[:, 1]] == OCCUPIED).any())
+
+    def _off_course(self, world: World, i: int) -> bool:
+        """Noise pushed the robot where its next waypoint is no longer in straight sight."""
+        path, k = self.paths[i], self.cursor[i]
+        if path is None or k >= len(path):
+            return False
+        return not planning.line_is_free(traversable(world, i), world.positions[i], path[k],
+                                         world.cell_size)
 
     def _follow(self, world: World, i: int, speed: float, dt: float) -> np.ndarray:
         path = self.paths[i]

@@ -1,0 +1,48 @@
+"""A seeded multi-step rollout digested to one hash (used in and across processes)."""
+
+from __future__ import annotations
+
+import hashlib
+import sys
+
+import numpy as np
+import pettingzoo
+
+import epizoo  # noqa: F401
+
+
+def _feed(h, x) -> None:
+    if isinstance(x, dict):
+        for k in sorted(x):
+            h.update(str(k).encode())
+            _feed(h, x[k])
+    else:
+        a = np.asarray(x)
+        h.update(str(a.dtype).encode() + str(a.shape).encode())
+        h.update(np.ascontiguousarray(a).tobytes())
+
+
+def rollout_digest(preset: str, mode: str, seed: int, steps: int = 200) -> str:
+    """sha256 over reset obs/infos, then every step's obs, rewards, dones, infos, state."""
+    env = pettingzoo.make("parallel", "epizoo/gossip-v0", scenario=preset, action_mode=mode)
+    h = hashlib.sha256()
+    obs, infos = env.reset(seed=seed)
+    _feed(h, obs), _feed(h, infos), _feed(h, env.state())
+    rng = np.random.default_rng(seed + 1000)
+    space = env.action_space(env.possible_agents[0])
+    for _ in range(steps):
+        if not env.agents:
+            break
+        if mode == "primitive":
+            acts = {a: int(rng.integers(space.n)) for a in env.agents}
+        else:
+            acts = {a: rng.uniform(space.low, space.high) for a in env.agents}
+        out = env.step(acts)
+        for part in out:
+            _feed(h, part)
+        _feed(h, env.state())
+    return h.hexdigest()
+
+
+if __name__ == "__main__":
+    print(rollout_digest(sys.argv[1], sys.argv[2], int(sys.argv[3])))
