@@ -63,6 +63,12 @@ class World:
     contacts: np.ndarray = field(init=False)  # (N,) new-link events
     time: float = 0.0
     steps: int = 0
+    after_sensing: list = field(default_factory=list)
+    """Callbacks ``f(world)`` run each step after own sensing, before the merge: the
+    epistemic layer writes each robot's own announced plan into its KB row here."""
+    kb_extra: list[np.ndarray] = field(default_factory=list)
+    """More (N, N, ...) knowledge-base columns (e.g. announced plans) that travel with
+    ``kb_time`` through merges: the epistemic layer registers them here."""
 
     def __post_init__(self) -> None:
         n, (_H, _W), t = len(self.kinds), self.occupancy.shape, self.tasks.n
@@ -182,6 +188,8 @@ class World:
         counts = present_counts(self.tasks, self.positions, self.kinds, self.task_radius)
         newly = advance_tasks(self.tasks, counts, self.scenario.tasks.progress, dt, self.time)
         gained = self._observe()
+        for hook in self.after_sensing:
+            hook(self)
         new_contacts = self._communicate()
         return {"newly_done": newly, "new_contacts": new_contacts, "cells_gained": gained}
 
@@ -264,7 +272,8 @@ class World:
             self.known[members] = self.known[members].max(axis=0)
             self.task_known[members] = self.task_known[members].any(axis=0)
             self.task_progress_seen[members] = self.task_progress_seen[members].max(axis=0)
-            comm.merge_latest(self.kb_time, [self.kb_pos, self.kb_factor], members)
+            comm.merge_latest(self.kb_time, [self.kb_pos, self.kb_factor, *self.kb_extra],
+                              members)
             self.sync_time[members] = self.sync_time[members].max()
         if not self.labels.any():
             self.sync_time[:] = self.time  # everyone connected: a global sync

@@ -47,6 +47,16 @@ def validate(mode: str, space: spaces.Space, agent: str, action: Any) -> Any:
     return a
 
 
+def validate_macro(mask: np.ndarray, names: list[str], agent: str, action: Any) -> int:
+    """A macro id allowed by this agent's current ``action_mask``, or ``ValueError``."""
+    a = np.asarray(action)
+    ok = a.shape == () and np.issubdtype(a.dtype, np.integer) and 0 <= a < len(mask)
+    if not ok or not mask[int(a)]:
+        allowed = [f"{k}={names[k]}" for k in np.flatnonzero(mask)]
+        raise ValueError(f"macro {action!r} for {agent} is not valid now; allowed: {allowed}")
+    return int(a)
+
+
 def _is_numeric(x: Any) -> bool:
     try:
         return np.asarray(x).dtype.kind in "iuf"
@@ -89,8 +99,9 @@ class WaypointController:
         dt = world.scenario.world.dt
         for i, goal in enumerate(targets):
             if world.kinds[i] == UAV:
-                path = np.vstack([world.positions[i], goal])  # UAVs fly over obstacles
-                self.paths[i], self.cursor[i] = path, 1
+                if not np.array_equal(goal, self.target[i]) or self.paths[i] is None:
+                    path = np.vstack([world.positions[i], goal])  # UAVs fly over obstacles
+                    self.paths[i], self.cursor[i] = path, 1
             elif (not np.array_equal(goal, self.target[i]) or self._blocked(world, i)
                   or self._off_course(world, i)):
                 self._plan(world, i, goal)

@@ -81,11 +81,15 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
 from epizoo.config import Scenario, make_scenario
-from epizoo.core.world import World, build_world
+from epizoo.core.world import build_world
 from epizoo.envs import actions as act
+from epizoo.envs.belief_obs import OBSERVATION_LEVELS
+from epizoo.envs.macros import MacroController, macro_names
 from epizoo.envs.observations import ObservationEncoder, task_slots
+from epizoo.epistemic.state import EpistemicState
+from epizoo.epistemic.view import AgentView
 
-ACTION_MODES = ("primitive", "waypoint")
+ACTION_MODES = ("primitive", "waypoint", "macro")
 RENDER_MODES = ("human", "rgb_array")
 
 
@@ -101,35 +105,38 @@ class GossipEnv(ParallelEnv, EzPickle):
 
     def __init__(self, scenario: str | Scenario | dict | None = None, *,
                  action_mode: str = "primitive", max_cycles: int | None = None,
-                 render_mode: str | None = None, **overrides: Any) -> None:
+                 render_mode: str | None = None, belief_order: int = 1,
+                 observation_level: str = "belief", macro_max_time: float = 30.0,
+                 **overrides: Any) -> None:
         EzPickle.__init__(self, scenario, action_mode=action_mode, max_cycles=max_cycles,
-                          render_mode=render_mode, **overrides)
-        if action_mode not in ACTION_MODES:
-            raise ValueError(f"action_mode={action_mode!r}; allowed: {ACTION_MODES}")
-        if render_mode is not None and render_mode not in RENDER_MODES:
-            raise ValueError(f"render_mode={render_mode!r}; allowed: {(None, *RENDER_MODES)}")
-        if max_cycles is not None and max_cycles < 1:
-            raise ValueError(f"max_cycles={max_cycles!r}; allowed: None or an int >= 1")
+                          render_mode=render_mode, belief_order=belief_order,
+                          observation_level=observation_level, macro_max_time=macro_max_time,
+                          **overrides)
+        _check_args(action_mode, render_mode, max_cycles, belief_order, observation_level,
+                    macro_max_time)
         self.spec: Scenario = make_scenario(scenario, **overrides)
         self.action_mode = action_mode
         self.max_cycles = max_cycles
         self.render_mode = render_mode
+        self.belief_order = belief_order
+        self.observation_level = observation_level
+        self.macro_max_time = float(macro_max_time)
         self.possible_agents = [f"robot_{i}" for i in range(self.spec.robots.n_robots)]
         self.agents: list[str] = []
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
         self._window = None
         # A sample world fixes every shape; spaces are built from its observation.
-        self.world: World = build_world(self.spec, 0)
-        self._encoder = ObservationEncoder(self.world)
-        self._slots = np.full((self.world.n_robots, self.world.tasks.n), -1)
-        task_slots(self.world, self._slots)
-        sample = self._encoder.observe_all(self.world, self._slots)[0]
+        self._new_episode(0)
+        self._encoder = ObservationEncoder(self.world, observation_level)
+        sample = self._observe_all()[0]
         obs_space = self._encoder.observation_space(sample)
         self.observation_spaces = {a: obs_space for a in self.possible_agents}
-        act_space = act.action_space(action_mode, self.world)
+        if action_mode == "macro":
+            act_space = spaces.Discrete(self._controller.n_macros)
+        else:
+            act_space = act.action_space(action_mode, self.world)
         self.action_spaces = {a: act_space for a in self.possible_agents}
         self.state_space = self._encoder.state_space(self._encoder.state(self.world))
-        self._controller = act.make_controller(action_mode, self.world)
 
     # -- PettingZoo API -----------------------------------------------------------
     def observation_space(self, agent: str) -> spaces.Space:
@@ -139,25 +146,27 @@ class GossipEnv(ParallelEnv, EzPickle):
         return self.action_spaces[agent]
 
     def reset(self, seed: int | None = None, options: dict | None = None):
-        self.world = build_world(self.spec, seed)
-        self._slots = np.full((self.world.n_robots, self.world.tasks.n), -1)
-        task_slots(self.world, self._slots)
-        self._controller = act.make_controller(self.action_mode, self.world)
+        self._new_episode(seed)
         self.agents = list(self.possible_agents)
         self._last_coverage = self.world.coverage()
-        infos = self._infos(self.agents, success=False)
+        infos = self._infos(self.agents, success=False, duration=0.0)
         return self._observations(), infos
 
     def step(self, actions: dict[str, Any]):
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
         commands = self._validated(actions)
-        velocity = self._controller.velocities(self.world, commands)
-        events = self.world.step(velocity)
-        task_slots(self.world, self._slots)
-        reward = self._team_reward(events)
-        success = self.world.mission_complete()
-        truncate = not success and self._out_of_time()
+        if self.action_mode == "macro":
+            for i in np.flatnonzero(self._controller.deciding):
+                self._controller.start(self.world, int(i), commands[i], self._slots)
+        reward, success, truncate, t0 = 0.0, False, False, self.world.time
+        while True:
+            reward_step, ended = self._advance(commands)
+            reward += reward_step
+            success = self.world.mission_complete()
+            truncate = not success and self._out_of_time()
+            if self.action_mode != "macro" or ended.any() or success or truncate:
+                break
         if success:
             reward += self.spec.rewards.mission_bonus
         obs = self._observations()
@@ -165,7 +174,7 @@ class GossipEnv(ParallelEnv, EzPickle):
         rewards = {a: reward for a in agents}
         terminations = {a: success for a in agents}
         truncations = {a: truncate for a in agents}
-        infos = self._infos(agents, success)
+        infos = self._infos(agents, success, self.world.time - t0)
         if success or truncate:
             self.agents = []
         if self.render_mode == "human":
@@ -175,6 +184,14 @@ class GossipEnv(ParallelEnv, EzPickle):
     def state(self) -> np.ndarray:
         """True global state: for centralized critics only, never for a decentralized policy."""
         return self._encoder.state(self.world)
+
+    def agent_view(self, agent: str) -> AgentView:
+        """Read-only snapshot of what ``agent`` knows and believes (for scripted policies)."""
+        if agent not in self._index:
+            raise ValueError(f"unknown agent {agent!r}; allowed: {self.possible_agents}")
+        if not self._epi.enabled:
+            raise ValueError("agent_view() needs the epistemic layer; allowed: belief_order 1, 2")
+        return AgentView(self.world, self._epi, self._index[agent], self._slots)
 
     def render(self):
         if self.render_mode is None:
@@ -198,6 +215,46 @@ class GossipEnv(ParallelEnv, EzPickle):
             self._window = None
 
     # -- helpers --------------------------------------------------------------------
+    def _new_episode(self, seed: int | None) -> None:
+        self.world = build_world(self.spec, seed)
+        self._epi = EpistemicState(self.world, self.belief_order)
+        self._slots = np.full((self.world.n_robots, self.world.tasks.n), -1)
+        task_slots(self.world, self._slots)
+        if self.action_mode == "macro":
+            self._controller = MacroController(self.world, self._epi, self.spec.tasks.max_tasks,
+                                               self.macro_max_time)
+        else:
+            self._controller = act.make_controller(self.action_mode, self.world)
+        self._announced: list[int | None] = [None] * self.world.n_robots
+
+    def _advance(self, commands: list[Any]) -> tuple[float, np.ndarray]:
+        """One simulation step of ``dt``; returns its reward and who must decide now."""
+        w = self.world
+        if self.action_mode == "macro":
+            velocity = self._controller.velocities(w)
+        else:
+            velocity = self._controller.velocities(w, commands)
+        self._announce_plans()
+        prev_slots, prev_factor = self._slots.copy(), w.factor.copy()
+        events = w.step(velocity)
+        task_slots(w, self._slots)
+        events["new_refutations"] = self._epi.after_step(w)
+        ended = np.zeros(w.n_robots, dtype=bool)
+        if self.action_mode == "macro":
+            ended = self._controller.finish(w, events, self._slots, prev_slots, prev_factor)
+        return self._team_reward(events), ended
+
+    def _announce_plans(self) -> None:
+        """A robot announces the path its controller follows whenever that path changes."""
+        ctrl = getattr(self._controller, "waypoint", self._controller)
+        paths = getattr(ctrl, "paths", None)
+        if paths is None or not self._epi.enabled:
+            return  # primitive mode announces no plan
+        for i, path in enumerate(paths):
+            if id(path) != self._announced[i]:
+                self._epi.knowledge.announce(self.world, i, path)
+                self._announced[i] = id(path)
+
     def _validated(self, actions: dict[str, Any]) -> list[Any]:
         if not isinstance(actions, dict):
             raise ValueError(f"actions must be a dict keyed by agent name, got {type(actions)}")
@@ -207,11 +264,21 @@ class GossipEnv(ParallelEnv, EzPickle):
         missing = [a for a in self.agents if a not in actions]
         if missing:
             raise ValueError(f"no action for active agent(s) {missing}")
+        if self.action_mode == "macro":
+            mask = self._controller.masks(self.world, self._slots)
+            names = macro_names(self.world.n_robots, self.spec.tasks.max_tasks)
+            return [act.validate_macro(mask[i], names, a, actions[a])
+                    for i, a in enumerate(self.possible_agents)]
         space = self.action_spaces[self.possible_agents[0]]
         return [act.validate(self.action_mode, space, a, actions[a]) for a in self.possible_agents]
 
+    def _observe_all(self) -> list[dict[str, np.ndarray]]:
+        mask = (self._controller.masks(self.world, self._slots)
+                if self.action_mode == "macro" else None)
+        return self._encoder.observe_all(self.world, self._slots, self._epi, mask)
+
     def _observations(self) -> dict[str, dict[str, np.ndarray]]:
-        obs = self._encoder.observe_all(self.world, self._slots)
+        obs = self._observe_all()
         return {a: obs[self._index[a]] for a in self.agents}
 
     def _team_reward(self, events: dict[str, np.ndarray]) -> float:
@@ -227,7 +294,8 @@ class GossipEnv(ParallelEnv, EzPickle):
         over_cycles = self.max_cycles is not None and w.steps >= self.max_cycles
         return over_cycles or w.time >= self.spec.world.max_time - 1e-9
 
-    def _infos(self, agents: list[str], success: bool) -> dict[str, dict[str, float]]:
+    def _infos(self, agents: list[str], success: bool,
+               duration: float) -> dict[str, dict[str, float]]:
         w = self.world
         team = {
             "coverage": w.coverage(),
@@ -235,9 +303,35 @@ class GossipEnv(ParallelEnv, EzPickle):
             "tasks_total": float(w.tasks.n),
             "mission_time": float(w.time),
             "success": float(success),
+            "duration": float(duration),
         }
+        refuted = (self._epi.particles.n_refuted if self._epi.enabled
+                   else np.zeros(w.n_robots))
+        deciding = (self._controller.deciding if self.action_mode == "macro"
+                    else np.ones(w.n_robots, dtype=bool))
         return {a: {**team, "distance": float(w.distance[self._index[a]]),
-                    "contacts": float(w.contacts[self._index[a]])} for a in agents}
+                    "contacts": float(w.contacts[self._index[a]]),
+                    "refuted": float(refuted[self._index[a]]),
+                    "decision": float(deciding[self._index[a]])} for a in agents}
+
+
+def _check_args(action_mode: str, render_mode: str | None, max_cycles: int | None,
+                belief_order: int, observation_level: str, macro_max_time: float) -> None:
+    if action_mode not in ACTION_MODES:
+        raise ValueError(f"action_mode={action_mode!r}; allowed: {ACTION_MODES}")
+    if render_mode is not None and render_mode not in RENDER_MODES:
+        raise ValueError(f"render_mode={render_mode!r}; allowed: {(None, *RENDER_MODES)}")
+    if max_cycles is not None and max_cycles < 1:
+        raise ValueError(f"max_cycles={max_cycles!r}; allowed: None or an int >= 1")
+    if belief_order not in (0, 1, 2):
+        raise ValueError(f"belief_order={belief_order!r}; allowed: 0 (off), 1, 2")
+    if action_mode == "macro" and belief_order == 0:
+        raise ValueError("action_mode='macro' needs beliefs; allowed: belief_order 1 or 2")
+    if observation_level not in OBSERVATION_LEVELS:
+        raise ValueError(f"observation_level={observation_level!r}; "
+                         f"allowed: {OBSERVATION_LEVELS}")
+    if not macro_max_time > 0:
+        raise ValueError(f"macro_max_time={macro_max_time!r}; allowed: seconds > 0")
 
 
 def parallel_env(scenario: str | Scenario | dict | None = None, **kwargs: Any) -> GossipEnv:

@@ -17,6 +17,8 @@ from gymnasium import spaces
 
 from epizoo.config import KINDS
 from epizoo.core.world import World
+from epizoo.envs.belief_obs import belief_blocks, told_bits
+from epizoo.epistemic.state import EpistemicState
 
 SELF_FIELDS = ("x", "y", "is_ugv", "is_uav", "speed_factor", "time", "since_sync", "at_home")
 TEAM_FIELDS = ("dx", "dy", "age", "speed_factor", "linked")
@@ -27,7 +29,8 @@ TASK_STATE_FIELDS = ("x", "y", "need_ugv", "need_uav", "progress", "done", "exis
 # Bounds per key; shapes come from a sample observation (STYLE.md).
 _BOUNDS: dict[str, tuple[float, float]] = {
     "self": (0.0, 1.0), "map": (-1.0, 1.0), "team": (-1.0, 1.0),
-    "tasks": (-1.0, 1.0), "links": (0.0, 1.0),
+    "tasks": (-1.0, 1.0), "links": (0.0, 1.0), "beliefs": (-1.0, 1.0),
+    "empathy": (-1.0, 1.0), "beliefs2": (-1.0, 1.0), "action_mask": (0, 1),
 }
 
 
@@ -46,8 +49,9 @@ def task_slots(world: World, slots: np.ndarray) -> None:
 class ObservationEncoder:
     """Builds each agent's Dict observation and the global state vector."""
 
-    def __init__(self, world: World) -> None:
+    def __init__(self, world: World, level: str = "belief") -> None:
         s = world.scenario
+        self.level = level
         self.n = world.n_robots
         self.max_tasks = s.tasks.max_tasks
         H, W = world.occupancy.shape
@@ -59,7 +63,7 @@ class ObservationEncoder:
     # -- spaces -----------------------------------------------------------------
     def observation_space(self, sample: dict[str, np.ndarray]) -> spaces.Dict:
         return spaces.Dict({
-            key: spaces.Box(*_BOUNDS[key], shape=value.shape, dtype=np.float32)
+            key: spaces.Box(*_BOUNDS[key], shape=value.shape, dtype=value.dtype)
             for key, value in sample.items()
         })
 
@@ -68,16 +72,28 @@ class ObservationEncoder:
         return spaces.Box(0.0, 1.0, shape=sample.shape, dtype=np.float32)
 
     # -- per agent ----------------------------------------------------------------
-    def observe_all(self, world: World, slots: np.ndarray) -> list[dict[str, np.ndarray]]:
+    def observe_all(self, world: World, slots: np.ndarray, epi: EpistemicState,
+                    mask: np.ndarray | None = None) -> list[dict[str, np.ndarray]]:
         """Every agent's observation, computed for the whole team in a few array ops.
 
-        Row ``i`` of each block reads only robot ``i``'s own knowledge rows.
+        Row ``i`` of each block reads only robot ``i``'s own knowledge rows
+        (except ``observation_level="oracle"``, an ablation).
         """
-        selfs, team, tasks, links = (self._self(world), self._team(world),
-                                     self._tasks(world, slots), self._links(world))
-        maps = self._maps(world)
-        return [{"self": selfs[i], "map": maps[i], "team": team[i], "tasks": tasks[i],
-                 "links": links[i]} for i in range(self.n)]
+        blocks = {
+            "self": self._self(world), "map": self._maps(world), "team": self._team(world),
+            "tasks": self._tasks(world, slots), "links": self._links(world),
+        }
+        if epi.enabled:
+            told = told_bits(world, epi, slots, self.max_tasks)
+            blocks["tasks"] = np.concatenate([blocks["tasks"], told], axis=-1)
+            blocks.update(belief_blocks(world, epi, self.level, self.extent, self.max_time))
+        if self.level == "oracle":
+            blocks["team"][..., :2] = np.clip(
+                (world.positions[None] - world.positions[:, None]) / self.extent, -1, 1)
+            blocks["team"][..., 2] = 0.0
+        if mask is not None:
+            blocks["action_mask"] = mask
+        return [{k: v[i] for k, v in blocks.items()} for i in range(self.n)]
 
     def _self(self, world: World) -> np.ndarray:
         kind = np.eye(len(KINDS))[world.kinds]

@@ -1,0 +1,68 @@
+"""Observation blocks of the epistemic layer: beliefs, empathy, second order, told-bits.
+
+``observation_level`` picks what fills them, with identical spaces so one
+policy can be compared across levels:
+
+- ``"belief"`` (default): each robot's own particles (decentralized, honest);
+- ``"oracle"``: ABLATION ONLY — teammates' *true* positions in place of the
+  particles (age 0, all alive). Not decentralized; never report it as such;
+- ``"minimal"``: the blocks are all zero (no beliefs).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from epizoo.core.world import World
+from epizoo.epistemic.state import EpistemicState
+
+OBSERVATION_LEVELS = ("belief", "oracle", "minimal")
+BELIEF_FIELDS = ("dx", "dy", "alive", "age")
+EMPATHY_FIELDS = ("dx", "dy", "age")
+
+
+def belief_blocks(world: World, epi: EpistemicState, level: str, extent: np.ndarray,
+                  max_time: float) -> dict[str, np.ndarray]:
+    """(N, …) arrays keyed ``beliefs`` (N, N, H, 4), ``empathy`` (N, N, 3) and, with
+    second-order beliefs, ``beliefs2`` (N, N, N, 3); row i uses robot i's rows only."""
+    p, n = epi.particles, world.n_robots
+    h = len(p.hyp)
+    here = world.positions[:, None, :]
+    if level == "oracle":
+        true = np.broadcast_to(world.positions[None, :, None, :], (n, n, h, 2))
+        belief, alive = true, np.ones((n, n, h))
+        age = np.zeros((n, n))
+        emp, emp_age = np.broadcast_to(here, (n, n, 2)), np.zeros((n, n))
+    else:
+        belief, alive = p.belief, p.alive().astype(float)
+        age = world.time - world.kb_time
+        emp, emp_age = p.tracked_empathy(world), p.empathy_age
+    rel = (belief - here[:, :, None, :]) / extent
+    out = {
+        "beliefs": np.concatenate([rel, alive[..., None],
+                                   np.broadcast_to((age / max_time)[..., None, None],
+                                                   (n, n, h, 1))], axis=-1),
+        "empathy": np.concatenate([(emp - here) / extent, (emp_age / max_time)[..., None]],
+                                  axis=-1),
+    }
+    if epi.belief_order == 2:
+        if level == "oracle":
+            sec = np.broadcast_to(world.positions[None, None], (n, n, n, 2))
+            sec_age = np.zeros((n, n, n))
+        else:
+            sec, sec_age = p.second, p.second_age
+        out["beliefs2"] = np.concatenate([(sec - here[:, :, None, :]) / extent,
+                                          (sec_age / max_time)[..., None]], axis=-1)
+    if level == "minimal":
+        out = {k: np.zeros_like(v) for k, v in out.items()}
+    return {k: np.clip(v, -1.0, 1.0).astype(np.float32) for k, v in out.items()}
+
+
+def told_bits(world: World, epi: EpistemicState, slots: np.ndarray,
+              max_tasks: int) -> np.ndarray:
+    """(N, max_tasks, N): robot i believes robot j knows the task in i's slot."""
+    n = world.n_robots
+    out = np.zeros((n, max_tasks, n), dtype=np.float32)
+    holder, task = np.nonzero(slots >= 0)
+    out[holder, slots[holder, task]] = epi.knowledge.told[holder, :, task]
+    return out

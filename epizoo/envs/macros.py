@@ -1,0 +1,167 @@
+"""Macro-actions: the robot "statuses" of the dissertation (L915, L1837) as options.
+
+Action ids: ``0 CONTINUE, 1 EXPLORE, 2 HOME, 3 MEET``, then ``GOSSIP(j)`` for
+every robot j, then ``TASK(k)`` for every task slot k of the robot's own
+``tasks`` observation. Each macro picks a goal from the robot's *own*
+knowledge and drives there with the waypoint controller (the path it follows
+is the plan it announces):
+
+| macro | goal | ends when |
+|---|---|---|
+| EXPLORE | best frontier cell of my own map inside my Voronoi cell of the common belief ((4.2)–(4.5), distance utility, penalty Δ = map diagonal outside it) | the goal's neighbourhood holds no unknown cell any more, or it is reached |
+| HOME | home | I am within `home_radius` of home |
+| MEET | the common meeting place, the centroid of the common-belief particles (4.16) | reached (within one cell) |
+| GOSSIP(j) | j's most likely live belief particle, re-read every step (4.3 rules, L981) | j is in my comm component, or every particle of j is refuted |
+| TASK(k) | the task in my slot k; I stay there and work | I see it done |
+
+Any running macro also ends on an *event* — I learned of a new task, made a
+new contact, my own fault struck, or I refuted a belief — or after
+`macro_max_time` seconds. A robot whose macro ended stops and must decide;
+while its macro runs, ``CONTINUE`` is its only valid action.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from epizoo.core import planning
+from epizoo.core.world import World
+from epizoo.envs.actions import WaypointController, traversable
+from epizoo.epistemic.state import EpistemicState
+
+CONTINUE, EXPLORE, HOME, MEET = 0, 1, 2, 3
+FIXED = ("CONTINUE", "EXPLORE", "HOME", "MEET")
+
+
+def macro_names(n_robots: int, max_tasks: int) -> list[str]:
+    return [*FIXED, *(f"GOSSIP({j})" for j in range(n_robots)),
+            *(f"TASK({k})" for k in range(max_tasks))]
+
+
+class MacroController:
+    """Runs every robot's current macro; decides who must choose next."""
+
+    def __init__(self, world: World, epi: EpistemicState, max_tasks: int,
+                 macro_max_time: float) -> None:
+        n = world.n_robots
+        self.n, self.max_tasks, self.max_time = n, max_tasks, macro_max_time
+        self.n_macros = len(FIXED) + n + max_tasks
+        self.waypoint = WaypointController(world)
+        self.macro = np.zeros(n, dtype=np.int64)  # 0: none running
+        self.goal = world.positions.copy()
+        self.started = np.zeros(n)
+        self.deciding = np.ones(n, dtype=bool)
+        self.epi = epi
+        H, W = world.occupancy.shape
+        self.diag = float(np.hypot(H, W) * world.cell_size)
+
+    # -- masks -------------------------------------------------------------------------
+    def masks(self, world: World, slots: np.ndarray) -> np.ndarray:
+        """(N, n_macros) int8 valid actions; never all zero."""
+        m = np.zeros((self.n, self.n_macros), dtype=np.int8)
+        m[~self.deciding, CONTINUE] = 1
+        d = np.flatnonzero(self.deciding)
+        m[d, HOME] = m[d, MEET] = 1
+        alive = self.epi.particles.alive().any(axis=2)  # (N, N)
+        for i in d:
+            m[i, EXPLORE] = int(self._has_frontier(world, i))
+            others = (world.labels != world.labels[i]) & alive[i]
+            others[i] = False
+            m[i, len(FIXED):len(FIXED) + self.n] = others
+            for k in np.flatnonzero(slots[i] >= 0):
+                need = world.tasks.requirement[k, world.kinds[i]] > 0
+                if need and world.task_progress_seen[i, k] < 1.0:
+                    m[i, len(FIXED) + self.n + slots[i, k]] = 1
+        return m
+
+    def _has_frontier(self, world: World, i: int) -> bool:
+        known = world.known[i]
+        return bool((known == -1).any() and (known == 0).any())
+
+    # -- starting ------------------------------------------------------------------------
+    def start(self, world: World, i: int, action: int, slots: np.ndarray) -> None:
+        """Begin macro ``action`` for a deciding robot (validated against the mask)."""
+        self.macro[i], self.started[i], self.deciding[i] = action, world.time, False
+        self.goal[i] = self._goal(world, i, slots)
+
+    def _goal(self, world: World, i: int, slots: np.ndarray) -> np.ndarray:
+        a, n = int(self.macro[i]), self.n
+        if a == EXPLORE:
+            return self._explore_goal(world, i)
+        if a == HOME:
+            return world.home.copy()
+        if a == MEET:
+            cb = self.epi.common_belief(world, i)
+            return self._reachable(world, i, cb.positions(world.time).mean(axis=0))
+        if a < len(FIXED) + n:
+            return self._gossip_goal(i, a - len(FIXED))
+        k = int(np.flatnonzero(slots[i] == a - len(FIXED) - n)[0])
+        return world.tasks.pos[k].copy()  # the robot knows it: it is in its own slot
+
+    def _explore_goal(self, world: World, i: int) -> np.ndarray:
+        frontier = planning.frontier_points(world.known[i], world.cell_size)
+        if len(frontier) == 0:
+            return world.positions[i].copy()
+        owner = self.epi.common_belief(world, i).partition(frontier, world.time)
+        cost = np.hypot(*(frontier - world.positions[i]).T) + self.diag * (owner != i)  # (4.3)
+        return frontier[int(np.argmin(cost))]  # (4.4)–(4.5)
+
+    def _gossip_goal(self, i: int, j: int) -> np.ndarray:
+        p = self.epi.particles
+        alive = np.flatnonzero(p.alive()[i, j])
+        b = int(alive[0]) if len(alive) else 0  # most likely live hypothesis first
+        return p.belief[i, j, b].copy()
+
+    def _reachable(self, world: World, i: int, xy: np.ndarray) -> np.ndarray:
+        trav = traversable(world, i)
+        cell = tuple(planning.cell_of(xy, world.cell_size, trav.shape))
+        if not trav[cell]:
+            cell = planning.nearest_traversable_cell(trav, cell)
+        return planning.center_of(np.asarray(cell), world.cell_size)
+
+    # -- running ---------------------------------------------------------------------------
+    def velocities(self, world: World) -> np.ndarray:
+        gossip = (self.macro >= len(FIXED)) & (self.macro < len(FIXED) + self.n)
+        for i in np.flatnonzero(gossip & ~self.deciding):
+            self.goal[i] = self._gossip_goal(i, int(self.macro[i]) - len(FIXED))
+        v = self.waypoint.velocities(world, [g.astype(float) for g in self.goal])
+        v[self.deciding] = 0.0  # a robot waiting for a decision holds still
+        return v
+
+    def finish(self, world: World, events: dict[str, np.ndarray], slots: np.ndarray,
+               prev_slots: np.ndarray, prev_factor: np.ndarray) -> np.ndarray:
+        """Mark robots whose macro ended this step; return the (N,) bool newly deciding."""
+        done = self._goal_reached(world, slots)
+        event = ((slots >= 0).sum(1) > (prev_slots >= 0).sum(1)) | (events["new_contacts"] > 0)
+        event |= world.factor != prev_factor
+        event |= events["new_refutations"]
+        timeout = world.time - self.started >= self.max_time - 1e-9
+        ended = ~self.deciding & (done | event | timeout)
+        self.deciding |= ended
+        self.goal[ended] = world.positions[ended]
+        return ended
+
+    def _goal_reached(self, world: World, slots: np.ndarray) -> np.ndarray:
+        n, out = self.n, np.zeros(self.n, dtype=bool)
+        near = np.hypot(*(world.positions - self.goal).T) <= world.cell_size
+        for i in range(n):
+            a = int(self.macro[i])
+            if a == EXPLORE:
+                out[i] = near[i] or not self._unknown_near(world, i, self.goal[i])
+            elif a == HOME:
+                out[i] = bool(world.at_home()[i])
+            elif a == MEET:
+                out[i] = near[i]
+            elif len(FIXED) <= a < len(FIXED) + n:
+                j = a - len(FIXED)
+                lost = not self.epi.particles.alive()[i, j].any()
+                out[i] = world.labels[i] == world.labels[j] or lost
+            elif a >= len(FIXED) + n:
+                k = np.flatnonzero(slots[i] == a - len(FIXED) - n)
+                out[i] = bool(world.task_progress_seen[i, k[0]] >= 1.0)
+        return out
+
+    def _unknown_near(self, world: World, i: int, xy: np.ndarray) -> bool:
+        r, c = planning.cell_of(xy, world.cell_size, world.occupancy.shape)
+        win = world.known[i, max(0, r - 1):r + 2, max(0, c - 1):c + 2]
+        return bool((win == -1).any())

@@ -1,0 +1,132 @@
+"""Per-robot knowledge bases beyond the core's (time, position, fault) columns.
+
+Row ``i`` of every array is what robot ``i`` holds; nothing here is written
+from the true state except a robot's own row (a robot knows itself) and
+what its sensing gives it. The core merges these columns inside a comm
+component with the latest timestamp winning ((4.8)–(4.12)); this module adds:
+
+- ``kb_plan`` / ``kb_arc`` (N, N): the plan id a teammate last announced and
+  how far along it the teammate was at ``kb_time``;
+- ``snap_*`` (N, N, N): robot i's record of what robot j knew about robot k
+  at their last contact (after a merge both hold the same KB, so it is i's
+  own row then). ``snap[i, j, i]`` is what j believes of i: the source of
+  empathy particles; the full array is the source of second-order particles;
+- ``told`` (N, N, T): robot i believes robot j knows task k (it did at their
+  last contact, or the tasks were known a priori);
+- the last global sync record (every robot's state when all were connected),
+  the same for every robot that shared it, from which the common belief is
+  rolled out without communication ((3.8) consensus).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from epizoo.core.world import World
+from epizoo.epistemic.plans import NO_PLAN, PlanBook
+
+
+@dataclass(frozen=True)
+class SyncRecord:
+    """Every robot's state at a global sync: identical in every robot that held it."""
+
+    time: float
+    pos: np.ndarray  # (N, 2)
+    plan: np.ndarray  # (N,)
+    arc: np.ndarray  # (N,)
+    factor: np.ndarray  # (N,)
+
+
+class Knowledge:
+    """Plan columns, contact snapshots and sync records for a world; see the module doc."""
+
+    def __init__(self, world: World, plans: PlanBook, second_order: bool) -> None:
+        n = world.n_robots
+        self.plans = plans
+        self.second_order = second_order
+        self.own_plan = np.full(n, NO_PLAN, dtype=np.int64)
+        self.kb_plan = np.full((n, n), NO_PLAN, dtype=np.int64)
+        self.kb_arc = np.zeros((n, n))
+        world.kb_extra.extend([self.kb_plan, self.kb_arc])
+        world.after_sensing.append(self._write_own_rows)
+        # Snapshots start as everyone's initial knowledge (initial positions are known).
+        depth = n if second_order else 1
+        self.snap_time = np.zeros((n, n, depth))
+        if second_order:  # snap_pos[i, j, k] = kb_pos[i, k]
+            self.snap_pos = np.repeat(world.kb_pos[:, None], n, axis=1)
+        else:  # only k = i is kept: snap_pos[i, j, 0] is j's record of i
+            own = world.kb_pos[np.arange(n), np.arange(n)]
+            self.snap_pos = np.repeat(own[:, None, None, :], n, axis=1)
+        self.snap_plan = np.full((n, n, depth), NO_PLAN, dtype=np.int64)
+        self.snap_arc = np.zeros((n, n, depth))
+        self.snap_factor = np.ones((n, n, depth))
+        self.told = np.repeat(world.task_known[:, None, :], n, axis=1).copy()
+        self.syncs: dict[float, SyncRecord] = {}
+        self._record_sync(world)
+
+    # -- announcing -----------------------------------------------------------------
+    def announce(self, world: World, i: int, path: np.ndarray | None) -> None:
+        """Robot ``i`` adopts ``path`` as its plan (None: no plan, it stays put)."""
+        self.own_plan[i] = NO_PLAN if path is None else self.plans.add(path)
+
+    def _write_own_rows(self, world: World) -> None:
+        """Own plan into own KB row; sensed teammates re-anchored on the plan known for them."""
+        n = world.n_robots
+        for i in range(n):
+            pid = self.own_plan[i]
+            self.kb_plan[i, i] = pid
+            self.kb_arc[i, i] = (0.0 if pid == NO_PLAN
+                                 else self.plans.project(int(pid), world.positions[i]))
+        for i, j in zip(*np.nonzero(world.sees), strict=True):
+            pid = self.kb_plan[i, j]
+            if pid != NO_PLAN:
+                self.kb_arc[i, j] = self.plans.project(int(pid), world.kb_pos[i, j])
+
+    # -- after the merge ----------------------------------------------------------------
+    def after_merge(self, world: World) -> None:
+        """Refresh contact snapshots, told-bits and the sync record from the merged KBs."""
+        same = world.labels[:, None] == world.labels[None, :]  # (N, N) includes i == j
+        hi, hj = np.nonzero(same)
+        if self.second_order:
+            self.snap_time[hi, hj] = world.kb_time[hi]
+            self.snap_pos[hi, hj] = world.kb_pos[hi]
+            self.snap_plan[hi, hj] = self.kb_plan[hi]
+            self.snap_arc[hi, hj] = self.kb_arc[hi]
+            self.snap_factor[hi, hj] = world.kb_factor[hi]
+        else:
+            self.snap_time[hi, hj, 0] = world.kb_time[hi, hi]
+            self.snap_pos[hi, hj, 0] = world.kb_pos[hi, hi]
+            self.snap_plan[hi, hj, 0] = self.kb_plan[hi, hi]
+            self.snap_arc[hi, hj, 0] = self.kb_arc[hi, hi]
+            self.snap_factor[hi, hj, 0] = world.kb_factor[hi, hi]
+        self.told[hi, hj] = world.task_known[hi]
+        self._record_sync(world)
+
+    def empathy_source(self) -> tuple[np.ndarray, ...]:
+        """(time, pos, plan, arc, factor) of what each j last learned of i, indexed [i, j]."""
+        n = len(self.own_plan)
+        k = np.arange(n)[:, None] if self.second_order else np.zeros((n, 1), dtype=np.int64)
+        rows, cols = np.arange(n)[:, None], np.arange(n)[None, :]
+        return (self.snap_time[rows, cols, k], self.snap_pos[rows, cols, k],
+                self.snap_plan[rows, cols, k], self.snap_arc[rows, cols, k],
+                self.snap_factor[rows, cols, k])
+
+    def _record_sync(self, world: World) -> None:
+        if world.labels.any() and world.time > 0:  # not everyone connected
+            return  # (the initial state is common knowledge: a sync at t = 0)
+        t = float(world.time)
+        if t not in self.syncs:  # rows are identical after a global merge: take row 0
+            self.syncs[t] = SyncRecord(t, world.kb_pos[0].copy(), self.kb_plan[0].copy(),
+                                       self.kb_arc[0].copy(), world.kb_factor[0].copy())
+        held = {float(x) for x in world.sync_time}
+        for old in [s for s in self.syncs if s not in held]:
+            del self.syncs[old]
+
+    def referenced_plans(self) -> set[int]:
+        refs = {*self.own_plan.tolist(), *self.kb_plan.ravel().tolist(),
+                *self.snap_plan.ravel().tolist()}
+        for rec in self.syncs.values():
+            refs.update(rec.plan.tolist())
+        return refs

@@ -1,0 +1,136 @@
+"""Belief, empathy, second-order and common-belief particles, and refutation.
+
+For robot i and teammate j, the belief particle ``p_ij,b`` (L728) is where j
+would be now had it kept following the plan i last learned, at hypothesis
+b's speed: ``kb_pos[i, j]`` plus the displacement along ``kb_plan[i, j]``
+from ``kb_arc[i, j]`` by ``f_b · v_j · (t − kb_time[i, j])``. Hypotheses
+``B = faults.hypotheses`` are speed factors, most likely first (nominal 1).
+The empathy particle ``p_ji,b`` is the same rollout of what j last learned
+of i (a contact snapshot); second-order ``p_ij,k`` (4.1) rolls out what i
+knows j knew of k at their last contact, at nominal speed.
+
+Refutation (``perceive(¬track)``, (5.11)): when i's sensing disc covers
+``p_ij,b`` and j is not seen there, i marks b refuted for j until it next
+learns something new of j; a hypothesis faster than a fault i was told of is
+refuted too. A faulted robot tracks the empathy particle of its own fault
+hypothesis (L730, L1453).
+
+The common belief (L720, L905) is the rollout, at nominal speed, of every
+robot from the last global sync record; robots that shared that sync
+compute it identically without talking. Its capability-weighted Voronoi
+(4.2) partitions a robot's frontier among the team.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from epizoo.core import planning
+from epizoo.core.world import World
+from epizoo.epistemic.knowledge import Knowledge, SyncRecord
+from epizoo.epistemic.plans import PlanBook
+
+
+def rollout(plans: PlanBook, pos: np.ndarray, plan: np.ndarray, arc: np.ndarray,
+            age: np.ndarray, speed: np.ndarray) -> np.ndarray:
+    """Positions (S…, H, 2): anchor ``pos`` (S…, 2) moved along ``plan`` by ``speed · age``.
+
+    ``speed`` is (S…, H) metres per second; ``age`` (S…) seconds.
+    """
+    ds = speed * np.maximum(age, 0.0)[..., None]
+    return pos[..., None, :] + plans.displacement(plan, arc, ds)
+
+
+class Particles:
+    """Every robot's particles for one world, advanced once per step (O(N²·|B|))."""
+
+    def __init__(self, world: World, knowledge: Knowledge) -> None:
+        s = world.scenario
+        self.hyp = np.asarray(s.faults.hypotheses, dtype=float)  # (H,)
+        self.kb = knowledge
+        n, h = world.n_robots, len(self.hyp)
+        self.refuted = np.zeros((n, n, h), dtype=bool)
+        self._last_time = world.kb_time.copy()
+        self.n_refuted = np.zeros(n, dtype=np.int64)  # refutation events per observer
+        self.update(world)
+
+    # -- per step -------------------------------------------------------------------
+    def update(self, world: World) -> np.ndarray:
+        """Recompute particles; return (N,) bool: robot i refuted a new hypothesis."""
+        kb, n = self.kb, world.n_robots
+        age = world.time - world.kb_time
+        speed = world.max_speed[None, :, None] * self.hyp[None, None, :]  # (1, N, H)
+        self.belief = rollout(kb.plans, world.kb_pos, kb.kb_plan, kb.kb_arc, age,
+                              np.broadcast_to(speed, (n, n, len(self.hyp))))
+        eye = np.arange(n)
+        self.belief[eye, eye] = world.positions[:, None, :]  # a robot knows where it is
+        fresh = world.kb_time != self._last_time
+        self._last_time = world.kb_time.copy()
+        inconsistent = self.hyp[None, None, :] > world.kb_factor[..., None] + 1e-9
+        self.refuted[fresh] = inconsistent[fresh]
+        before = self.refuted.sum(axis=(1, 2))
+        d2 = ((self.belief - world.positions[:, None, None, :]) ** 2).sum(-1)
+        covered = d2 <= world.sensing_radius ** 2
+        unseen = ~world.sees & ~np.eye(n, dtype=bool)
+        self.refuted |= covered & (unseen & ~fresh)[..., None]
+        self.refuted |= inconsistent
+        self.refuted[eye, eye] = False
+        new = self.refuted.sum(axis=(1, 2)) > before
+        self.n_refuted += new
+        self._empathy(world)
+        if kb.second_order:
+            self._second_order(world)
+        return new
+
+    def _empathy(self, world: World) -> None:
+        t, pos, plan, arc, _ = self.kb.empathy_source()
+        n = world.n_robots
+        speed = world.max_speed[:, None, None] * self.hyp[None, None, :]  # subject is i
+        self.empathy = rollout(self.kb.plans, pos, plan, arc, world.time - t,
+                               np.broadcast_to(speed, (n, n, len(self.hyp))))
+        self.empathy_age = world.time - t
+
+    def _second_order(self, world: World) -> None:
+        kb, n = self.kb, world.n_robots
+        speed = np.broadcast_to(world.max_speed[None, None, :, None], (n, n, n, 1))
+        self.second = rollout(kb.plans, kb.snap_pos, kb.snap_plan, kb.snap_arc,
+                              world.time - kb.snap_time, speed)[..., 0, :]
+        self.second_age = world.time - kb.snap_time
+
+    # -- derived -----------------------------------------------------------------------
+    def own_hypothesis(self, world: World) -> np.ndarray:
+        """(N,) index of the hypothesis each robot knows it is in (its own fault)."""
+        gap = np.abs(self.hyp[None, :] - world.factor[:, None])
+        return np.argmin(gap, axis=1)
+
+    def alive(self) -> np.ndarray:
+        return ~self.refuted
+
+    def tracked_empathy(self, world: World) -> np.ndarray:
+        """(N, N, 2): for robot i, where j believes i is under i's own fault hypothesis."""
+        b = self.own_hypothesis(world)
+        n = world.n_robots
+        return self.empathy[np.arange(n)[:, None], np.arange(n)[None, :], b[:, None]]
+
+
+class CommonBelief:
+    """The team's shadow rollout from one global sync; shared by every robot holding it."""
+
+    def __init__(self, record: SyncRecord, plans: PlanBook, world: World) -> None:
+        self.record = record
+        self.plans = plans
+        self.speed = world.max_speed.copy()  # public: from the scenario
+        v = world.max_speed
+        self.weights = v.min() / v  # (4.2) ψ_j: faster robots claim larger cells
+
+    def positions(self, t: float) -> np.ndarray:
+        """(N, 2) common-belief particles ``c_j(t)``, nominal speed."""
+        r = self.record
+        age = np.full(len(r.pos), t - r.time)
+        return rollout(self.plans, r.pos, r.plan, r.arc, age, self.speed[:, None])[:, 0]
+
+    def partition(self, frontier: np.ndarray, t: float) -> np.ndarray:
+        """(F,) robot index owning each frontier point (weighted Voronoi (4.2))."""
+        if len(frontier) == 0:
+            return np.zeros(0, dtype=np.int64)
+        return planning.weighted_voronoi(frontier, self.positions(t), self.weights)

@@ -1,0 +1,83 @@
+"""Announced plans: immutable polylines with arc-length lookup, shared by id.
+
+A robot announces its plan (the path its controller follows) by giving it an
+id; knowledge bases store ids, never copies, so merging a plan is copying an
+int. Position lookups are by arc length (``np.interp`` on the cumulative
+length), vectorized over every particle that follows the same plan, so a
+step costs one lookup per distinct plan, not one per particle.
+
+Team convention at a plan's end (DESIGN §4): the robot stays at the last
+point. Plan id ``-1`` means "no plan announced": the robot is assumed to stay
+where it was last known (primitive mode announces nothing).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+NO_PLAN = -1
+
+
+class PlanBook:
+    """Every plan announced this episode, by id (ids are never reused)."""
+
+    def __init__(self) -> None:
+        self._pts: dict[int, np.ndarray] = {}
+        self._cum: dict[int, np.ndarray] = {}
+        self._next = 0
+
+    def add(self, points: np.ndarray) -> int:
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        seg = np.hypot(*np.diff(pts, axis=0).T) if len(pts) > 1 else np.zeros(0)
+        pid, self._next = self._next, self._next + 1
+        self._pts[pid] = pts
+        self._cum[pid] = np.concatenate([[0.0], np.cumsum(seg)])
+        return pid
+
+    def points(self, pid: int) -> np.ndarray:
+        return self._pts[pid]
+
+    def length(self, pid: int) -> float:
+        return float(self._cum[pid][-1])
+
+    def at(self, pid: int, arc: np.ndarray) -> np.ndarray:
+        """Positions (…, 2) at arc lengths ``arc`` (…), clamped to the plan's ends."""
+        cum, pts = self._cum[pid], self._pts[pid]
+        a = np.asarray(arc, dtype=float)
+        if len(pts) == 1:
+            return np.broadcast_to(pts[0], (*a.shape, 2)).copy()
+        return np.stack([np.interp(a, cum, pts[:, 0]), np.interp(a, cum, pts[:, 1])], axis=-1)
+
+    def project(self, pid: int, xy: np.ndarray) -> float:
+        """Arc length of the point of the plan closest to ``xy``."""
+        pts, cum = self._pts[pid], self._cum[pid]
+        if len(pts) == 1:
+            return 0.0
+        a, b = pts[:-1], pts[1:]
+        d = b - a
+        L2 = np.maximum((d ** 2).sum(1), 1e-12)
+        t = np.clip(((xy - a) * d).sum(1) / L2, 0.0, 1.0)
+        dist = np.hypot(*(a + d * t[:, None] - xy).T)
+        k = int(np.argmin(dist))
+        return float(cum[k] + t[k] * np.sqrt(L2[k]))
+
+    def displacement(self, plan: np.ndarray, arc0: np.ndarray, ds: np.ndarray) -> np.ndarray:
+        """Displacement (…, 2) from arc ``arc0`` to ``arc0 + ds`` along each entry's plan.
+
+        ``plan`` and ``arc0`` have shape S, ``ds`` shape S + (H,) (one per
+        hypothesis). Entries with ``NO_PLAN`` do not move.
+        """
+        out = np.zeros((*ds.shape, 2))
+        for pid in np.unique(plan):
+            if pid == NO_PLAN:
+                continue
+            sel = plan == pid
+            a0 = arc0[sel]
+            start = self.at(int(pid), a0)[..., None, :]
+            out[sel] = self.at(int(pid), a0[..., None] + ds[sel]) - start
+        return out
+
+    def prune(self, keep: set[int]) -> None:
+        """Forget plans nobody references any more (memory stays bounded)."""
+        for pid in [p for p in self._pts if p not in keep]:
+            del self._pts[pid], self._cum[pid]
