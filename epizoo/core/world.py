@@ -214,7 +214,11 @@ class World:
         ugv = np.flatnonzero(self.kinds == UGV)
         if len(ugv) == 0:
             return out
-        stop, hit = self._advance(start[ugv], target[ugv] - start[ugv])
+        # A sample count fixed per world, not taken from this step's longest move: a
+        # robot's motion must not depend on what its teammates did (decentralization).
+        r = self.scenario.robots
+        reach = max(r.ugv_speed, r.uav_speed) * self.scenario.world.dt + 6 * r.noise_std
+        stop, hit = self._advance(start[ugv], target[ugv] - start[ugv], reach)
         for u in np.flatnonzero(hit):
             p, rest = stop[u], target[ugv[u]] - stop[u]
             for axis in (0, 1):
@@ -224,11 +228,17 @@ class World:
             out[ugv[u]] = p
         return out
 
-    def _advance(self, start: np.ndarray, seg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Last free quarter-cell sample along each segment (M, 2), and which were blocked."""
+    def _advance(self, start: np.ndarray, seg: np.ndarray,
+                 reach: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Last free sample along each segment (M, 2), and which were blocked.
+
+        Samples are a quarter cell apart for segments up to ``reach`` metres
+        (default: the longest segment given).
+        """
         cs = self.cell_size
         H, W = self.occupancy.shape
-        n = int(np.ceil(np.abs(seg).max(initial=0) / (0.25 * cs))) + 1
+        longest = np.abs(seg).max(initial=0) if reach is None else reach
+        n = int(np.ceil(longest / (0.25 * cs))) + 1
         s = np.linspace(0.0, 1.0, n + 1)[1:]  # (S,) excludes the start point
         pts = start[:, None, :] + seg[:, None, :] * s[None, :, None]  # (M, S, 2)
         rows = np.clip((pts[..., 1] // cs).astype(int), 0, H - 1)
