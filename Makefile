@@ -3,6 +3,9 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+TORCH ?= 2.13.0
+TORCHRL ?= 0.15.0
+TENSORDICT ?= 0.15.7
 export OMP_NUM_THREADS ?= 1
 export SDL_VIDEODRIVER ?= dummy
 export SDL_AUDIODRIVER ?= dummy
@@ -12,6 +15,9 @@ export SDL_AUDIODRIVER ?= dummy
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
+	# torch first and pinned: an unpinned torch would pull a multi-GB CUDA build.
+	$(PY) -m pip install -q "torch==$(TORCH)"
+	$(PY) -m pip install -q "torch==$(TORCH)" "torchrl==$(TORCHRL)" "tensordict==$(TENSORDICT)"
 	$(PY) -m pip install -q -e ".[dev,render,bench]"
 	touch $(STAMP)
 

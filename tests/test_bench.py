@@ -1,4 +1,4 @@
-"""Smoke test for bench/throughput.py: ``--quick`` runs and prints its table; no timing checks."""
+"""Smoke test for bench/throughput.py: ``--quick`` runs and prints its tables; no timing checks."""
 
 from __future__ import annotations
 
@@ -8,15 +8,40 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-HEADER = "| N | epizoo env-steps/s | epizoo agent-steps/s | MPE2 agent-steps/s | ratio |"
+HEADER = ("| N | env-steps/s b=0 | env-steps/s b=1 | env-steps/s b=2 | agent-steps/s b=0 | "
+          "agent-steps/s b=1 | agent-steps/s b=2 | MPE2 agent-steps/s | ratio b=0 | "
+          "ratio b=1 |")
+SCALE_HEADER = ("| N | steps/s b=0 | steps/s b=1 | steps/s b=2 | cost b=1 (us/step) | "
+                "cost b=2 (us/step) |")
+NUM = r"-?[0-9]+\.[0-9]+"
 
 
-def test_throughput_quick_prints_table():
+def test_throughput_quick_prints_tables():
     proc = subprocess.run([sys.executable, str(ROOT / "bench" / "throughput.py"), "--quick"],
                           cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     out = proc.stdout
+
+    # main table: belief orders 0 and 1 filled in at N=5 (order 2 is skipped with --quick)
     assert HEADER in out, out
-    row = re.search(r"^\| 5 \| ([0-9.]+) \| ([0-9.]+) \|", out, flags=re.MULTILINE)
+    row = re.search(rf"^\| 5 \| ({NUM}) \| ({NUM}) \|  \| ({NUM}) \| ({NUM}) \|", out,
+                    flags=re.MULTILINE)
     assert row is not None, out
-    assert float(row.group(1)) > 0 and float(row.group(2)) > 0, row.group(0)
+    assert all(float(g) > 0 for g in row.groups()), row.group(0)
+
+    # scaling table: every quick N with steps/s for orders 0, 1, 2 and two cost cells
+    assert SCALE_HEADER in out, out
+    for n in (2, 4, 8):
+        line = re.search(rf"^\| {n} \| ({NUM}) \| ({NUM}) \| ({NUM}) \| ({NUM})[^|]* \| "
+                         rf"({NUM})[^|]* \|$", out, flags=re.MULTILINE)
+        assert line is not None, (n, out)
+        assert all(float(g) > 0 for g in line.groups()[:3]), line.group(0)
+
+    # fitted-exponent lines (value or n/a: noise may leave too few positive differences)
+    for k, target in ((1, 2), (2, 3)):
+        fit = re.search(rf"^- belief_order={k}: fitted exponent p = ({NUM}|n/a)\b.*"
+                        rf"target order {k}: p <~ {target}", out, flags=re.MULTILINE)
+        assert fit is not None, (k, out)
+
+    assert re.search(r"^- N=8: belief_order=1 env-steps/s >= 0\.5 x belief_order=0: "
+                     rf"(PASS|FAIL) \(ratio {NUM}", out, flags=re.MULTILINE), out

@@ -59,13 +59,16 @@ def groups(labels: np.ndarray) -> list[np.ndarray]:
 
 def merge_latest(times: np.ndarray, values: list[np.ndarray], members: np.ndarray) -> None:
     """For each subject j, give every member the entry of the member with the
-    newest ``times[:, j]``; ties go to the lowest-index member (deterministic).
+    newest ``times[:, j]``. A subject in the component is its own best source (its
+    own row is current, while a teammate that merely sensed it has the position
+    but not its plan); other ties go to the lowest-index member (deterministic).
 
     ``times``: (N, N) float, row = holder, column = subject; each array in
     ``values`` is (N, N, ...) indexed the same way. Updated in place.
     """
     sub = times[members]  # (M, N)
     best = members[np.argmax(sub, axis=0)]  # (N,) holder with newest info on j
+    best[members] = members
     cols = np.arange(times.shape[1])
     for arr in (times, *values):
         arr[members] = arr[best, cols][None]

@@ -125,6 +125,7 @@ class GossipEnv(ParallelEnv, EzPickle):
         self.agents: list[str] = []
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
         self._window = None
+        self._episode_rng: np.random.Generator | None = None
         # A sample world fixes every shape; spaces are built from its observation.
         self._new_episode(0)
         self._encoder = ObservationEncoder(self.world, observation_level)
@@ -146,6 +147,14 @@ class GossipEnv(ParallelEnv, EzPickle):
         return self.action_spaces[agent]
 
     def reset(self, seed: int | None = None, options: dict | None = None):
+        # Gymnasium's rule: reset(seed=s) replays exactly; a later reset() without a
+        # seed continues that seeded stream (torchrl resets this way between episodes).
+        if seed is not None:
+            self._episode_rng = np.random.default_rng(seed)
+        else:
+            if self._episode_rng is None:
+                self._episode_rng = np.random.default_rng()
+            seed = int(self._episode_rng.integers(2**63))
         self._new_episode(seed)
         self.agents = list(self.possible_agents)
         self._last_coverage = self.world.coverage()

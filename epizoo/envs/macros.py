@@ -8,9 +8,9 @@ is the plan it announces):
 
 | macro | goal | ends when |
 |---|---|---|
-| EXPLORE | best frontier cell of my own map inside my Voronoi cell of the common belief ((4.2)–(4.5), distance utility, penalty Δ = map diagonal outside it) | the goal's neighbourhood holds no unknown cell any more, or it is reached |
-| HOME | home | I am within `home_radius` of home |
-| MEET | the common meeting place, the centroid of the common-belief particles (4.16) | reached (within one cell) |
+| EXPLORE | best frontier cell of my own map inside my Voronoi cell of the common belief ((4.2)–(4.5), distance utility, penalty Δ = map diagonal outside it), re-chosen whenever the current goal's neighbourhood is sensed | my map has no frontier left |
+| HOME | home, then wait there | I arrive (within `home_radius`); started at home, it waits until an event or the time cap |
+| MEET | the common meeting place, the centroid of the common-belief particles (4.16) | I arrive (within one cell); started there, it waits |
 | GOSSIP(j) | j's most likely live belief particle, re-read every step (4.3 rules, L981) | j is in my comm component, or every particle of j is refuted |
 | TASK(k) | the task in my slot k; I stay there and work | I see it done |
 
@@ -51,6 +51,7 @@ class MacroController:
         self.goal = world.positions.copy()
         self.started = np.zeros(n)
         self.deciding = np.ones(n, dtype=bool)
+        self.waiting = np.zeros(n, dtype=bool)
         self.epi = epi
         H, W = world.occupancy.shape
         self.diag = float(np.hypot(H, W) * world.cell_size)
@@ -83,6 +84,7 @@ class MacroController:
         """Begin macro ``action`` for a deciding robot (validated against the mask)."""
         self.macro[i], self.started[i], self.deciding[i] = action, world.time, False
         self.goal[i] = self._goal(world, i, slots)
+        self.waiting[i] = self._arrived(world, i)  # HOME/MEET begun in place: wait there
 
     def _goal(self, world: World, i: int, slots: np.ndarray) -> np.ndarray:
         a, n = int(self.macro[i]), self.n
@@ -124,6 +126,9 @@ class MacroController:
         gossip = (self.macro >= len(FIXED)) & (self.macro < len(FIXED) + self.n)
         for i in np.flatnonzero(gossip & ~self.deciding):
             self.goal[i] = self._gossip_goal(i, int(self.macro[i]) - len(FIXED))
+        for i in np.flatnonzero((self.macro == EXPLORE) & ~self.deciding):
+            if not self._unknown_near(world, i, self.goal[i]):  # sensed: next frontier
+                self.goal[i] = self._explore_goal(world, i)
         v = self.waypoint.velocities(world, [g.astype(float) for g in self.goal])
         v[self.deciding] = 0.0  # a robot waiting for a decision holds still
         return v
@@ -143,15 +148,12 @@ class MacroController:
 
     def _goal_reached(self, world: World, slots: np.ndarray) -> np.ndarray:
         n, out = self.n, np.zeros(self.n, dtype=bool)
-        near = np.hypot(*(world.positions - self.goal).T) <= world.cell_size
         for i in range(n):
             a = int(self.macro[i])
             if a == EXPLORE:
-                out[i] = near[i] or not self._unknown_near(world, i, self.goal[i])
-            elif a == HOME:
-                out[i] = bool(world.at_home()[i])
-            elif a == MEET:
-                out[i] = near[i]
+                out[i] = not self._has_frontier(world, i)
+            elif a in (HOME, MEET):
+                out[i] = not self.waiting[i] and self._arrived(world, i)
             elif len(FIXED) <= a < len(FIXED) + n:
                 j = a - len(FIXED)
                 lost = not self.epi.particles.alive()[i, j].any()
@@ -160,6 +162,13 @@ class MacroController:
                 k = np.flatnonzero(slots[i] == a - len(FIXED) - n)
                 out[i] = bool(world.task_progress_seen[i, k[0]] >= 1.0)
         return out
+
+    def _arrived(self, world: World, i: int) -> bool:
+        if self.macro[i] == HOME:
+            return bool(world.at_home()[i])
+        if self.macro[i] == MEET:
+            return bool(np.hypot(*(world.positions[i] - self.goal[i])) <= world.cell_size)
+        return False
 
     def _unknown_near(self, world: World, i: int, xy: np.ndarray) -> bool:
         r, c = planning.cell_of(xy, world.cell_size, world.occupancy.shape)

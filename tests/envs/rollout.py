@@ -22,9 +22,11 @@ def _feed(h, x) -> None:
         h.update(np.ascontiguousarray(a).tobytes())
 
 
-def rollout_digest(preset: str, mode: str, seed: int, steps: int = 200) -> str:
+def rollout_digest(preset: str, mode: str, seed: int, steps: int = 200,
+                   belief_order: int = 1) -> str:
     """sha256 over reset obs/infos, then every step's obs, rewards, dones, infos, state."""
-    env = pettingzoo.make("parallel", "epizoo/gossip-v0", scenario=preset, action_mode=mode)
+    env = pettingzoo.make("parallel", "epizoo/gossip-v0", scenario=preset, action_mode=mode,
+                          belief_order=belief_order)
     h = hashlib.sha256()
     obs, infos = env.reset(seed=seed)
     _feed(h, obs), _feed(h, infos), _feed(h, env.state())
@@ -33,11 +35,15 @@ def rollout_digest(preset: str, mode: str, seed: int, steps: int = 200) -> str:
     for _ in range(steps):
         if not env.agents:
             break
-        if mode == "primitive":
+        if mode == "macro":  # uniform over the valid macros
+            acts = {a: int(rng.choice(np.flatnonzero(obs[a]["action_mask"])))
+                    for a in env.agents}
+        elif mode == "primitive":
             acts = {a: int(rng.integers(space.n)) for a in env.agents}
         else:
             acts = {a: rng.uniform(space.low, space.high) for a in env.agents}
         out = env.step(acts)
+        obs = out[0]
         for part in out:
             _feed(h, part)
         _feed(h, env.state())

@@ -50,3 +50,18 @@ def test_reset_with_the_same_seed_replays_on_the_same_env_object():
             traj.append(np.concatenate([obs[a]["self"] for a in sorted(obs)]))
         runs.append(np.stack(traj))
     assert np.array_equal(runs[0], runs[1])
+
+
+def test_unseeded_resets_continue_the_last_seeded_stream():
+    def episodes():
+        env = pettingzoo.make("parallel", "epizoo/gossip-v0", scenario="coverage")
+        env.reset(seed=9)
+        maps = []
+        for _ in range(3):
+            env.reset()
+            maps.append(env.world.occupancy.copy())
+        return maps
+
+    a, b = episodes(), episodes()
+    assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+    assert not np.array_equal(a[0], a[1])
