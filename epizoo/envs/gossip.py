@@ -17,7 +17,7 @@ obs, infos = env.reset(seed=0)
 |---|---|
 | API | Parallel (AEC through `env()`) |
 | Agents | `robot_0 … robot_{N-1}`; all act every step and end together |
-| Actions | `primitive`: `Discrete(9)`; `waypoint`: `Box(2)` |
+| Actions | `primitive`: `Discrete(9)`; `waypoint`: `Box(2)`; `macro`: `Discrete(4 + N + max_tasks)` |
 | Observations | `Dict` (below), identical layout for every agent |
 | State | `Box(0, 1, (S,))` true global state, centralized critics only |
 
@@ -30,10 +30,25 @@ obs, infos = env.reset(seed=0)
 - `team` (N, 5): per teammate, from the robot's knowledge base: dx, dy of
   the last known position, its age / max_time, the last known speed factor,
   linked (1 if in my comm component now). Own row: dx = dy = 0, age 0.
-- `tasks` (max_tasks, 7): per known task, in the robot's own discovery order:
+- `tasks` (max_tasks, 7 + N): per known task, in the robot's own discovery order:
   dx, dy, robots needed per kind / N (ugv, uav), last seen progress, known,
-  done. Unknown slots are zero.
+  done, then N bits "I believe robot j knows this task" (it did at our last
+  contact). Unknown slots are zero. (Without beliefs, `belief_order=0`: 7 columns.)
 - `links` (N,): 1 for teammates in my comm component (multi-hop), 0 otherwise and for me.
+- `beliefs` (N, |B|, 4): belief particles `p_ij,b` per teammate j and speed
+  hypothesis b (`faults.hypotheses`, most likely first): dx, dy, alive (not
+  refuted by my own sensing), age of my information / max_time. Own row: me.
+- `empathy` (N, 3): where I believe teammate j believes I am (the rollout of
+  what j last learned of me, at my own fault hypothesis): dx, dy, age.
+- `beliefs2` (N, N, 3), only with `belief_order=2`: where I believe j believes
+  k is (second order, (4.1)): dx, dy, age.
+- `action_mask` (n_macros,) int8, only in `macro` mode.
+
+`observation_level="belief"` (default) fills `beliefs`/`empathy`/`beliefs2`
+from the robot's own particles; `"oracle"` — an ablation, NOT decentralized —
+with true positions; `"minimal"` with zeros. Spaces are identical.
+`env.agent_view(agent)` returns a read-only `AgentView` (knowledge base,
+particles, common belief, partition) for scripted policies.
 
 ## Actions
 - `action_mode="primitive"`: `0` stay, `1…8` move at full speed toward
@@ -44,8 +59,19 @@ obs, infos = env.reset(seed=0)
   reveals an obstacle on the path. A target on a known obstacle goes to the
   nearest cell the robot believes traversable.
 
-Actions outside the space, unknown agent names and missing actions for
-active agents raise `ValueError`; nothing is clipped.
+- `action_mode="macro"`: `0 CONTINUE, 1 EXPLORE, 2 HOME, 3 MEET, GOSSIP(j)…,
+  TASK(k)…` with `action_mask`; see `epizoo.envs.macros` for every macro's
+  goal and end condition. `CONTINUE` is the only valid action while a macro
+  runs. One `step()` advances `dt` at a time until some robot's macro ends
+  (goal, event: new task, new contact, own fault, a refuted belief; or
+  `macro_max_time`); rewards are summed over the elapsed time.
+
+In `primitive` mode robots announce no plan (teammates' particles stay at the
+last known position); in `waypoint` and `macro` modes a robot announces the
+path it follows, and particles advance along it.
+
+Actions outside the space (or the mask), unknown agent names and missing
+actions for active agents raise `ValueError`; nothing is clipped.
 
 ## Reward (team, the same for every agent)
 `-time_penalty·dt + coverage_weight·Δcoverage + task_weight·Σ task_reward
@@ -59,12 +85,15 @@ active agents raise `ValueError`; nothing is clipped.
 ## Info (per agent, numeric, fixed keys)
 `coverage` (team fraction of free cells sensed), `tasks_done`, `tasks_total`,
 `mission_time` (s), `distance` (m this robot travelled), `contacts` (new
-links this robot made), `success` (1.0 on termination).
+links this robot made), `refuted` (refutation events), `success` (1.0 on
+termination), `decision` (1.0 if this robot must choose its next action),
+`duration` (simulated seconds this `step()` covered).
 
 ## Arguments
 `scenario` (preset name, `Scenario` or dict; default `"multi_task"`), any
 scenario field by keyword (see `epizoo.config`), `action_mode`, `max_cycles`,
-`render_mode` (`None`, `"rgb_array"`, `"human"`).
+`render_mode` (`None`, `"rgb_array"`, `"human"`), `belief_order` (0 off, 1, 2),
+`observation_level` (`"belief"`, `"oracle"`, `"minimal"`), `macro_max_time` (s).
 
 ## Version history
 - v0: first release.

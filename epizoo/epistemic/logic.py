@@ -15,10 +15,12 @@ memoised per formula, which is the per-(formula, world) memo done for all worlds
 Updates: :func:`product_update` is Def. 2's s ⊗ a. On the doxastic relations the plain
 product can lose seriality: when every world an agent believed fails the precondition of the
 event it believes happened, (w, e) has no B-successor and the agent would believe ⊥. We
-revise instead: the agent keeps the events it believes but widens to its K-successors,
-then (if the model has a ``rank``: valuation -> plausibility, lower = more plausible, e.g.
-:func:`status_rank`) keeps the most plausible of them. This matches the particle layer,
-where a refuted belief moves to the next most likely hypothesis.
+revise instead: its new B-successors are the pairs (v, f) with w K_i v and e B_i^L f (the
+events it believes, over every world it considers possible), or if there are none its
+K-successors; if the model has a ``rank`` (valuation -> plausibility, lower = more plausible,
+e.g. :func:`status_rank`) only the most plausible of those are kept. With status_rank this
+matches the particle layer, where a refuted belief moves to the next most likely hypothesis.
+The result then keeps only worlds reachable from its designated ones (Def. 1).
 """
 
 from __future__ import annotations
@@ -191,9 +193,8 @@ class Relation:
         groups: dict[Hashable, list[int]] = {}
         for w, lab in enumerate(labels):
             groups.setdefault(lab, []).append(w)
-        sizes = [len(m) for m in groups.values()]
-        rows = [np.repeat(m, k) for m, k in zip(groups.values(), sizes, strict=True)]
-        cols = [np.tile(m, k) for m, k in zip(groups.values(), sizes, strict=True)]
+        rows = [np.repeat(m, len(m)) for m in groups.values()]
+        cols = [np.tile(m, len(m)) for m in groups.values()]
         empty = [np.empty(0, np.int64)]
         return cls.from_arrays(len(labels), np.concatenate(rows or empty),
                                np.concatenate(cols or empty))
@@ -321,9 +322,9 @@ class EpistemicModel:
             case Not(g):
                 return ~self.extension(g)
             case And(fs):
-                return np.logical_and.reduce([self.extension(g) for g in fs], initial=True)
+                return np.logical_and.reduce([np.ones(n, bool)] + [self.extension(g) for g in fs])
             case Or(fs):
-                return np.logical_or.reduce([self.extension(g) for g in fs], initial=False)
+                return np.logical_or.reduce([np.zeros(n, bool)] + [self.extension(g) for g in fs])
             case Implies(a, b):
                 return ~self.extension(a) | self.extension(b)
             case K(agent, g):

@@ -68,6 +68,8 @@ class PlanBook:
         hypothesis). Entries with ``NO_PLAN`` do not move.
         """
         out = np.zeros((*ds.shape, 2))
+        if plan.size == 0 or plan.max() == NO_PLAN:
+            return out  # nobody announced anything (primitive mode): nothing moves
         for pid in np.unique(plan):
             if pid == NO_PLAN:
                 continue

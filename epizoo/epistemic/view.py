@@ -70,7 +70,8 @@ class AgentView:
         common = epi.common_belief(world, i)
         self.common_belief = _frozen(common.positions(world.time))  # (N, 2)
         self._weights = common.weights
-        self._own_alive = np.eye(len(p.hyp), dtype=bool)[self.own_hypothesis]
+        # Hypotheses consistent with the fault each teammate last knew of (for del_model).
+        self._told_alive = p.hyp[None, :] <= world.kb_factor[i][:, None] + 1e-9
 
     def frontier(self) -> np.ndarray:
         """(F, 2) frontier points of my own map, metres."""
@@ -83,6 +84,39 @@ class AgentView:
         if len(pts) == 0:
             return np.zeros(0, dtype=np.int64)
         return planning.weighted_voronoi(pts, self.common_belief, self._weights)
+
+    def del_model(self):
+        """``FactoredBeliefs`` over robot statuses, in *my* picture of the world.
+
+        Row ``index`` is exact: my alive sets from my particles (an empty set,
+        every hypothesis refuted, falls back to "anything is possible"). The
+        others' rows are what I believe they hold: each knows its own status
+        (the one I believe it has) and, of the others, every hypothesis no
+        slower than the fault I last knew it to know of (I cannot see its
+        refutations), always including what I believe true. The actual world
+        is my believed one, so ``K``/``B`` queries about me answer from my
+        particles, and ``B_me B_j`` from my second-order picture of j.
+        """
+        from epizoo.epistemic.factored import FactoredBeliefs
+
+        me, n, h = self.index, len(self.alive), len(self.hypotheses)
+        mine = self.alive.copy()
+        mine[~mine.any(axis=1)] = True
+        believed = mine.argmax(axis=1)
+        believed[me] = self.own_hypothesis
+        mine[me] = np.eye(h, dtype=bool)[self.own_hypothesis]
+        alive = np.repeat(self._told_alive[None], n, axis=0)
+        alive[:, np.arange(n), believed] = True
+        alive[me] = mine
+        alive[np.arange(n), np.arange(n)] = np.eye(h, dtype=bool)[believed]
+        alive2 = np.repeat(alive[None], n, axis=0)  # (a, b, k, H)
+        eye = np.eye(h, dtype=bool)
+        for a in range(n):
+            bel_a = alive[a].argmax(axis=1)
+            alive2[a, a] = alive[a]
+            alive2[a, :, np.arange(n), :] |= eye[bel_a][:, None, :]
+            alive2[a, np.arange(n), np.arange(n)] = eye[bel_a]
+        return FactoredBeliefs(believed, alive, alive2)
 
     def believed_position(self, j: int) -> np.ndarray:
         """Where I believe robot j is: its most likely live particle (nominal if all refuted)."""
