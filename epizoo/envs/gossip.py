@@ -107,7 +107,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
 from pettingzoo import ParallelEnv
-from pettingzoo.utils.conversions import parallel_to_aec
+from pettingzoo.utils.conversions import parallel_to_aec, parallel_to_aec_wrapper
 
 from epizoo.config import Scenario, make_scenario
 from epizoo.core.world import build_world
@@ -378,10 +378,10 @@ def parallel_env(scenario: str | Scenario | dict | None = None, **kwargs: Any) -
 
 
 def raw_env(scenario: str | Scenario | dict | None = None, **kwargs: Any):
-    """The AEC form, without PettingZoo's order-enforcing wrappers."""
-    return parallel_to_aec(GossipEnv(scenario, **kwargs))
+    """The AEC form, without PettingZoo's order-enforcing wrapper."""
+    return parallel_to_aec_wrapper(GossipEnv(scenario, **kwargs))
 
 
 def env(scenario: str | Scenario | dict | None = None, **kwargs: Any):
-    """The AEC API env (``parallel_to_aec`` of :func:`parallel_env`)."""
-    return raw_env(scenario, **kwargs)
+    """The AEC API env (``parallel_to_aec`` of :func:`parallel_env`, order enforced)."""
+    return parallel_to_aec(GossipEnv(scenario, **kwargs))

@@ -112,3 +112,13 @@ def test_no_graphics_imported_without_render_mode():
             "print(bad); sys.exit(1 if bad else 0)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_module_exports_parallel_aec_and_raw_forms():
+    from pettingzoo.utils.wrappers import OrderEnforcingWrapper
+
+    from epizoo.envs import gossip
+
+    assert isinstance(gossip.env(), OrderEnforcingWrapper)
+    assert not isinstance(gossip.raw_env(), OrderEnforcingWrapper)
+    assert isinstance(gossip.parallel_env(), gossip.GossipEnv)
