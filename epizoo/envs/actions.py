@@ -67,6 +67,8 @@ def _is_numeric(x: Any) -> bool:
 class PrimitiveController:
     """``Discrete(9)``: stay or full speed in one of 8 directions."""
 
+    paths = None  # follows no path, so it announces no plan
+
     def velocities(self, world: World, actions: list[int]) -> np.ndarray:
         return DIRECTIONS[np.asarray(actions)] * world.speed_limit()[:, None]
 

@@ -284,13 +284,12 @@ class GossipEnv(ParallelEnv, EzPickle):
 
     def _announce_plans(self) -> None:
         """A robot announces the path its controller follows whenever that path changes."""
-        ctrl = getattr(self._controller, "waypoint", self._controller)
-        paths = getattr(ctrl, "paths", None)
+        paths = self._controller.paths
         if paths is None or not self._epi.enabled:
             return  # primitive mode announces no plan
         for i, path in enumerate(paths):
             if id(path) != self._announced[i]:
-                self._epi.knowledge.announce(self.world, i, path)
+                self._epi.knowledge.announce(i, path)
                 self._announced[i] = id(path)
 
     def _validated(self, actions: dict[str, Any]) -> list[Any]:
@@ -303,7 +302,7 @@ class GossipEnv(ParallelEnv, EzPickle):
         if missing:
             raise ValueError(f"no action for active agent(s) {missing}")
         if self.action_mode == "macro":
-            mask = self._controller.masks(self.world, self._slots)
+            mask = self._mask  # the very mask the agents were shown
             names = macro_names(self.world.n_robots, self.spec.tasks.max_tasks)
             return [act.validate_macro(mask[i], names, a, actions[a])
                     for i, a in enumerate(self.possible_agents)]
@@ -313,6 +312,7 @@ class GossipEnv(ParallelEnv, EzPickle):
     def _observe_all(self) -> list[dict[str, np.ndarray]]:
         mask = (self._controller.masks(self.world, self._slots)
                 if self.action_mode == "macro" else None)
+        self._mask = mask
         return self._encoder.observe_all(self.world, self._slots, self._epi, mask)
 
     def _observations(self) -> dict[str, dict[str, np.ndarray]]:

@@ -56,6 +56,11 @@ class MacroController:
         H, W = world.occupancy.shape
         self.diag = float(np.hypot(H, W) * world.cell_size)
 
+    @property
+    def paths(self) -> list[np.ndarray | None]:
+        """The paths the robots follow (their announced plans)."""
+        return self.waypoint.paths
+
     # -- masks -------------------------------------------------------------------------
     def masks(self, world: World, slots: np.ndarray) -> np.ndarray:
         """(N, n_macros) int8 valid actions; never all zero."""

@@ -79,9 +79,11 @@ class ObservationEncoder:
         Row ``i`` of each block reads only robot ``i``'s own knowledge rows
         (except ``observation_level="oracle"``, an ablation).
         """
+        links = self._links(world)
         blocks = {
-            "self": self._self(world), "map": self._maps(world), "team": self._team(world),
-            "tasks": self._tasks(world, slots), "links": self._links(world),
+            "self": self._self(world), "map": self._maps(world),
+            "team": self._team(world, links), "tasks": self._tasks(world, slots),
+            "links": links,
         }
         if epi.enabled:
             told = told_bits(world, epi, slots, self.max_tasks)
@@ -112,11 +114,11 @@ class ObservationEncoder:
         return np.stack([padded[i, r:r + self.crop, c:c + self.crop]
                          for i, (r, c) in enumerate(cells)]).astype(np.float32)
 
-    def _team(self, world: World) -> np.ndarray:
+    def _team(self, world: World, links: np.ndarray) -> np.ndarray:
         rel = (world.kb_pos - world.positions[:, None, :]) / self.extent  # (N, N, 2)
         age = (world.time - world.kb_time) / self.max_time
         out = np.concatenate([rel, age[..., None], world.kb_factor[..., None],
-                              self._links(world)[..., None]], axis=-1)
+                              links[..., None]], axis=-1)
         return np.clip(out, -1.0, 1.0).astype(np.float32)
 
     def _tasks(self, world: World, slots: np.ndarray) -> np.ndarray:

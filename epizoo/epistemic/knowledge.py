@@ -67,7 +67,7 @@ class Knowledge:
         self._record_sync(world)
 
     # -- announcing -----------------------------------------------------------------
-    def announce(self, world: World, i: int, path: np.ndarray | None) -> None:
+    def announce(self, i: int, path: np.ndarray | None) -> None:
         """Robot ``i`` adopts ``path`` as its plan (None: no plan, it stays put)."""
         self.own_plan[i] = NO_PLAN if path is None else self.plans.add(path)
 
