@@ -52,6 +52,7 @@ class MacroController:
         self.started = np.zeros(n)
         self.deciding = np.ones(n, dtype=bool)
         self.waiting = np.zeros(n, dtype=bool)
+        self._frontiers: dict[tuple[int, int], np.ndarray] = {}
         self.epi = epi
         H, W = world.occupancy.shape
         self.diag = float(np.hypot(H, W) * world.cell_size)
@@ -80,9 +81,17 @@ class MacroController:
                     m[i, len(FIXED) + self.n + slots[i, k]] = 1
         return m
 
+    def _frontier(self, world: World, i: int) -> np.ndarray:
+        """(F, 2) frontier points of robot i's own map, computed at most once per step."""
+        key = (i, world.steps)
+        if key not in self._frontiers:
+            if self._frontiers and next(iter(self._frontiers))[1] != world.steps:
+                self._frontiers.clear()
+            self._frontiers[key] = planning.frontier_points(world.known[i], world.cell_size)
+        return self._frontiers[key]
+
     def _has_frontier(self, world: World, i: int) -> bool:
-        known = world.known[i]
-        return bool((known == -1).any() and (known == 0).any())
+        return len(self._frontier(world, i)) > 0
 
     # -- starting ------------------------------------------------------------------------
     def start(self, world: World, i: int, action: int, slots: np.ndarray) -> None:
@@ -106,7 +115,7 @@ class MacroController:
         return world.tasks.pos[k].copy()  # the robot knows it: it is in its own slot
 
     def _explore_goal(self, world: World, i: int) -> np.ndarray:
-        frontier = planning.frontier_points(world.known[i], world.cell_size)
+        frontier = self._frontier(world, i)
         if len(frontier) == 0:
             return world.positions[i].copy()
         owner = self.epi.common_belief(world, i).partition(frontier, world.time)

@@ -96,13 +96,28 @@ def test_scripted_explore_task_home_completes_a_mission_and_durations_add_up():
 def test_one_step_can_span_several_dt_until_someone_must_decide():
     env = macro_env(scenario="coverage", max_time=300.0)
     obs, _ = env.reset(seed=0)
-    acts = {a: HOME for a in env.agents}
-    _, _, _, _, infos = env.step({a: EXPLORE for a in env.agents})
+    obs, _, _, _, infos = env.step({a: EXPLORE for a in env.agents})
     durations = [infos["robot_0"]["duration"]]
     for _ in range(20):
         if not env.agents:
             break
-        acts = {a: (EXPLORE if infos[a]["decision"] else CONTINUE) for a in env.agents}
-        _, _, _, _, infos = env.step(acts)
+        acts = {a: CONTINUE if not infos[a]["decision"]
+                else EXPLORE if obs[a]["action_mask"][EXPLORE] else HOME for a in env.agents}
+        obs, _, _, _, infos = env.step(acts)
         durations.append(infos["robot_0"]["duration"])
     assert max(durations) > env.unwrapped.spec.world.dt
+
+
+def test_explore_is_offered_exactly_when_the_robot_sees_a_frontier():
+    from epizoo.core.planning import frontier_points
+
+    env = macro_env(scenario="coverage", max_time=200.0)
+    obs, infos = env.reset(seed=2)
+    rng = np.random.default_rng(2)
+    while env.agents:
+        for i, a in enumerate(env.agents):
+            if infos[a]["decision"]:
+                has = len(frontier_points(env.world.known[i], env.world.cell_size)) > 0
+                assert bool(obs[a]["action_mask"][EXPLORE]) == has
+        acts = {a: int(rng.choice(np.flatnonzero(obs[a]["action_mask"]))) for a in env.agents}
+        obs, _, _, _, infos = env.step(acts)
