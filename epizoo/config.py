@@ -385,10 +385,11 @@ _preset("explore", prior="unknown", n_robots=3, n_tasks=1, required_robots=(1, 1
         progress="proportional", work=1000 * 0.5, dt=0.5, ugv_speed=2.0,
         max_time=1500.0, hypotheses=(1.0,), fault_factors=(0.5,))
 # Ch. 3.8 (L837): 2 robots, 50x50 m, 5-15 unknown obstacles, <=7 tasks,
-# particles 2/1/0.5 m/s, r_c 10 m, lidar 5 m, 0/1/2 faults.
+# particles 2/1/0.5 m/s, r_c 10 m, lidar 5 m, 0/1/2 faults. Faults strike "at random
+# times" during the mission: early in max_time, since missions end well before it.
 _preset("coverage", n_robots=2, n_obstacles=(5, 15), n_tasks=7, max_tasks=7,
         required_robots=(1, 2), ugv_speed=2.0, hypotheses=(1.0, 0.5, 0.25),
-        fault_factors=(0.5, 0.25), max_time=900.0)
+        fault_factors=(0.5, 0.25), max_time=900.0, fault_window=(0.02, 0.15))
 # Ch. 4.6.1 (L1185): one task needing k robots, 10-20 obstacles, 3 m/s.
 _preset("single_task", n_robots=3, n_obstacles=(10, 20), n_tasks=1,
         required_robots=(2, 3), ugv_speed=3.0, hypotheses=(1.0, 0.5, 0.25),
@@ -397,10 +398,12 @@ _preset("single_task", n_robots=3, n_obstacles=(10, 20), n_tasks=1,
 _preset("multi_task", n_robots=5, n_obstacles=(10, 20), n_tasks=3,
         required_robots=(1, 2), total_required_max=5, ugv_speed=3.0,
         hypotheses=(1.0, 0.5, 0.25), max_time=600.0)
-# Ch. 4.6.3 (L1240): UAV 6 m/s + UGV 2 m/s, 3 particles (nominal, -40 %, -80 %).
+# Ch. 4.6.3 (L1240): UAV 6 m/s + UGV 2 m/s, 3 particles (nominal, -40 %, -80 %);
+# faults early enough (12-90 s) to strike during a mission.
 _preset("hetero", n_robots=4, kinds=("uav", "ugv"), uav_speed=6.0, ugv_speed=2.0,
         n_obstacles=(5, 15), n_tasks=3, required_robots=(1, 2), total_required_max=4,
-        hypotheses=(1.0, 0.6, 0.2), fault_factors=(0.6, 0.2), max_time=600.0)
+        hypotheses=(1.0, 0.6, 0.2), fault_factors=(0.6, 0.2), max_time=600.0,
+        fault_window=(0.02, 0.15))
 # Ch. 5.4 (L1508): tasks known a priori, visiting completes them, 5 m/s,
 # particles 80/60 %, r_c 5 m, faults include stopping; 30x30 m with 10 tasks.
 _preset("mtsp", n_robots=3, width=30.0, height=30.0, n_obstacles=(0, 0), n_tasks=10,

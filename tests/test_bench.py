@@ -45,3 +45,17 @@ def test_throughput_quick_prints_tables():
 
     assert re.search(r"^- N=8: belief_order=1 env-steps/s >= 0\.5 x belief_order=0: "
                      rf"(PASS|FAIL) \(ratio {NUM}", out, flags=re.MULTILINE), out
+
+
+def test_planners_quick_prints_latency_table():
+    proc = subprocess.run([sys.executable, str(ROOT / "bench" / "planners.py"), "--quick"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    out = proc.stdout
+    for preset, n in (("multi_task", 2), ("multi_task", 5), ("hetero", 4)):
+        row = re.search(rf"^\| {preset} \| {n} \| ([0-9]+) \| ({NUM}) \| ({NUM}) \|", out,
+                        flags=re.MULTILINE)
+        assert row is not None, (preset, n, out)
+        assert int(row.group(1)) > 0 and float(row.group(3)) >= float(row.group(2)) > 0
+    assert re.search(r"^GA per allocation \(hetero N=4\): [0-9]+ calls", out, flags=re.MULTILINE)
+    assert re.search(r"^- N=5: p95 decision latency .* (PASS|FAIL)", out, flags=re.MULTILINE)

@@ -1,0 +1,232 @@
+"""``del``: the DEL epistemic planner with gossip of Ch. 3–4, in ``macro`` mode.
+
+Macro mode keeps it simplest: the env's macros already are the robot
+statuses of the seed (exploring, gossiping, completing a goal, going home,
+L915), each driven from the robot's own knowledge. The planner decides which
+one to run whenever the robot's macro ends (a goal reached, or an event: new
+task, new contact, own fault, refuted belief).
+
+At each decision robot i, from its own ``view`` only:
+
+1. **Tasks.** Known unfinished tasks, in a team-wide order (by position, so
+   robots that share knowledge number them alike). A task inside the
+   common-belief Voronoi cell (4.2) of a disconnected, unrefuted teammate j
+   is assumed taken by j, who should have found it first (L983); contact
+   verifies it, since the shared knowledge then shows it still open.
+2. **Allocation.** Robots whose every belief is refuted are excluded (L981).
+   Positions are the shared knowledge base for my component and my most
+   likely live belief particle for the others (bids on their behalf, (4.15)).
+   Within a component the knowledge base is merged, so these bids on behalf
+   of others come from the best-informed member's data. A disconnected robot
+   keeps the bundle decided the last time I was linked with it (what it was
+   told): SSI appends to it and Alg. 2 leaves its order alone. A homogeneous
+   team bundles with SSI (Alg. 1) and reorders by makespan (Alg. 2); a
+   heterogeneous one runs the GA of (4.17)–(4.19) warm-started
+   from that solution and by Alg. 4. The gossip auction (Alg. 3) assigns who
+   tells each assigned robot that does not know its task yet (my component
+   knows; a disconnected robot knows what I believe it was told), with the
+   cascade; the time until a robot is told delays its start.
+3. **My sequence** is my gossip bundle, then my task bundle: the first valid
+   ``GOSSIP(j)`` / ``TASK(k)`` of it is my action.
+4. **Otherwise:** ``EXPLORE`` while my own Voronoi cell of the common belief
+   has frontier (Voronoi coverage on the common belief, (4.2)–(4.5)); when it
+   has none, go to the common meeting place (4.16) (``MEET``) and wait for
+   the others; after ``patience`` seconds there with frontier still left,
+   help explore anywhere (a teammate may be slowed by a fault). When my map
+   has no frontier: a task I know of that still looks unfinished is visited
+   (it may be done, or waiting for one more robot); else ``HOME``.
+
+Every choice is a deterministic function of my knowledge and of what I
+decided while linked with others (the GA is seeded from shared data), so
+robots that are connected and decide together compute the same allocation.
+The robot follows its own macro's path, which it announces; that path is
+what its empathy particle follows in the others' beliefs, so tracking the
+empathy particle and following the announced plan are the same thing here.
+``ideal`` is this planner with ``comm_radius = inf``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from epizoo.config import KINDS
+from epizoo.envs.macros import CONTINUE, EXPLORE, FIXED, HOME, MEET
+from epizoo.policies import allocation as alloc
+from epizoo.policies.base import Policy, register
+
+
+@register
+class DELPlanner(Policy):
+    """The Ch. 3–4 DEL planner with gossip (see the module docstring)."""
+
+    name = "del"
+    action_mode = "macro"
+
+    @classmethod
+    def parameters(cls) -> dict[str, Any]:
+        return {"patience": 60.0, "ga_population": 16, "ga_generations": 12}
+
+    def __init__(self, agent: str, spec: Any, **params: Any) -> None:
+        super().__init__(agent, spec, **params)
+        patience, pop, gens = (self.params[k] for k in ("patience", "ga_population",
+                                                         "ga_generations"))
+        if not patience >= 0:
+            raise ValueError(f"patience={patience!r}; allowed: seconds >= 0")
+        if pop < 2 or gens < 0:
+            raise ValueError(f"ga_population={pop!r}, ga_generations={gens!r}; "
+                             "allowed: population >= 2, generations >= 0")
+        self.patience = float(patience)
+        self.ga = (int(pop), int(gens))
+        r = spec.robots
+        self.n = r.n_robots
+        self.kinds = np.array([KINDS.index(k) for k in spec.robot_kinds()])
+        self.nominal = np.where(self.kinds == KINDS.index("uav"), r.uav_speed, r.ugv_speed)
+        self.hetero = len(set(self.kinds.tolist())) > 1
+        self.hyp = np.asarray(spec.faults.hypotheses, dtype=float)
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        self.idle_since: float | None = None  # when my Voronoi cell ran out of frontier
+        self.last_sequence: list[int] = []
+        # Bundles (task positions, in order) decided while I was linked with each robot:
+        # what a now-disconnected robot was told, whose order Alg. 2 must keep.
+        self.committed: dict[int, list[tuple[float, float]]] = {}
+
+    # -- acting ------------------------------------------------------------------------
+    def act(self, obs: dict[str, np.ndarray], view: Any) -> int:
+        mask = obs["action_mask"]
+        if mask.sum() == 1 and mask[CONTINUE]:
+            return CONTINUE  # mid-macro: nothing to decide
+        if view is None:
+            raise ValueError("the del planner needs the robot's AgentView to decide")
+        sequence = self.sequence(view)
+        self.last_sequence = sequence
+        for a in sequence:
+            if mask[a]:
+                return a
+        return self._default(view, mask)
+
+    def _default(self, view: Any, mask: np.ndarray) -> int:
+        frontier = view.frontier()
+        mine = len(frontier) and bool((view.partition(frontier) == self.index).any())
+        if mine and mask[EXPLORE]:
+            self.idle_since = None
+            return EXPLORE
+        if len(frontier) and mask[EXPLORE]:
+            if self.idle_since is None:
+                self.idle_since = view.time
+            everyone = bool(view.linked.sum() == self.n - 1)
+            if everyone or view.time - self.idle_since >= self.patience:
+                return EXPLORE  # the rest is someone else's cell: help once it lingers
+            return MEET
+        # Covered, yet a task I know of looks unfinished and no plan gives it to me: go and
+        # see (it may be done, or its robots may be waiting for one more).
+        tasks = [t for t in view.tasks if t.progress < 1.0 and mask[self._task_macro(t)]]
+        if tasks:
+            near = min(tasks, key=lambda t: (float(np.hypot(*(t.pos - view.position))), t.slot))
+            return self._task_macro(near)
+        return HOME
+
+    def _task_macro(self, task: Any) -> int:
+        return len(FIXED) + self.n + task.slot
+
+    # -- planning ------------------------------------------------------------------------
+    def sequence(self, view: Any) -> list[int]:
+        """My macro sequence: gossip bundle, then task bundle (empty when no task is mine)."""
+        tasks = self._open_tasks(view)
+        if not tasks:
+            return []
+        me, n = self.index, self.n
+        alive = view.alive.any(axis=1)
+        alive[me] = True
+        linked = view.linked.copy()
+        linked[me] = True
+        pos = np.array([view.kb_pos[j] if linked[j] else view.believed_position(j)
+                        for j in range(n)])
+        speed = self.nominal * np.array([view.kb_factor[j] if linked[j] else
+                                         self._believed_factor(view, j) for j in range(n)])
+        speed = np.maximum(speed, 1e-3)
+        task_pos = np.array([t.pos for t in tasks])
+        knows = np.array([[linked[j] or bool(t.believed_known_by[j]) for t in tasks]
+                          for j in range(n)])  # (N, T)
+        informed = np.flatnonzero(linked)
+        # Estimated wait until someone in my component could tell robot j (Alg. 3 cost).
+        reach = np.hypot(*(pos[None, :, :] - pos[informed][:, None, :]).transpose(2, 0, 1))
+        tell = (reach / speed[informed][:, None]).min(axis=0)
+        ready = np.where(knows.all(axis=1), 0.0, tell)
+        problem = alloc.Problem.euclidean(
+            pos, task_pos, speed, self.kinds, np.array([t.requirement for t in tasks]),
+            work=np.full(len(tasks), self._work()), ready=ready)
+        keys = [_key(t) for t in tasks]
+        told = {j: [keys.index(k) for k in self.committed.get(j, []) if k in keys]
+                for j in range(n) if not linked[j] and alive[j]}
+        told = {j: b for j, b in told.items() if b}
+        bundles = self._allocate(problem, alive, view, told)
+        for j in np.flatnonzero(linked):
+            self.committed[int(j)] = [keys[t] for t in bundles[j]]
+        required = [j for j in range(n) if bundles[j] and not knows[j, bundles[j]].all()]
+        gossip = alloc.gossip_auction(informed.tolist(), required, pos, speed) if required else {}
+        out = [len(FIXED) + g for g in gossip.get(me, [])]
+        out += [self._task_macro(tasks[t]) for t in bundles[me]]
+        return out
+
+    def _allocate(self, problem: Any, alive: np.ndarray, view: Any,
+                  told: dict[int, list[int]]) -> list[list[int]]:
+        """SSI + makespan (+ GA for mixed teams); ``told`` bundles are kept as they are."""
+        start = [list(told.get(j, [])) for j in range(self.n)]
+        bundles, _ = alloc.ssi_bundle(problem, eligible=alive, bundles=start)
+        bundles = alloc.minimize_makespan(problem, bundles, frozen=told)
+        if not self.hetero:
+            return bundles
+        # Seeded from shared knowledge so robots deciding together agree.
+        step = int(round(view.time / self.spec.world.dt))
+        rng = np.random.default_rng([step, problem.n_tasks, 0x0E1])
+        pop, gens = self.ga
+        res = alloc.ga_allocate(problem, rng, population=pop, generations=gens,
+                                warm_start=bundles)
+        out = [list(b) for b in res.bundles]
+        # The GA may not hand work to refuted robots nor rewrite what was already told.
+        kept = all(out[j][:len(b)] == b for j, b in told.items())
+        clean = all(alive[j] or not out[j] for j in range(self.n))
+        return out if kept and clean else bundles
+
+    def _open_tasks(self, view: Any) -> list[Any]:
+        tasks = [t for t in view.tasks if t.progress < 1.0]
+        tasks.sort(key=_key)
+        if not tasks:
+            return []
+        owner = view.partition(np.array([t.pos for t in tasks]))
+        free = view.alive.any(axis=1)
+        near = 2.0 * self.spec.robots.sensing_radius
+        keep = []
+        for t, j in zip(tasks, owner, strict=True):
+            # j "found it first": its cell, and my belief puts j where it would have seen it.
+            taken = (j != self.index and not view.linked[j] and free[j]
+                     and np.hypot(*(view.believed_position(j) - t.pos)) <= near)
+            if not taken:
+                keep.append(t)
+        return keep
+
+    def _believed_factor(self, view: Any, j: int) -> float:
+        live = np.flatnonzero(view.alive[j])
+        return float(self.hyp[live[0]]) if len(live) else float(self.hyp[0])
+
+    def _work(self) -> float:
+        t = self.spec.tasks
+        return t.work if t.progress == "simultaneous" else t.work / 2
+
+
+def _key(task: Any) -> tuple[float, float]:
+    """A task's team-wide identity: its position (slots are per-robot discovery order)."""
+    return float(task.pos[0]), float(task.pos[1])
+
+
+@register
+class IdealPlanner(DELPlanner):
+    """``ideal``: the same planner in a world with unlimited communication (r_c = inf)."""
+
+    name = "ideal"
+    scenario_overrides = {"comm_radius": math.inf}

@@ -1,0 +1,220 @@
+"""The pure decision rules of the Ch. 2 heuristic planner (L501-596), no env.
+
+Everything here is a deterministic function of its arguments, so robots that
+share a map and knowledge base and call it with the same inputs agree:
+
+* :func:`frontier_cost` — the frontier cost (2.6) whose argmin is (2.7);
+* :func:`moore_validate` / :func:`rendezvous_point` — the cluster-size-weighted
+  meeting point (2.8), validated on the known map by Moore-neighbourhood rings;
+* :func:`route_choice` — the risk-aware route R_phi (2.9): the shortest path
+  through unknown cells ``p_m`` (plus ``gamma`` per unknown cell) against the
+  shortest path through known-free cells ``p_k``;
+* :func:`stay_at_task` — the stay/rendezvous decision R_psi (2.10);
+* :func:`known_prefix` — how a route through unknown space is fed to a
+  waypoint controller that only plans through known-free cells.
+
+The centroid auction and the explorer/task split (2.12) are
+:func:`epizoo.policies.allocation.auction` and ``split_robots``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+from scipy.spatial.distance import cdist
+
+from epizoo.core import planning
+
+UNKNOWN, FREE, OCCUPIED = planning.UNKNOWN, planning.FREE, planning.OCCUPIED
+
+
+def frontier_cost(points: np.ndarray, travel: np.ndarray, centroids: np.ndarray | None,
+                  mine: int, delta: float) -> np.ndarray:
+    """(2.6): ``F_p = travel_p + delta ||f_p - c_k||`` if ``f_p`` is outside my cluster.
+
+    ``points`` (F, 2) frontier points (metres), ``travel`` (F,) my travel
+    distance to each (the ``||f_p - x_k||`` term; the planner passes the
+    known-free path length), ``centroids`` (K, 2) the partition's centroids
+    and ``mine`` the index of my own ``c_k``. Frontier points are known-free
+    cells, never themselves in the unknown cluster ``zeta_k``, so
+    ``f_p in zeta_k`` is read as "``c_k`` is ``f_p``'s nearest centroid" (the
+    k-means labelling extended to the whole plane). Without a partition
+    (``centroids`` None or ``mine < 0``) the cost is the travel alone.
+    """
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    cost = np.asarray(travel, dtype=float).reshape(-1).copy()
+    if centroids is None or mine < 0 or len(pts) == 0:
+        return cost
+    cents = np.asarray(centroids, dtype=float).reshape(-1, 2)
+    d = cdist(pts, cents)
+    outside = np.argmin(d, axis=1) != mine
+    cost[outside] += delta * d[outside, mine]
+    return cost
+
+
+def reachable_mask(known: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """Known-free cells 4-connected to any of ``cells`` ((M, 2) row, col; forced free).
+
+    With the no-corner-cutting rule of :mod:`epizoo.core.planning`, 8-connected
+    grid paths exist exactly between 4-connected cells, so this is where the
+    team can plan to through known-free space.
+    """
+    free = np.asarray(known) == FREE
+    cells = np.asarray(cells, dtype=np.intp).reshape(-1, 2)
+    free[cells[:, 0], cells[:, 1]] = True
+    lab, _ = ndimage.label(free)
+    ids = np.unique(lab[cells[:, 0], cells[:, 1]])
+    return np.isin(lab, ids[ids > 0])
+
+
+def moore_validate(valid: np.ndarray, cell: tuple[int, int],
+                   score: np.ndarray | None = None) -> tuple[int, int] | None:
+    """The rendezvous validation of Sec. 2.4.2: ``cell`` if valid, else Moore rings outward.
+
+    Ring ``r`` is the cells at Chebyshev distance ``r`` from ``cell`` (its
+    Moore neighbourhood of range r minus range r - 1). The first ring holding
+    a valid cell wins; inside it the lowest ``score`` (default: row-major
+    order) wins, ties row-major. Returns ``(row, col)`` or None if no cell of
+    ``valid`` ((H, W) bool) is valid.
+    """
+    valid = np.asarray(valid, dtype=bool)
+    H, W = valid.shape
+    r0, c0 = (int(v) for v in cell)
+    if not valid.any():
+        return None
+    if 0 <= r0 < H and 0 <= c0 < W and valid[r0, c0]:
+        return r0, c0
+    rows, cols = np.indices(valid.shape)
+    ring = np.maximum(np.abs(rows - r0), np.abs(cols - c0))
+    r = int(ring[valid].min())
+    cand = np.argwhere(valid & (ring == r))  # row-major
+    if score is not None:
+        s = np.asarray(score, dtype=float)[cand[:, 0], cand[:, 1]]
+        cand = cand[np.argsort(s, kind="stable")]
+    return int(cand[0, 0]), int(cand[0, 1])
+
+
+def rendezvous_point(centroids: np.ndarray, sizes: np.ndarray, valid: np.ndarray,
+                     cell_size: float) -> np.ndarray | None:
+    """(2.8): the cell minimising the |zeta_j|-weighted mean distance to the centroids.
+
+    The objective is evaluated at every cell centre of the grid (a weighted
+    geometric median on the grid; first minimum in row-major order), then
+    validated with :func:`moore_validate` on ``valid`` (known-free cells the
+    team can reach), scoring candidates by the same objective. Zero total
+    weight falls back to equal weights. Returns the cell centre (2,) metres or
+    None when nothing is valid.
+    """
+    cents = np.asarray(centroids, dtype=float).reshape(-1, 2)
+    if len(cents) == 0:
+        return None
+    w = np.asarray(sizes, dtype=float).reshape(-1)
+    if w.sum() <= 0:
+        w = np.ones(len(cents))
+    shape = np.asarray(valid).shape
+    cells = np.indices(shape).reshape(2, -1).T
+    obj = (cdist(planning.center_of(cells, cell_size), cents) @ w) / w.sum()
+    best = np.unravel_index(int(np.argmin(obj)), shape)
+    cell = moore_validate(valid, best, obj.reshape(shape))
+    return None if cell is None else planning.center_of(np.asarray(cell), cell_size)
+
+
+def _length(path: np.ndarray | None) -> float:
+    if path is None:
+        return float("inf")
+    return float(np.hypot(*np.diff(path, axis=0).T).sum())
+
+
+def path_samples(path: np.ndarray, cell_size: float) -> np.ndarray:
+    """(S, 2) points along a polyline every quarter cell, in order, ends included."""
+    pts = [path[:1]]
+    for a, b in zip(path[:-1], path[1:], strict=False):
+        n = max(1, int(np.ceil(np.hypot(*(b - a)) / (0.25 * cell_size))))
+        pts.append(a + (b - a) * np.linspace(0, 1, n + 1)[1:, None])
+    return np.vstack(pts)
+
+
+@dataclass(frozen=True)
+class Route:
+    """One (2.9) decision: ``risky`` is phi (True: p_m through unknown cells)."""
+
+    risky: bool
+    path: np.ndarray | None  # the chosen polyline (metres), None if the goal is unreachable
+    p_m: float  # length of the shortest path when unknown cells are allowed (m)
+    n_unk: int  # unknown cells that path crosses
+    p_k: float  # length of the shortest path through known-free cells (m)
+    cost: float  # R_phi (m), inf if unreachable
+
+    @property
+    def length(self) -> float:
+        return self.p_m if self.risky else self.p_k
+
+
+def route_choice(known: np.ndarray, start: np.ndarray, goal: np.ndarray, cell_size: float,
+                 gamma: float) -> Route:
+    """(2.9): ``R_phi = min_phi phi (p_m + gamma n_unk) + (1 - phi) p_k``.
+
+    ``p_m`` is planned on cells not known to be occupied, ``p_k`` on known-free
+    cells only (the start cell counts as traversable: the robot stands on
+    it). ``gamma n_unk`` is charged in metres (``gamma * n_unk * cell_size``)
+    so both sides are lengths. Ties choose the known route. A goal on a cell
+    that is not traversable moves to the nearest traversable one first.
+    """
+    known = np.asarray(known)
+    shape = known.shape
+    start = np.asarray(start, dtype=float).reshape(2)
+    goal = np.asarray(goal, dtype=float).reshape(2)
+    sc = tuple(planning.cell_of(start, cell_size, shape))
+    paths = []
+    for trav in (known != OCCUPIED, known == FREE):
+        trav = trav.copy()
+        trav[sc] = True
+        g = goal
+        gc = tuple(planning.cell_of(goal, cell_size, shape))
+        if not trav[gc]:
+            g = planning.center_of(np.asarray(planning.nearest_traversable_cell(trav, gc)),
+                                   cell_size)
+        paths.append(planning.shortest_path(trav, start, g, cell_size))
+    pm_path, pk_path = paths
+    p_m, p_k = _length(pm_path), _length(pk_path)
+    n_unk = 0
+    if pm_path is not None:
+        cells = np.unique(planning.cell_of(path_samples(pm_path, cell_size), cell_size, shape),
+                          axis=0)
+        n_unk = int((known[cells[:, 0], cells[:, 1]] == UNKNOWN).sum())
+    cost_m = p_m + gamma * n_unk * cell_size
+    risky = bool(cost_m < p_k)
+    return Route(risky, pm_path if risky else pk_path, p_m, n_unk, p_k,
+                 float(min(cost_m, p_k)))
+
+
+def known_prefix(path: np.ndarray, reachable: np.ndarray, cell_size: float) -> np.ndarray:
+    """The farthest point of ``path`` before it first leaves ``reachable`` cells.
+
+    The env's waypoint controller (prior ``"unknown"``) plans only through
+    known-free cells, so a risky route is followed by feeding this point: it
+    lies on the route, ahead of the robot, inside what the robot can already
+    plan to; as the robot advances its lidar uncovers the next stretch.
+    """
+    pts = path_samples(np.asarray(path, dtype=float), cell_size)
+    cells = planning.cell_of(pts, cell_size, reachable.shape)
+    ok = np.asarray(reachable)[cells[:, 0], cells[:, 1]]
+    bad = np.flatnonzero(~ok)
+    if len(bad) == 0:
+        return pts[-1]
+    return pts[max(int(bad[0]) - 1, 0)]
+
+
+def stay_at_task(go_cost: float, p_e: float, mu_nu: float, mu_L: float) -> bool:
+    """(2.10): ``R_psi = min_psi psi (p_m + gamma n_unk) + (1 - psi)(p_e + mu_nu - mu_L)``.
+
+    ``go_cost`` is the (2.9) cost of the route to the rendezvous point and
+    ``p_e`` the path already travelled exploring since the last rendezvous,
+    both as travel *times* (s) so they add to the task lengths ``mu_nu`` (the
+    robot's estimate of the actual task length) and ``mu_L`` (the expected
+    one), robot-seconds. Returns True for psi = 0 (stay and finish the task),
+    False for psi = 1 (rendezvous); ties rendezvous.
+    """
+    return bool(p_e + mu_nu - mu_L < go_cost)

@@ -1,0 +1,71 @@
+"""Honesty: a policy's actions are a function of its own ``(obs, view)`` stream only.
+
+For every registered policy, record each robot's ``(obs, view, action)``
+during a real episode, delete the env, then feed the streams into fresh
+policy objects built from the spec alone: the actions must be identical. The
+streams are replayed robot after robot (not interleaved as in the episode),
+so a policy that peeked at a teammate's object or any shared state would
+diverge.
+"""
+
+from __future__ import annotations
+
+import copy
+import gc
+
+import numpy as np
+import pytest
+
+from epizoo import policies
+from epizoo.policies.base import episode_seeds
+
+SCENARIO = {"single_task": dict(n_robots=3, max_time=120.0)}
+
+
+def _same(a, b) -> bool:
+    return bool(np.array_equal(np.asarray(a), np.asarray(b)))
+
+
+@pytest.mark.parametrize("name", policies.names())
+def test_replayed_streams_give_the_recorded_actions(name):
+    preset = "explore" if name in ("heuristic", "rendezvous") else "single_task"
+    env = policies.make_env(name, preset, n_robots=3, max_time=120.0)
+    spec = env.spec
+    streams: dict[str, list] = {a: [] for a in env.possible_agents}
+
+    def record(agent, obs, view, action):
+        streams[agent].append((copy.deepcopy(obs), view, copy.deepcopy(action)))
+
+    team = policies.make_team(name, env)
+    metrics = policies.run_episode(env, team, seed=3, recorder=record)
+    assert metrics["decisions"] >= 3  # the streams hold real choices
+    agents = list(env.possible_agents)
+    del env, team
+    gc.collect()
+
+    seeds = episode_seeds(3, len(agents))
+    for agent, seed in zip(reversed(agents), reversed(seeds), strict=True):
+        fresh = policies.make(name, agent, spec)
+        fresh.reset(seed)
+        for step, (obs, view, action) in enumerate(streams[agent]):
+            again = fresh.act(obs, view)
+            assert _same(again, action), (name, agent, step, again, action)
+
+
+def test_run_episode_rejects_a_team_for_another_action_mode():
+    env = policies.make_env("del", "multi_task", n_robots=2)
+    team = {a: policies.make("greedy_frontier", a, env.spec) for a in env.possible_agents}
+    with pytest.raises(ValueError, match="action_mode"):
+        policies.run_episode(env, team, seed=0)
+    with pytest.raises(ValueError, match="no policy"):
+        policies.run_episode(env, {}, seed=0)
+
+
+def test_unknown_policy_and_parameter_are_named():
+    spec = policies.make_env("del", "single_task").spec
+    with pytest.raises(ValueError, match="unknown policy 'nope'.*allowed"):
+        policies.make("nope", "robot_0", spec)
+    with pytest.raises(TypeError, match="unknown parameter.*allowed"):
+        policies.make("del", "robot_0", spec, not_a_parameter=1)
+    with pytest.raises(ValueError, match="robot_9"):
+        policies.make("del", "robot_9", spec)
