@@ -412,6 +412,11 @@ _preset("mtsp", n_robots=3, width=30.0, height=30.0, n_obstacles=(0, 0), n_tasks
         hypotheses=(1.0, 0.8, 0.6, 0.0), fault_factors=(0.8, 0.6, 0.0), n_faults=1,
         max_time=600.0)
 
+# A training recipe that learns on a laptop (issue 6): multi_task shrunk to 3 robots on 20x20 m.
+_preset("laptop", n_robots=3, width=20.0, height=20.0, n_obstacles=(2, 5),
+        obstacle_size=(2.0, 5.0), n_tasks=2, max_tasks=2, required_robots=(1, 2),
+        total_required_max=3, ugv_speed=3.0, hypotheses=(1.0, 0.5, 0.25), max_time=200.0)
+
 DEFAULT_PRESET = "multi_task"
 
 
