@@ -18,7 +18,7 @@ $(STAMP): pyproject.toml
 	# torch first and pinned: an unpinned torch would pull a multi-GB CUDA build.
 	$(PY) -m pip install -q "torch==$(TORCH)"
 	$(PY) -m pip install -q "torch==$(TORCH)" "torchrl==$(TORCHRL)" "tensordict==$(TENSORDICT)"
-	$(PY) -m pip install -q -e ".[dev,render,bench,dist]"
+	$(PY) -m pip install -q -e ".[dev,render,bench,dist,train]"
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -27,11 +27,11 @@ demo: $(STAMP)
 	$(PY) -m epizoo.demo --out demo.gif
 
 test: $(STAMP)
-	$(PY) -m ruff check epizoo eval tests bench
+	$(PY) -m ruff check epizoo eval train tests bench
 	$(PY) -m pytest -n 2 -p no:cacheprovider
 
 lint: $(STAMP)
-	$(PY) -m ruff check --fix epizoo eval tests bench
+	$(PY) -m ruff check --fix epizoo eval train tests bench
 
 bench: $(STAMP)
 	$(PY) bench/throughput.py

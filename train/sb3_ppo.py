@@ -1,0 +1,284 @@
+"""SB3 PPO with parameter sharing on ``epizoo/gossip-v0`` (macro mode), for comparison with torchrl.
+
+    OMP_NUM_THREADS=1 python train/sb3_ppo.py --preset laptop --total-timesteps 200000 \\
+        --out runs/sb3_ppo
+
+Pipeline: ``GossipEnv(preset, action_mode="macro")`` -> ``FlattenObservation``
+(one float32 vector, ``action_mask`` last) -> ``MaskFallback`` -> ``EpisodeStatistics``
+-> SuperSuit ``pettingzoo_env_to_vec_env_v1`` (every robot is one vector
+slot, so one ``MlpPolicy`` is shared by all robots) -> ``concat_vec_envs_v1(...,
+base_class="stable_baselines3")`` (``--n-envs`` copies of the team) -> ``PPO("MlpPolicy")``.
+
+Invalid macros: SB3's ``PPO`` samples from all ``n_macros`` logits and does not
+enforce masks (``sb3-contrib``'s ``MaskablePPO`` is not a dependency). A
+sampled action the mask forbids is replaced by ``epizoo.wrappers.fallback_action``
+(``CONTINUE`` mid-macro, else ``EXPLORE`` if valid, else ``HOME``), counted in
+``infos["invalid_actions"]`` and the CSV, and not penalized. PPO's loss still
+uses the log-probability of the *sampled* action; mid-macro steps (only
+``CONTINUE`` valid) therefore add zero-mean noise to the policy gradient,
+unlike ``train/mappo.py``, which drops them from the loss. Discounting is per
+env step (one decision epoch of variable duration), not per simulated second.
+
+Outputs in ``--out``: ``model.zip`` (SB3), ``episodes.csv`` (one row per team
+episode: ``timesteps, episode, return, length, mission_time, success,
+coverage, tasks_done, invalid_actions``), ``eval.csv`` (held-out seeds).
+At the end the policy plays ``--eval-seeds`` held-out map seeds (from
+``--eval-seed-start``, default 10000; training maps come from seeds
+``seed + i`` and the envs' own streams) through ``epizoo.policies.run_episode``
+with :class:`SB3Policy`, printing success rate and median mission time.
+
+``SB3Policy`` follows ``epizoo.policies.base.Policy`` but is *not* in the
+registry (SB3 must not be imported by ``import epizoo``); build a team with
+``load_sb3_team(path, env)`` or one robot's policy with ``load_sb3_policy(path)``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import statistics
+import time
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+from epizoo.envs.gossip import GossipEnv  # noqa: E402
+from epizoo.envs.macros import CONTINUE  # noqa: E402
+from epizoo.policies.base import Policy, run_episode  # noqa: E402
+from epizoo.wrappers import (  # noqa: E402
+    EpisodeStatistics,
+    FlattenObservation,
+    MaskFallback,
+    fallback_action,
+    flatten_observation,
+)
+
+CSV_FIELDS = ("timesteps", "episode", "return", "length", "mission_time", "success",
+              "coverage", "tasks_done", "invalid_actions")
+
+
+# -- env ----------------------------------------------------------------------------------
+def make_env(preset: str, **env_kwargs: Any):
+    """The wrapped ParallelEnv SB3 trains on (flat obs, mask fallback, episode stats)."""
+    return EpisodeStatistics(MaskFallback(FlattenObservation(
+        GossipEnv(preset, action_mode="macro", **env_kwargs))))
+
+
+def make_vec_env(preset: str, n_envs: int, seed: int):
+    """``n_envs`` team copies as one SB3 VecEnv of ``n_envs * n_robots`` slots (shared policy)."""
+    import supersuit as ss
+
+    env = make_env(preset)
+    venv = ss.pettingzoo_env_to_vec_env_v1(env)
+    venv = ss.concat_vec_envs_v1(venv, n_envs, num_cpus=0, base_class="stable_baselines3")
+    # SuperSuit's VecEnv has no seed() (so PPO gets no seed=; main() seeds torch itself):
+    # seed each copy here (copy i maps from seed + i); PPO.learn's reset() continues the streams.
+    venv.venv.reset(seed=seed)
+    return venv, len(env.possible_agents)
+
+
+# -- the policy adapter ------------------------------------------------------------------------
+_MODELS: dict[str, Any] = {}
+
+
+def _load_model(path: str | os.PathLike):
+    from stable_baselines3 import PPO
+
+    key = str(Path(path).resolve())
+    if key not in _MODELS:
+        _MODELS[key] = PPO.load(key, device="cpu")
+    return _MODELS[key]
+
+
+class SB3Policy(Policy):
+    """One robot acting with a trained SB3 model (shared by the team; deterministic).
+
+    ``act`` flattens the ``Dict`` observation exactly as ``FlattenObservation``,
+    calls ``model.predict(deterministic=True)`` and applies the same
+    ``fallback_action`` as ``MaskFallback`` (``invalid_actions`` counts the
+    replacements since ``reset``). Mid-macro (only ``CONTINUE`` valid) it returns
+    ``CONTINUE`` without running the network, which is what the fallback would give.
+    """
+
+    name = "sb3"
+    action_mode = "macro"
+    needs_view = False
+
+    @classmethod
+    def parameters(cls) -> dict[str, Any]:
+        """``path``: the saved ``model.zip``; ``model``: an already loaded SB3 model."""
+        return {"path": None, "model": None}
+
+    def __init__(self, agent: str, spec, **params: Any) -> None:
+        super().__init__(agent, spec, **params)
+        model = self.params["model"]
+        if model is None:
+            if self.params["path"] is None:
+                raise ValueError("SB3Policy needs path= (a saved model.zip) or model=")
+            model = _load_model(self.params["path"])
+        self.model = model
+        self.invalid_actions = 0
+
+    def reset(self, seed: int | None = None) -> None:
+        """Forget the last episode (the policy itself is deterministic)."""
+        super().reset(seed)
+        self.invalid_actions = 0
+
+    def act(self, obs: dict[str, np.ndarray], view: Any) -> int:
+        """The macro id for this robot's observation (``view`` is ignored)."""
+        mask = np.asarray(obs["action_mask"])
+        if mask[CONTINUE] and mask.sum() == 1:
+            return CONTINUE
+        flat = flatten_observation(obs)
+        action, _ = self.model.predict(flat, deterministic=True)
+        action, replaced = fallback_action(mask, action)
+        self.invalid_actions += int(replaced)
+        return action
+
+
+def load_sb3_policy(path: str | os.PathLike, agent: str = "robot_0", spec=None,
+                    preset: str = "laptop") -> SB3Policy:
+    """One robot's :class:`SB3Policy` from a saved model (``spec`` defaults to ``preset``'s)."""
+    from epizoo.config import make_scenario
+
+    return SB3Policy(agent, make_scenario(preset) if spec is None else spec, path=str(path))
+
+
+def load_sb3_team(path: str | os.PathLike, env) -> dict[str, SB3Policy]:
+    """An :class:`SB3Policy` per robot of ``env``, all sharing one loaded model."""
+    model = _load_model(path)
+    return {a: SB3Policy(a, env.spec, model=model) for a in env.possible_agents}
+
+
+# -- logging -------------------------------------------------------------------------------------
+def episode_logger(path: Path, n_agents: int):
+    """An SB3 callback writing one CSV row per finished team episode (from ``infos["episode"]``)."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class EpisodeCSV(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.file = open(path, "w", newline="")  # closed in _on_training_end
+            self.writer = csv.writer(self.file)
+            self.writer.writerow(CSV_FIELDS)
+            self.episodes = 0
+
+        def _on_step(self) -> bool:
+            infos = self.locals["infos"]
+            for slot in range(0, len(infos), n_agents):  # the team's first robot only
+                ep = infos[slot].get("episode")
+                if ep is None:
+                    continue
+                team = infos[slot:slot + n_agents]
+                invalid = sum(i["episode"].get("invalid_actions", 0.0) for i in team
+                              if "episode" in i)
+                self.episodes += 1
+                self.writer.writerow([self.num_timesteps, self.episodes, f"{ep['r']:.6g}",
+                                      ep["l"], ep.get("mission_time", float("nan")),
+                                      int(ep.get("success", 0.0)), f"{ep.get('coverage', 0):.4f}",
+                                      int(ep.get("tasks_done", 0)), int(invalid)])
+            return True
+
+        def _on_rollout_end(self) -> None:
+            self.file.flush()
+
+        def _on_training_end(self) -> None:
+            self.file.close()
+
+    return EpisodeCSV()
+
+
+# -- evaluation ---------------------------------------------------------------------------------
+def evaluate(model_path: Path, preset: str, seeds: list[int], out: Path | None = None):
+    """Play ``seeds`` with :class:`SB3Policy`; return (and optionally write) per-seed metrics."""
+    env = GossipEnv(preset, action_mode="macro")
+    team = load_sb3_team(model_path, env)
+    rows = []
+    for s in seeds:
+        m = run_episode(env, team, seed=s)
+        rows.append({"seed": s, "success": int(m["success"]), "mission_time": m["mission_time"],
+                     "coverage": m["coverage"], "tasks_done": m["tasks_done"],
+                     "decisions": m["decisions"],
+                     "invalid_actions": sum(p.invalid_actions for p in team.values())})
+    if out is not None and rows:
+        with open(out, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+    return rows
+
+
+def summarize(rows: list[dict]) -> str:
+    """Success rate and median mission time (all episodes, and successful ones)."""
+    if not rows:
+        return "no evaluation episodes"
+    times = [r["mission_time"] for r in rows]
+    ok = [r["mission_time"] for r in rows if r["success"]]
+    med_ok = f"{statistics.median(ok):.1f} s" if ok else "n/a"
+    return (f"eval on {len(rows)} held-out seeds: success rate {len(ok) / len(rows):.0%}, "
+            f"median mission time {statistics.median(times):.1f} s (successful: {med_ok}), "
+            f"invalid actions {sum(r['invalid_actions'] for r in rows)}")
+
+
+# -- main ----------------------------------------------------------------------------------------
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--preset", default="laptop", help="scenario preset (epizoo.config)")
+    p.add_argument("--total-timesteps", type=int, default=200_000,
+                   help="SB3 timesteps (one per robot per env step)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="torch/SB3 seed; env copy i maps from seed+i")
+    p.add_argument("--n-envs", type=int, default=4, help="team copies (vector slots = n_envs*N)")
+    p.add_argument("--out", type=Path, default=Path("runs/sb3_ppo"), help="output directory")
+    p.add_argument("--eval-seeds", type=int, default=50, help="held-out evaluation episodes")
+    p.add_argument("--eval-seed-start", type=int, default=10_000,
+                   help="first held-out map seed (training never resets with these)")
+    p.add_argument("--n-steps", type=int, default=128, help="PPO rollout steps per vector slot")
+    p.add_argument("--batch-size", type=int, default=256, help="PPO minibatch size")
+    p.add_argument("--n-epochs", type=int, default=10, help="PPO epochs per rollout")
+    p.add_argument("--learning-rate", type=float, default=3e-4, help="Adam learning rate")
+    p.add_argument("--gamma", type=float, default=0.99, help="discount per env step")
+    p.add_argument("--gae-lambda", type=float, default=0.95, help="GAE lambda")
+    p.add_argument("--ent-coef", type=float, default=0.01, help="entropy bonus")
+    p.add_argument("--net-arch", default="128,128", help="hidden sizes of actor and critic")
+    p.add_argument("--verbose", type=int, default=0, help="SB3 verbosity (0, 1)")
+    return p.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> list[dict]:
+    """Train, save ``model.zip`` and ``episodes.csv`` in ``--out``, evaluate on held-out seeds."""
+    args = parse_args(argv)
+    torch.set_num_threads(1)
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.utils import set_random_seed
+
+    set_random_seed(args.seed)  # torch, numpy, random: network init and action sampling
+    args.out.mkdir(parents=True, exist_ok=True)
+    venv, n_agents = make_vec_env(args.preset, args.n_envs, args.seed)
+    n_steps = max(2, min(args.n_steps, args.total_timesteps // venv.num_envs))
+    batch = min(args.batch_size, n_steps * venv.num_envs)
+    model = PPO("MlpPolicy", venv, n_steps=n_steps, batch_size=batch, n_epochs=args.n_epochs,
+                learning_rate=args.learning_rate, gamma=args.gamma, gae_lambda=args.gae_lambda,
+                ent_coef=args.ent_coef, device="cpu", verbose=args.verbose,
+                policy_kwargs={"net_arch": [int(h) for h in args.net_arch.split(",") if h]})
+    t0 = time.perf_counter()
+    model.learn(args.total_timesteps, callback=episode_logger(args.out / "episodes.csv", n_agents))
+    elapsed = time.perf_counter() - t0
+    model_path = args.out / "model.zip"
+    model.save(model_path)
+    venv.close()
+    print(f"trained {model.num_timesteps} timesteps in {elapsed:.1f} s "
+          f"({model.num_timesteps / max(elapsed, 1e-9):.0f} steps/s); saved {model_path}")
+    seeds = list(range(args.eval_seed_start, args.eval_seed_start + args.eval_seeds))
+    rows = evaluate(model_path, args.preset, seeds, args.out / "eval.csv")
+    print(summarize(rows))
+    return rows
+
+
+if __name__ == "__main__":
+    main()
