@@ -52,8 +52,11 @@ import epizoo  # noqa: E402, F401  (registers epizoo/gossip-v0)
 
 try:
     from mpe2 import simple_spread_v3
-except ImportError:  # optional baseline: pip install "epizoo[bench]"
-    simple_spread_v3 = None
+except ImportError:  # mpe2 >= 1.2 renamed it; optional baseline: pip install "epizoo[bench]"
+    try:
+        from mpe2 import simple_spread_v4 as simple_spread_v3
+    except ImportError:
+        simple_spread_v3 = None
 
 WARMUP_STEPS = 100
 MAP_SIZE = 50.0

@@ -27,9 +27,10 @@ At the end the policy plays ``--eval-seeds`` held-out map seeds (from
 ``seed + i`` and the envs' own streams) through ``epizoo.policies.run_episode``
 with :class:`SB3Policy`, printing success rate and median mission time.
 
-``SB3Policy`` follows ``epizoo.policies.base.Policy`` but is *not* in the
-registry (SB3 must not be imported by ``import epizoo``); build a team with
-``load_sb3_team(path, env)`` or one robot's policy with ``load_sb3_policy(path)``.
+The trained model plays as the registered policy ``sb3``
+(:class:`epizoo.policies.learned.SB3Policy`, parameter ``path``; SB3 is imported
+only when one is built); ``load_sb3_team(path, env)`` shares one loaded model
+across a team.
 """
 
 from __future__ import annotations
@@ -44,18 +45,15 @@ from typing import Any
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 from epizoo.envs.gossip import GossipEnv  # noqa: E402
-from epizoo.envs.macros import CONTINUE  # noqa: E402
-from epizoo.policies.base import Policy, run_episode  # noqa: E402
+from epizoo.policies.base import run_episode  # noqa: E402
+from epizoo.policies.learned import SB3Policy, _load_model  # noqa: E402
 from epizoo.wrappers import (  # noqa: E402
     EpisodeStatistics,
     FlattenObservation,
     MaskFallback,
-    fallback_action,
-    flatten_observation,
 )
 
 CSV_FIELDS = ("timesteps", "episode", "return", "length", "mission_time", "success",
@@ -83,62 +81,6 @@ def make_vec_env(preset: str, n_envs: int, seed: int):
 
 
 # -- the policy adapter ------------------------------------------------------------------------
-_MODELS: dict[str, Any] = {}
-
-
-def _load_model(path: str | os.PathLike):
-    from stable_baselines3 import PPO
-
-    key = str(Path(path).resolve())
-    if key not in _MODELS:
-        _MODELS[key] = PPO.load(key, device="cpu")
-    return _MODELS[key]
-
-
-class SB3Policy(Policy):
-    """One robot acting with a trained SB3 model (shared by the team; deterministic).
-
-    ``act`` flattens the ``Dict`` observation exactly as ``FlattenObservation``,
-    calls ``model.predict(deterministic=True)`` and applies the same
-    ``fallback_action`` as ``MaskFallback`` (``invalid_actions`` counts the
-    replacements since ``reset``). Mid-macro (only ``CONTINUE`` valid) it returns
-    ``CONTINUE`` without running the network, which is what the fallback would give.
-    """
-
-    name = "sb3"
-    action_mode = "macro"
-    needs_view = False
-
-    @classmethod
-    def parameters(cls) -> dict[str, Any]:
-        """``path``: the saved ``model.zip``; ``model``: an already loaded SB3 model."""
-        return {"path": None, "model": None}
-
-    def __init__(self, agent: str, spec, **params: Any) -> None:
-        super().__init__(agent, spec, **params)
-        model = self.params["model"]
-        if model is None:
-            if self.params["path"] is None:
-                raise ValueError("SB3Policy needs path= (a saved model.zip) or model=")
-            model = _load_model(self.params["path"])
-        self.model = model
-        self.invalid_actions = 0
-
-    def reset(self, seed: int | None = None) -> None:
-        """Forget the last episode (the policy itself is deterministic)."""
-        super().reset(seed)
-        self.invalid_actions = 0
-
-    def act(self, obs: dict[str, np.ndarray], view: Any) -> int:
-        """The macro id for this robot's observation (``view`` is ignored)."""
-        mask = np.asarray(obs["action_mask"])
-        if mask[CONTINUE] and mask.sum() == 1:
-            return CONTINUE
-        flat = flatten_observation(obs)
-        action, _ = self.model.predict(flat, deterministic=True)
-        action, replaced = fallback_action(mask, action)
-        self.invalid_actions += int(replaced)
-        return action
 
 
 def load_sb3_policy(path: str | os.PathLike, agent: str = "robot_0", spec=None,

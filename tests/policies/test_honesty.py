@@ -12,6 +12,10 @@ from __future__ import annotations
 
 import copy
 import gc
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -26,17 +30,38 @@ def _same(a, b) -> bool:
     return bool(np.array_equal(np.asarray(a), np.asarray(b)))
 
 
+ROOT = Path(__file__).resolve().parents[2]
+PRESET = {"heuristic": "explore", "rendezvous": "explore", "learned": "laptop", "sb3": "laptop"}
+
+
+def _trained(name: str, out: Path) -> dict:
+    """A tiny trained model for the learned policies (the replay needs real weights)."""
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    if name == "learned":
+        cmd = [sys.executable, str(ROOT / "train" / "mappo.py"), "--preset", "smoke",
+               "--eval-episodes", "0", "--no-progress", "--out-dir", str(out)]
+        params = {"checkpoint": str(out / "final.pt")}
+    else:
+        cmd = [sys.executable, str(ROOT / "train" / "sb3_ppo.py"), "--preset", "laptop",
+               "--total-timesteps", "200", "--n-envs", "1", "--eval-seeds", "1", "--out",
+               str(out)]
+        params = {"path": str(out / "model.zip")}
+    proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    return params
+
+
 @pytest.mark.parametrize("name", policies.names())
-def test_replayed_streams_give_the_recorded_actions(name):
-    preset = "explore" if name in ("heuristic", "rendezvous") else "single_task"
-    env = policies.make_env(name, preset, n_robots=3, max_time=120.0)
+def test_replayed_streams_give_the_recorded_actions(name, tmp_path):
+    params = _trained(name, tmp_path) if name in ("learned", "sb3") else {}
+    env = policies.make_env(name, PRESET.get(name, "single_task"), n_robots=3, max_time=120.0)
     spec = env.spec
     streams: dict[str, list] = {a: [] for a in env.possible_agents}
 
     def record(agent, obs, view, action):
         streams[agent].append((copy.deepcopy(obs), view, copy.deepcopy(action)))
 
-    team = policies.make_team(name, env)
+    team = policies.make_team(name, env, **params)
     metrics = policies.run_episode(env, team, seed=3, recorder=record)
     assert metrics["decisions"] >= 3  # the streams hold real choices
     agents = list(env.possible_agents)
@@ -45,7 +70,7 @@ def test_replayed_streams_give_the_recorded_actions(name):
 
     seeds = episode_seeds(3, len(agents))
     for agent, seed in zip(reversed(agents), reversed(seeds), strict=True):
-        fresh = policies.make(name, agent, spec)
+        fresh = policies.make(name, agent, spec, **params)
         fresh.reset(seed)
         for step, (obs, view, action) in enumerate(streams[agent]):
             again = fresh.act(obs, view)

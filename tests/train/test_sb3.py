@@ -28,8 +28,8 @@ from epizoo.wrappers import (
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "train" / "sb3_ppo.py"
 
-pytest.importorskip("stable_baselines3")
-pytest.importorskip("supersuit")
+import stable_baselines3  # noqa: E402, F401  (the train extra: a missing one fails loudly)
+import supersuit  # noqa: E402, F401
 
 
 def laptop(**kw) -> GossipEnv:
