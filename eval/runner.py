@@ -26,7 +26,7 @@ import time
 import traceback
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
@@ -262,10 +262,6 @@ class _Progress:
     def close(self) -> None:
         if self.enabled:
             sys.stderr.write("\n")
-
-
-def summary_dict(s: RunSummary) -> dict[str, Any]:
-    return {**asdict(s), "path": str(s.path)}
 
 
 def strip_timing(rows: Iterable[dict]) -> dict[str, dict]:

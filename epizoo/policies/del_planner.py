@@ -90,7 +90,6 @@ class DELPlanner(Policy):
     def reset(self, seed: int | None = None) -> None:
         super().reset(seed)
         self.idle_since: float | None = None  # when my Voronoi cell ran out of frontier
-        self.last_sequence: list[int] = []
         # Bundles (task positions, in order) decided while I was linked with each robot:
         # what a now-disconnected robot was told, whose order Alg. 2 must keep.
         self.committed: dict[int, list[tuple[float, float]]] = {}
@@ -102,9 +101,7 @@ class DELPlanner(Policy):
             return CONTINUE  # mid-macro: nothing to decide
         if view is None:
             raise ValueError("the del planner needs the robot's AgentView to decide")
-        sequence = self.sequence(view)
-        self.last_sequence = sequence
-        for a in sequence:
+        for a in self.sequence(view):
             if mask[a]:
                 return a
         return self._default(view, mask)

@@ -93,13 +93,8 @@ class HeuristicPlanner(Policy):
                 "mu_L": 100.0, "wait": 20.0}
 
     def __init__(self, agent: str, spec: Any, **params: Any) -> None:
-        allowed = self.parameters()
-        unknown = sorted(set(params) - set(allowed))
-        if unknown:
-            raise TypeError(f"{type(self).__name__} got unknown parameter(s) {unknown}; "
-                            f"allowed: {sorted(allowed)}")
-        super().__init__(agent, spec)
-        p = {**allowed, **params}
+        super().__init__(agent, spec, **params)  # rejects unknown parameters
+        p = self.params
         for key, value in p.items():
             if not (isinstance(value, numbers.Real) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"{key}={value!r}; allowed: a finite number >= 0")
