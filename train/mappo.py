@@ -77,7 +77,13 @@ from tensordict import TensorDict  # noqa: E402
 from tensordict.nn import TensorDictModule, TensorDictSequential  # noqa: E402
 from torch import nn  # noqa: E402
 
-from epizoo.policies.learned import build_mlp, flatten_obs  # noqa: E402
+from epizoo.policies.learned import (  # noqa: E402
+    build_mlp,
+    flatten_obs,
+    load_checkpoint,
+    save_atomic,
+    training_record,
+)
 
 torch.set_num_threads(1)
 GROUP = "robot"
@@ -280,14 +286,20 @@ class StateCritic(nn.Module):
 
 
 def policy_meta(env, args: Args) -> dict[str, Any]:
-    """What ``LearnedPolicy`` needs to rebuild the actor (stored in every checkpoint)."""
+    """What ``LearnedPolicy`` needs to rebuild the actor and check its env (in every checkpoint).
+
+    ``scenario`` (the resolved ``Scenario.to_dict()``), ``obs_shapes`` and
+    ``n_actions`` are compared when the checkpoint is loaded and first acts.
+    """
     obs_spec = env.observation_spec[GROUP, "observation"]
     keys = sorted(k for k in obs_spec.keys() if k not in OBS_EXCLUDE)
     n_agents = len(env.group_map[GROUP])
     shapes = {k: tuple(obs_spec[k].shape[1:]) for k in keys}  # drop the agent dim
+    n_actions = int(env.full_action_spec[GROUP, "action"].space.n)
+    record = training_record(env._env.spec, shapes, n_actions)
     return {"obs_keys": keys, "obs_shapes": shapes,
             "obs_dim": int(sum(math.prod(s) for s in shapes.values())),
-            "n_actions": int(env.full_action_spec[GROUP, "action"].space.n),
+            "n_actions": n_actions, "scenario": record["scenario"],
             "n_agents": n_agents, "hidden": args.hidden, "layers": args.layers,
             "state_dim": int(env.observation_spec["state"].shape[-1])}
 
@@ -484,17 +496,18 @@ def plot_curve(rows: list[dict[str, Any]], path: Path) -> None:
 # ---------------------------------------------------------------------------- checkpoint
 def save_checkpoint(path: Path, *, args: Args, meta, actor_mlp, loss_module, optim,
                     iteration: int, frames: int, rows) -> None:
-    torch.save({"args": asdict(args), "policy": meta, "actor": actor_mlp.state_dict(),
-                "loss_module": loss_module.state_dict(), "optimizer": optim.state_dict(),
-                "iteration": iteration, "frames": frames, "log": rows,
-                # Iteration i re-seeds everything from (seed, i); these are kept for the record.
-                "torch_rng": torch.get_rng_state()},
-               path)
+    """Write a checkpoint atomically (a temporary file renamed: a kill never truncates one)."""
+    state = {"args": asdict(args), "policy": meta, "actor": actor_mlp.state_dict(),
+             "loss_module": loss_module.state_dict(), "optimizer": optim.state_dict(),
+             "iteration": iteration, "frames": frames, "log": rows,
+             # Iteration i re-seeds everything from (seed, i); these are kept for the record.
+             "torch_rng": torch.get_rng_state()}
+    save_atomic(path, lambda f: torch.save(state, f))
 
 
 def args_from_checkpoint(path: str, argv: list[str] | None) -> Args:
     """The checkpoint's ``Args``, with the CLI flags that were given on top."""
-    ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    ckpt = load_checkpoint(path)
     saved = dict(ckpt["args"])
     scen = ScenarioConfig(**saved.pop("scenario"))
     saved["baselines"] = tuple(saved["baselines"])
@@ -590,7 +603,7 @@ def train(args: Args) -> Path:
 
     start_iter, frames, rows = 0, 0, []
     if args.resume:
-        ckpt = torch.load(args.resume, map_location="cpu", weights_only=False)
+        ckpt = load_checkpoint(args.resume)
         loss.load_state_dict(ckpt["loss_module"])
         optim.load_state_dict(ckpt["optimizer"])
         start_iter, frames, rows = ckpt["iteration"], ckpt["frames"], ckpt["log"]
@@ -664,7 +677,10 @@ def main(argv: list[str] | None = None) -> None:
     args, _ = parse_args(argv)
     if args.resume:
         resume = args.resume
-        args = args_from_checkpoint(resume, argv)
+        try:
+            args = args_from_checkpoint(resume, argv)
+        except ValueError as e:
+            sys.exit(f"mappo.py: --resume: {e}")
         args.resume = resume
     final = train(args)
     if args.eval_episodes > 0:

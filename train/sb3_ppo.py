@@ -19,7 +19,8 @@ uses the log-probability of the *sampled* action; mid-macro steps (only
 unlike ``train/mappo.py``, which drops them from the loss. Discounting is per
 env step (one decision epoch of variable duration), not per simulated second.
 
-Outputs in ``--out``: ``model.zip`` (SB3), ``episodes.csv`` (one row per team
+Outputs in ``--out``: ``model.zip`` (SB3; written atomically; SB3 unpickles parts of it
+on load, so load only model.zip files you trust), ``episodes.csv`` (one row per team
 episode: ``timesteps, episode, return, length, mission_time, success,
 coverage, tasks_done, invalid_actions``), ``eval.csv`` (held-out seeds).
 At the end the policy plays ``--eval-seeds`` held-out map seeds (from
@@ -49,7 +50,13 @@ import torch  # noqa: E402
 
 from epizoo.envs.gossip import GossipEnv  # noqa: E402
 from epizoo.policies.base import run_episode  # noqa: E402
-from epizoo.policies.learned import SB3Policy, _load_model  # noqa: E402
+from epizoo.policies.learned import (  # noqa: E402
+    SB3_META_ATTR,
+    SB3Policy,
+    _load_model,
+    save_atomic,
+    training_record,
+)
 from epizoo.wrappers import (  # noqa: E402
     EpisodeStatistics,
     FlattenObservation,
@@ -212,7 +219,12 @@ def main(argv: list[str] | None = None) -> list[dict]:
     model.learn(args.total_timesteps, callback=episode_logger(args.out / "episodes.csv", n_agents))
     elapsed = time.perf_counter() - t0
     model_path = args.out / "model.zip"
-    model.save(model_path)
+    probe = GossipEnv(args.preset, action_mode="macro")
+    obs_space = probe.observation_space(probe.possible_agents[0])
+    setattr(model, SB3_META_ATTR, training_record(  # JSON inside model.zip, checked at load
+        probe.spec, {k: sp.shape for k, sp in obs_space.spaces.items() if k != "action_mask"},
+        probe.action_space(probe.possible_agents[0]).n))
+    save_atomic(model_path, model.save)  # a kill mid-save leaves no truncated model.zip
     venv.close()
     print(f"trained {model.num_timesteps} timesteps in {elapsed:.1f} s "
           f"({model.num_timesteps / max(elapsed, 1e-9):.0f} steps/s); saved {model_path}")

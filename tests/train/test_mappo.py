@@ -74,7 +74,7 @@ def test_smoke_run_writes_checkpoints_and_csv(runs, run):
         for k in ("loss", "loss_objective", "loss_critic", "entropy", "fps"):
             assert math.isfinite(float(r[k])), (k, r)
         assert 0.0 < float(r["decision_frac"]) <= 1.0
-    ckpt = torch.load(out / "final.pt", weights_only=False)
+    ckpt = torch.load(out / "final.pt", weights_only=True)
     assert ckpt["iteration"] == 3 and ckpt["frames"] == 300
     assert ckpt["args"]["algo"] == ("ippo" if run == "ippo" else "mappo")
     assert {"actor", "optimizer", "loss_module", "policy", "torch_rng", "log"} <= set(ckpt)
@@ -89,8 +89,8 @@ def test_resume_continues_exactly(runs):
     for k in last:
         if k not in TIMING:
             assert last_resumed[k] == last[k], k
-    a = torch.load(runs["straight"] / "final.pt", weights_only=False)["actor"]
-    b = torch.load(runs["resumed"] / "final.pt", weights_only=False)["actor"]
+    a = torch.load(runs["straight"] / "final.pt", weights_only=True)["actor"]
+    b = torch.load(runs["resumed"] / "final.pt", weights_only=True)["actor"]
     assert all(torch.equal(a[k], b[k]) for k in a)
 
 
