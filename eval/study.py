@@ -22,7 +22,8 @@ A study is a YAML mapping::
 A seed fixes the whole episode (map, tasks, faults, noise), so ``seeds: 15``
 is "15 maps". Repetition ``r > 0`` of seed ``s`` runs episode seed
 ``s + 1_000_003 * r`` (another draw of everything). Each (cell, policy, seed,
-repetition) is one *job* with a stable ``job_id``.
+repetition) is one *job* with a stable ``job_id``, a hash of everything that
+defines its episode (resolved scenario, env arguments and ``max_time`` included).
 """
 
 from __future__ import annotations
@@ -82,9 +83,16 @@ class Job:
 
     @property
     def job_id(self) -> str:
+        """Hash of everything that defines the episode: editing any of it reruns the job.
+
+        The resolved scenario (preset, overrides, cell and policy overrides
+        applied), the env arguments and ``max_time`` are in it, so a study whose
+        scenario was edited does not resume from rows of the old one.
+        """
         key = {"study": self.study, "policy": self.policy, "label": self.label,
                "params": self.params, "cell": self.cell, "seed": self.seed,
-               "repetition": self.repetition}
+               "repetition": self.repetition, "scenario": self.scenario, "env": self.env,
+               "max_time": self.max_time}
         blob = json.dumps(key, sort_keys=True, default=str).encode()
         return hashlib.sha1(blob).hexdigest()[:16]
 

@@ -119,3 +119,20 @@ def test_a_failing_episode_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypat
     assert {r["policy"] for r in failed} == {"greedy_frontier"}
     assert all("boom on purpose" in r["error"] and r["metrics"] is None for r in failed)
     assert all(r["metrics"]["success"] in (True, False) for r in rows if not r["error"])
+
+
+def test_an_edited_study_does_not_resume_from_stale_rows(tmp_path):
+    base = {"name": "edit", "scenario": "laptop", "seeds": 1, "policies": ["greedy_frontier"],
+            "max_time": 20}
+    first = run_study(parse_study(base), tmp_path, workers=1, progress=False)
+    assert first.ran == 1
+    again = run_study(parse_study(base), tmp_path, workers=1, progress=False)
+    assert (again.ran, again.skipped) == (0, 1)
+    edits = [{"scenario": "multi_task"}, {"overrides": {"n_obstacles": [0, 0]}},
+             {"env": {"macro_max_time": 5.0}}, {"max_time": 10}]
+    for edit in edits:
+        s = run_study(parse_study({**base, **edit}), tmp_path, workers=1, progress=False)
+        assert (s.ran, s.skipped) == (1, 0), edit
+    rows = _rows(first.path)
+    assert len(rows) == 1 + len(edits)
+    assert rows[2]["scenario"]["world"]["n_obstacles"] == [0, 0]
