@@ -22,7 +22,7 @@ from eval.study import STUDIES_DIR, StudyError, load_study, shipped_names
 
 
 def _run(args: argparse.Namespace) -> int:
-    from eval.runner import run_study
+    from eval.runner import ResultsLocked, run_study
 
     try:
         study = load_study(args.study)
@@ -36,6 +36,9 @@ def _run(args: argparse.Namespace) -> int:
     try:
         s = run_study(study, out, workers=args.workers, backend=args.backend,
                       ray_address=args.ray_address, progress=not args.no_progress)
+    except ResultsLocked as e:
+        print(f"epizoo-bench: {e}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("\ninterrupted: finished episodes are kept; run the same command to resume",
               file=sys.stderr)

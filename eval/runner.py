@@ -5,7 +5,10 @@ soon as its episode finishes; re-running the same command skips every job
 whose row is already there (errors included: an episode is deterministic);
 an interrupted run (Ctrl-C, a killed parent or worker) loses at most the
 episodes in flight, and a torn last line is cut off before appending. A
-failing episode is recorded with its traceback and the sweep goes on.
+failing episode is recorded with its traceback and the sweep goes on. A run
+holds an exclusive lock on ``<name>.jsonl.lock`` (``flock``, released by the
+kernel even on SIGKILL); a second run on the same results file is refused
+with :class:`ResultsLocked`, naming the process that holds it.
 
 Backends: ``process`` (default; ``workers`` worker processes, all cores by
 default; ``workers=1`` runs in the calling process) and ``ray`` (the same
@@ -15,10 +18,13 @@ given; Ray is the optional extra ``dist``, imported only here and only then).
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
 import math
 import os
 import platform
+import socket
 import subprocess
 import sys
 import threading
@@ -37,6 +43,34 @@ from eval.study import Job, Study
 BACKENDS = ("process", "ray")
 TIMING_KEY = "timing"
 PACKAGES = ("epizoo", "numpy", "scipy", "scikit-image", "gymnasium", "pettingzoo")
+
+
+class ResultsLocked(RuntimeError):
+    """Another run is writing the same results file; the message names its holder."""
+
+
+@contextlib.contextmanager
+def results_lock(path: Path) -> Iterator[None]:
+    """Hold an exclusive lock on ``path.lock`` for the block, or raise :class:`ResultsLocked`."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lock = path.with_name(path.name + ".lock")
+    f = open(lock, "a+", encoding="utf-8")  # noqa: SIM115 - closed below
+    try:
+        try:
+            fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            f.seek(0)
+            holder = f.read().strip() or "another process"
+            raise ResultsLocked(f"{path} is being written by {holder}; wait for that run to "
+                                "end (or stop it), or give another --out") from None
+        f.seek(0)
+        f.truncate()
+        f.write(f"pid {os.getpid()} on {socket.gethostname()} since "
+                f"{datetime.now(timezone.utc).isoformat(timespec='seconds')}\n")
+        f.flush()
+        yield
+    finally:
+        f.close()  # closing the descriptor releases the lock
 
 
 @dataclass
@@ -158,13 +192,22 @@ class _Writer:
 def run_study(study: Study, out_dir: str | Path, workers: int | None = None,
               backend: str = "process", ray_address: str | None = None,
               progress: bool = True) -> RunSummary:
-    """Run every job of ``study`` not already in ``out_dir/<name>.jsonl``; see the module doc."""
+    """Run every job of ``study`` not already in ``out_dir/<name>.jsonl``; see the module doc.
+
+    Raises :class:`ResultsLocked` when another run holds that file.
+    """
     if backend not in BACKENDS:
         raise ValueError(f"backend={backend!r}; allowed: {BACKENDS}")
     workers = (os.cpu_count() or 1) if workers is None else int(workers)
     if workers < 1:
         raise ValueError(f"workers={workers!r}; allowed: an int >= 1")
     path = Path(out_dir) / f"{study.name}.jsonl"
+    with results_lock(path):
+        return _run_locked(study, path, workers, backend, ray_address, progress)
+
+
+def _run_locked(study: Study, path: Path, workers: int, backend: str, ray_address: str | None,
+                progress: bool) -> RunSummary:
     jobs = study.jobs()
     done = completed(path)
     pending = [j for j in jobs if j.job_id not in done]

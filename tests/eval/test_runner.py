@@ -136,3 +136,24 @@ def test_an_edited_study_does_not_resume_from_stale_rows(tmp_path):
     rows = _rows(first.path)
     assert len(rows) == 1 + len(edits)
     assert rows[2]["scenario"]["world"]["n_obstacles"] == [0, 0]
+
+
+def test_a_second_run_on_the_same_results_is_refused_naming_the_holder(tmp_path):
+    study_file = tmp_path / "resume.yaml"
+    study_file.write_text(yaml.safe_dump(RESUME))
+    out = tmp_path / "out"
+    first = _run_cli(study_file, out)
+    try:
+        _wait_rows(out / "resume.jsonl", 1, first)
+        second = subprocess.run([sys.executable, "-m", "eval", "run", str(study_file), "--out",
+                                 str(out), "--workers", "1", "--no-progress"], cwd=ROOT,
+                                capture_output=True, text=True, timeout=120)
+        assert second.returncode == 2, second.stderr
+        assert f"being written by pid {first.pid}" in second.stderr
+    finally:
+        first.send_signal(signal.SIGINT)
+        first.wait(60)
+    rows = _rows(out / "resume.jsonl")
+    assert len({r["job_id"] for r in rows}) == len(rows)  # nobody ran a job twice
+    again = run_study(parse_study(RESUME), out, workers=1, progress=False)  # lock released
+    assert again.skipped == len(rows)
