@@ -35,6 +35,7 @@ __all__ = [
     "distance_field",
     "frontier_mask",
     "frontier_points",
+    "reachable_mask",
     "kmeans_partition",
     "line_is_free",
     "nearest_traversable_cell",
@@ -112,10 +113,33 @@ def frontier_mask(known: np.ndarray) -> np.ndarray:
     return edge & near_unknown & (known == FREE)
 
 
-def frontier_points(known: np.ndarray, cell_size: float) -> np.ndarray:
-    """``(F, 2)`` metres: centres of frontier cells, row-major (``(0, 2)`` if none)."""
-    cells = np.argwhere(frontier_mask(known))  # argwhere is row-major
+def frontier_points(known: np.ndarray, cell_size: float,
+                    reachable: np.ndarray | None = None) -> np.ndarray:
+    """``(F, 2)`` metres: centres of frontier cells, row-major (``(0, 2)`` if none).
+
+    ``reachable`` (bool ``(H, W)``, see :func:`reachable_mask`) keeps only the
+    frontier cells a robot can drive to: the lidar reveals free pockets behind
+    walls, and a goal there has no path.
+    """
+    mask = frontier_mask(known)
+    if reachable is not None:
+        mask &= reachable
+    cells = np.argwhere(mask)  # argwhere is row-major
     return center_of(cells, cell_size).reshape(-1, 2)
+
+
+def reachable_mask(traversable: np.ndarray, start_cell: tuple[int, int]) -> np.ndarray:
+    """Cells connected to ``start_cell`` over ``traversable`` cells (the start counts as one).
+
+    4-connected labelling gives exactly the components of the path graph: a
+    diagonal step exists only inside a fully traversable 2x2 block, where two
+    straight steps make the same move (module docstring).
+    """
+    trav = _as_traversable(traversable).copy()
+    start = _check_in_grid(start_cell, trav.shape, "start_cell")
+    trav[start] = True  # the robot stands here whatever its map says
+    labels, _ = ndimage.label(trav)
+    return labels == labels[start]
 
 
 def weighted_voronoi(points: np.ndarray, sites: np.ndarray, weights: np.ndarray) -> np.ndarray:

@@ -81,6 +81,16 @@ def traversable(world: World, i: int) -> np.ndarray:
     return known == FREE
 
 
+def reachable(world: World, i: int) -> np.ndarray | None:
+    """Cells robot ``i`` can reach on its own map from where it stands (``None``: a UAV,
+    which flies over everything)."""
+    if world.kinds[i] == UAV:
+        return None
+    trav = traversable(world, i)
+    start = tuple(planning.cell_of(world.positions[i], world.cell_size, trav.shape))
+    return planning.reachable_mask(trav, start)
+
+
 class WaypointController:
     """``Box(2)`` target in metres, followed along a shortest path on the robot's own map.
 

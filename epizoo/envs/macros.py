@@ -8,15 +8,16 @@ is the plan it announces):
 
 | macro | goal | ends when |
 |---|---|---|
-| EXPLORE | best frontier cell of my own map inside my Voronoi cell of the common belief ((4.2)–(4.5), distance utility, penalty Δ = map diagonal outside it), re-chosen whenever the current goal's neighbourhood is sensed | my map has no frontier left |
+| EXPLORE | best reachable frontier cell of my own map inside my Voronoi cell of the common belief ((4.2)–(4.5), distance utility, penalty Δ = map diagonal outside it), re-chosen whenever the current goal's neighbourhood is sensed | my map has no reachable frontier left |
 | HOME | home, then wait there | I arrive (within `home_radius`); started at home, it waits until an event or the time cap |
 | MEET | the common meeting place, the centroid of the common-belief particles (4.16) | I arrive (within one cell); started there, it waits |
 | GOSSIP(j) | j's most likely live belief particle, re-read every step (4.3 rules, L981) | j is in my comm component, or every particle of j is refuted |
 | TASK(k) | the task in my slot k; I stay there and work | I see it done |
 
 Any running macro also ends on an *event* — I learned of a new task, made a
-new contact, my own fault struck, or I refuted a belief — or after
-`macro_max_time` seconds. A robot whose macro ended stops and must decide;
+new contact, my own fault struck, or I refuted a belief — when no path
+leads to its goal on my own map (a UGV's goal in a pocket it cannot reach),
+or after `macro_max_time` seconds. A robot whose macro ended stops and must decide;
 while its macro runs, ``CONTINUE`` is its only valid action.
 """
 
@@ -25,8 +26,8 @@ from __future__ import annotations
 import numpy as np
 
 from epizoo.core import planning
-from epizoo.core.world import World
-from epizoo.envs.actions import WaypointController, traversable
+from epizoo.core.world import UAV, World
+from epizoo.envs.actions import WaypointController, reachable
 from epizoo.epistemic.state import EpistemicState
 
 CONTINUE, EXPLORE, HOME, MEET = 0, 1, 2, 3
@@ -82,12 +83,17 @@ class MacroController:
         return m
 
     def _frontier(self, world: World, i: int) -> np.ndarray:
-        """(F, 2) frontier points of robot i's own map, computed at most once per step."""
+        """(F, 2) frontier points of robot i's own map that it can reach, once per step.
+
+        Unreachable ones (free pockets the lidar saw behind a wall) are left out,
+        so EXPLORE is masked, and ends, when no reachable frontier is left.
+        """
         key = (i, world.steps)
         if key not in self._frontiers:
             if self._frontiers and next(iter(self._frontiers))[1] != world.steps:
                 self._frontiers.clear()
-            self._frontiers[key] = planning.frontier_points(world.known[i], world.cell_size)
+            self._frontiers[key] = planning.frontier_points(world.known[i], world.cell_size,
+                                                            reachable(world, i))
         return self._frontiers[key]
 
     def _has_frontier(self, world: World, i: int) -> bool:
@@ -129,7 +135,10 @@ class MacroController:
         return p.belief[i, j, b].copy()
 
     def _reachable(self, world: World, i: int, xy: np.ndarray) -> np.ndarray:
-        trav = traversable(world, i)
+        """The centre of the cell nearest ``xy`` that robot i can reach from where it is."""
+        trav = reachable(world, i)
+        if trav is None:  # a UAV
+            trav = np.ones(world.occupancy.shape, dtype=bool)
         cell = tuple(planning.cell_of(xy, world.cell_size, trav.shape))
         if not trav[cell]:
             cell = planning.nearest_traversable_cell(trav, cell)
@@ -155,7 +164,8 @@ class MacroController:
         event |= world.factor != prev_factor
         event |= events["new_refutations"]
         timeout = world.time - self.started >= self.max_time - 1e-9
-        ended = ~self.deciding & (done | event | timeout)
+        no_path = np.array([p is None for p in self.waypoint.paths]) & (world.kinds != UAV)
+        ended = ~self.deciding & (done | event | timeout | no_path)
         self.deciding |= ended
         self.goal[ended] = world.positions[ended]
         return ended

@@ -15,6 +15,7 @@ import numpy as np
 
 from epizoo.core import planning
 from epizoo.core.world import World
+from epizoo.envs.actions import reachable
 from epizoo.epistemic.state import EpistemicState
 
 
@@ -49,6 +50,8 @@ class AgentView:
         self.home = _frozen(world.home)
         self.cell_size = float(world.cell_size)
         self.known_map = _frozen(world.known[i])
+        reach = reachable(world, i)
+        self._reachable = None if reach is None else _frozen(reach)
         self.kb_time = _frozen(world.kb_time[i])
         self.kb_pos = _frozen(world.kb_pos[i])
         self.kb_factor = _frozen(world.kb_factor[i])
@@ -74,8 +77,12 @@ class AgentView:
         self._told_alive = p.hyp[None, :] <= world.kb_factor[i][:, None] + 1e-9
 
     def frontier(self) -> np.ndarray:
-        """(F, 2) frontier points of my own map, metres."""
-        return planning.frontier_points(self.known_map, self.cell_size)
+        """(F, 2) frontier points of my own map that I can reach from here, metres.
+
+        A free pocket my lidar saw behind a wall is no goal: no path leads there
+        (issue 15). UAVs fly over obstacles, so every frontier is reachable for them.
+        """
+        return planning.frontier_points(self.known_map, self.cell_size, self._reachable)
 
     def partition(self, points: np.ndarray | None = None) -> np.ndarray:
         """(F,) owner of each frontier point: the capability-weighted Voronoi (4.2) of the
