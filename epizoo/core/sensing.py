@@ -59,10 +59,24 @@ class Sensor:
         self.known_p = np.full((n, H + 2 * P, W + 2 * P), UNKNOWN, dtype=np.int8)
         self.sensed_p = np.zeros((n, H + 2 * P, W + 2 * P), dtype=bool)
         self.covered_p = np.zeros((H + 2 * P, W + 2 * P), dtype=bool)
+        self.offsets = np.arange(self.K) - self.K // 2
+        self._link_views()
+
+    def _link_views(self) -> None:
+        P, (H, W) = self.P, self.inside_p.shape
+        H, W = H - 2 * P, W - 2 * P
         self.known = self.known_p[:, P:P + H, P:P + W]
         self.sensed_by = self.sensed_p[:, P:P + H, P:P + W]
         self.covered = self.covered_p[P:P + H, P:P + W]
-        self.offsets = np.arange(self.K) - self.K // 2
+
+    def __getstate__(self) -> dict:
+        # deepcopy/pickle copy a view as a separate array: rebuild the views instead.
+        return {k: v for k, v in self.__dict__.items()
+                if k not in ("known", "sensed_by", "covered")}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._link_views()
 
     def sense(self, positions: np.ndarray) -> np.ndarray:
         """Write the true value of every cell within r_s into each robot's map.

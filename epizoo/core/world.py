@@ -97,6 +97,17 @@ class World:
         self._observe()
         self._communicate()
 
+    def __getstate__(self) -> dict:
+        """deepcopy/pickle: ``known``, ``sensed_by`` and ``covered`` are views of the
+        sensor's padded arrays, re-linked on restore (a copied view would be detached)."""
+        return {k: v for k, v in self.__dict__.items()
+                if k not in ("known", "sensed_by", "covered")}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self.known, self.sensed_by, self.covered = (
+            self._sensor.known, self._sensor.sensed_by, self._sensor.covered)
+
     # -- derived quantities -------------------------------------------------
     @property
     def n_robots(self) -> int:

@@ -95,6 +95,9 @@ scenario field by keyword (see `epizoo.config`), `action_mode`, `max_cycles`,
 `render_mode` (`None`, `"rgb_array"`, `"human"`), `belief_order` (0 off, 1, 2),
 `observation_level` (`"belief"`, `"oracle"`, `"minimal"`), `macro_max_time` (s).
 
+`copy.deepcopy(env)` and `pickle` carry the whole running state (world, RNG
+streams, beliefs, running macros): the copy continues the episode bit for bit.
+
 ## Version history
 - v0: first release.
 """
@@ -167,6 +170,21 @@ class GossipEnv(ParallelEnv, EzPickle):
             act_space = act.action_space(action_mode, self.world)
         self.action_spaces = {a: act_space for a in self.possible_agents}
         self.state_space = self._encoder.state_space(self._encoder.state(self.world))
+
+    # -- copying --------------------------------------------------------------------
+    def __getstate__(self) -> dict[str, Any]:
+        """The whole running state, so ``copy.deepcopy`` and ``pickle`` continue the episode.
+
+        EzPickle alone would rebuild a fresh, never-reset env from the
+        constructor arguments; planners and search snapshot envs mid-episode.
+        A ``"human"`` window is not copied (the copy opens its own on render).
+        """
+        state = self.__dict__.copy()
+        state["_window"] = None
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
 
     # -- PettingZoo API -----------------------------------------------------------
     def observation_space(self, agent: str) -> spaces.Space:
@@ -263,7 +281,7 @@ class GossipEnv(ParallelEnv, EzPickle):
                                                self.macro_max_time)
         else:
             self._controller = act.make_controller(self.action_mode, self.world)
-        self._announced: list[int | None] = [None] * self.world.n_robots
+        self._announced: list[np.ndarray | None] = [None] * self.world.n_robots
 
     def _advance(self, commands: list[Any]) -> tuple[float, np.ndarray]:
         """One simulation step of ``dt``; returns its reward and who must decide now."""
@@ -288,9 +306,11 @@ class GossipEnv(ParallelEnv, EzPickle):
         if paths is None or not self._epi.enabled:
             return  # primitive mode announces no plan
         for i, path in enumerate(paths):
-            if id(path) != self._announced[i]:
+            # Identity, not id(): a freed path's id can be reused by the next one, and
+            # a copied env's paths are new objects (deepcopy/pickle keep `is` intact).
+            if path is not self._announced[i]:
                 self._epi.knowledge.announce(i, path)
-                self._announced[i] = id(path)
+                self._announced[i] = path
 
     def _validated(self, actions: dict[str, Any]) -> list[Any]:
         if not isinstance(actions, dict):
