@@ -16,17 +16,16 @@ def _actions(env: GossipEnv, rng: np.random.Generator, obs) -> dict:
     for a in env.agents:
         if env.action_mode == "macro":
             out[a] = int(rng.choice(np.flatnonzero(obs[a]["action_mask"])))
+        elif env.action_mode == "primitive":
+            out[a] = int(rng.integers(env.action_space(a).n))
         else:
-            out[a] = env.action_space(a).sample(
-                mask=None) if env.action_mode == "primitive" else rng.uniform(
-                1.0, env.spec.world.width - 1.0, size=2)
+            out[a] = rng.uniform(1.0, env.spec.world.width - 1.0, size=2)
     return out
 
 
 def _play(env: GossipEnv, obs, seed: int, n: int) -> list:
     """n steps of random valid actions from `seed`; every output, for comparison."""
     rng = np.random.default_rng(seed)
-    env.action_space(env.possible_agents[0]).seed(seed)
     trace = []
     for _ in range(n):
         if not env.agents:
