@@ -54,6 +54,11 @@ class Policy(ABC):
         self.index = int(agent.rsplit("_", 1)[-1])
         if not 0 <= self.index < spec.robots.n_robots:
             raise ValueError(f"agent {agent!r} is not in a team of {spec.robots.n_robots}")
+        unmet = unmet_overrides(type(self), spec)
+        if unmet:
+            raise ValueError(f"policy {self.name!r} is defined by the scenario fields "
+                             f"{self.scenario_overrides}, but this scenario has {unmet}; "
+                             f"build its env with make_env({self.name!r}, ...)")
         self.spec = spec
         self.rng = np.random.default_rng(0)
 
@@ -69,6 +74,20 @@ class Policy(ABC):
     @abstractmethod
     def act(self, obs: dict[str, np.ndarray], view: Any) -> Any:
         """The robot's action for this step, from its own observation and view only."""
+
+
+def unmet_overrides(cls: type[Policy], spec: Scenario) -> dict[str, Any]:
+    """The scenario fields of ``cls.scenario_overrides`` that ``spec`` does not have: field ->
+    ``spec``'s value (``{}`` when every one is met)."""
+    from epizoo.config import field_names
+
+    sections = field_names()
+    out = {}
+    for k, want in cls.scenario_overrides.items():
+        have = getattr(getattr(spec, sections[k]), k)
+        if have != want:
+            out[k] = have
+    return out
 
 
 def register(cls: type[Policy]) -> type[Policy]:
@@ -98,7 +117,11 @@ def make(name: str, agent: str, spec: Scenario, **params: Any) -> Policy:
 
 
 def make_team(name: str, env: Any, **params: Any) -> dict[str, Policy]:
-    """One policy object per robot of ``env``, all of kind ``name``."""
+    """One policy object per robot of ``env``, all of kind ``name``.
+
+    Raises ``ValueError`` when the env's action mode is not the policy's, or its
+    scenario lacks the policy's ``scenario_overrides`` (use :func:`make_env`).
+    """
     cls = policy_class(name)
     if env.action_mode != cls.action_mode:
         raise ValueError(f"policy {name!r} acts in action_mode={cls.action_mode!r}; "

@@ -94,3 +94,18 @@ def test_unknown_policy_and_parameter_are_named():
         policies.make("del", "robot_0", spec, not_a_parameter=1)
     with pytest.raises(ValueError, match="robot_9"):
         policies.make("del", "robot_9", spec)
+
+
+def test_a_policy_refuses_a_scenario_without_its_overrides():
+    # make_team("ideal", env) on a finite-range env used to run plain del silently.
+    from epizoo.envs.gossip import GossipEnv
+    from epizoo.policies import make, make_env, make_team
+
+    finite = GossipEnv("laptop", action_mode="macro")
+    with pytest.raises(ValueError, match=r"comm_radius.*10\.0.*make_env\('ideal'"):
+        make_team("ideal", finite)
+    with pytest.raises(ValueError, match="make_env"):
+        make("ideal", "robot_0", finite.spec)
+    ideal_env = make_env("ideal", "laptop")
+    assert ideal_env.spec.robots.comm_radius == float("inf")
+    assert len(make_team("ideal", ideal_env)) == ideal_env.spec.robots.n_robots
