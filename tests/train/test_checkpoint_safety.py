@@ -115,3 +115,18 @@ def test_resume_from_a_corrupted_checkpoint_exits_with_its_name(tmp_path):
 def test_load_checkpoint_reads_the_shipped_file():
     ckpt = load_checkpoint(SHIPPED)
     assert ckpt["policy"]["n_agents"] == 3 and "actor" in ckpt
+
+
+def test_a_checkpoint_refuses_another_scenario_naming_both():
+    # item 7: the shipped checkpoint (which predates the stored record) falls back to its args.
+    env = make_env("learned", "laptop", n_obstacles=(0, 0))
+    with pytest.raises(ValueError, match=r"scenario 'laptop'.*n_obstacles: \[2, 5\] -> \[0, 0\]"):
+        make_team("learned", env, checkpoint=str(SHIPPED))
+
+
+def test_a_checkpoint_refuses_observations_of_another_shape():
+    env = make_env("learned", "laptop", belief_order=2)  # adds `beliefs2`, same scenario
+    team = make_team("learned", env, checkpoint=str(SHIPPED))
+    obs, _ = env.reset(seed=1000)
+    with pytest.raises(ValueError, match=r"trained on observations .* this env gives .*beliefs2"):
+        team["robot_0"].act(obs["robot_0"], None)

@@ -78,6 +78,9 @@ def test_smoke_run_writes_checkpoints_and_csv(runs, run):
     assert ckpt["iteration"] == 3 and ckpt["frames"] == 300
     assert ckpt["args"]["algo"] == ("ippo" if run == "ippo" else "mappo")
     assert {"actor", "optimizer", "loss_module", "policy", "torch_rng", "log"} <= set(ckpt)
+    from epizoo.config import make_scenario
+
+    assert ckpt["policy"]["scenario"] == make_scenario("laptop").to_dict()  # checked at load
 
 
 def test_resume_continues_exactly(runs):

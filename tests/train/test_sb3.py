@@ -197,3 +197,37 @@ def test_saved_model_plays_an_episode_with_valid_actions_only(trained):
     one = script.load_sb3_policy(trained / "model.zip", "robot_1", env.spec)
     obs, _ = env.reset(seed=10_001)
     assert obs["robot_1"]["action_mask"][one.act(obs["robot_1"], None)]
+
+
+def test_a_new_model_records_its_scenario_and_refuses_another(trained):
+    from epizoo.config import make_scenario
+    from epizoo.policies.learned import SB3_META_ATTR, SB3Policy, _load_model
+
+    model = _load_model(trained / "model.zip")
+    record = getattr(model, SB3_META_ATTR)
+    assert record["scenario"] == make_scenario("laptop").to_dict()
+    assert record["n_actions"] == laptop().action_space("robot_0").n
+    other = make_scenario("laptop", n_obstacles=(0, 0))
+    with pytest.raises(ValueError, match=r"n_obstacles: \[2, 5\] -> \[0, 0\]"):
+        SB3Policy("robot_0", other, path=str(trained / "model.zip"))
+    crop = GossipEnv("laptop", action_mode="macro", belief_order=2)  # another observation
+    policy = SB3Policy("robot_0", crop.spec, path=str(trained / "model.zip"))
+    obs, _ = crop.reset(seed=1)
+    with pytest.raises(ValueError, match=r"trained on observations .*beliefs2"):
+        policy.act(obs["robot_0"], None)
+
+
+def test_the_shipped_model_still_loads_and_checks_its_spaces():
+    from epizoo.policies.learned import SB3Policy
+
+    path = str(ROOT / "docs" / "results" / "laptop_sb3" / "model.zip")
+    with pytest.warns(UserWarning, match="records no training scenario"):
+        policy = SB3Policy("robot_0", laptop().spec, path=path)
+    env = laptop()
+    obs, _ = env.reset(seed=1000)
+    assert obs["robot_0"]["action_mask"][policy.act(obs["robot_0"], None)]
+    bigger = GossipEnv("laptop", action_mode="macro", n_robots=4)
+    p4 = SB3Policy("robot_0", bigger.spec, path=path)
+    obs, _ = bigger.reset(seed=1000)
+    with pytest.raises(ValueError, match=r"flat observations of shape \(\d+,\) with 9 macros"):
+        p4.act(obs["robot_0"], None)
