@@ -66,7 +66,8 @@ class WorldSpec:
     as done (1.0 can be unreachable for cells boxed in by obstacles' corners
     the lidar disc never reaches from free space)."""
     line_of_sight: bool = False
-    """When True, obstacles block sensing (cells behind an obstacle stay unsensed)."""
+    """When True, obstacles block all sensing: cells, robots and tasks behind an obstacle
+    stay unseen, and a belief particle behind one is not refuted by not seeing it."""
     map_view: str = "full"
     """Observation ``map``: ``"full"`` own known map, or ``"crop"`` egocentric."""
     crop_cells: int = 21

@@ -119,6 +119,31 @@ def _visible_window(mask: np.ndarray, rows_p: np.ndarray, cols_p: np.ndarray, P:
     return _visible(mask, rs, cs_, float(pos[0]), float(pos[1]), sub, cell_size, (r0, c0))
 
 
+def clear_lines(occupancy: np.ndarray, starts: np.ndarray, ends: np.ndarray,
+                cell_size: float) -> np.ndarray:
+    """(K,) bool: no obstacle cell lies on the segment ``starts[k]`` -> ``ends[k]``.
+
+    The lidar's own rule (:func:`_visible`): each ray is sampled every quarter
+    cell, the end's own cell does not block (a robot over an obstacle, or an
+    obstacle cell itself, is seen), anything behind an obstacle is not.
+    """
+    starts = np.asarray(starts, dtype=float).reshape(-1, 2)
+    ends = np.asarray(ends, dtype=float).reshape(-1, 2)
+    if len(ends) == 0:
+        return np.zeros(0, dtype=bool)
+    H, W = occupancy.shape
+    dist = np.hypot(*(ends - starts).T)
+    n = max(2, int(np.ceil(dist.max(initial=0) / (0.25 * cell_size))) + 1)
+    s = np.linspace(0.0, 1.0, n)[None, :-1, None]
+    pts = starts[:, None, :] + (ends - starts)[:, None, :] * s  # (K, S, 2)
+    pr = np.clip((pts[..., 1] // cell_size).astype(int), 0, H - 1)
+    pc = np.clip((pts[..., 0] // cell_size).astype(int), 0, W - 1)
+    er = np.clip((ends[:, 1] // cell_size).astype(int), 0, H - 1)
+    ec = np.clip((ends[:, 0] // cell_size).astype(int), 0, W - 1)
+    own = (pr == er[:, None]) & (pc == ec[:, None])
+    return ~(occupancy[pr, pc] & ~own).any(axis=1)
+
+
 def within(positions: np.ndarray, targets: np.ndarray, radius: float) -> np.ndarray:
     """(N, M) bool: target m lies within ``radius`` of robot n."""
     if len(targets) == 0:

@@ -153,6 +153,23 @@ class World:
     def faulted(self) -> np.ndarray:
         return self.factor < 1.0
 
+    def in_sight(self, mask: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """``mask`` (holder first, ``(N, ...)``) with entries whose point is hidden removed.
+
+        ``points`` is ``(N, ..., 2)`` (broadcast to ``mask``'s shape): entry
+        ``[i, ...]`` stays True only if robot i has a clear line of sight to
+        ``points[i, ...]``. Without ``line_of_sight`` the mask is returned as is:
+        every perception (map, robots, tasks, refutation) uses the same rule.
+        """
+        if not self.scenario.world.line_of_sight or not mask.any():
+            return mask
+        pts = np.broadcast_to(points, (*mask.shape, 2))
+        idx = np.nonzero(mask)
+        out = mask.copy()
+        out[idx] = sensing.clear_lines(self.occupancy, self.positions[idx[0]], pts[idx],
+                                       self.cell_size)
+        return out
+
     def coverage(self) -> float:
         """Fraction of free cells sensed by at least one robot."""
         return self._coverage
@@ -264,17 +281,20 @@ class World:
 
     # -- knowledge ------------------------------------------------------------
     def _observe(self) -> np.ndarray:
-        """Own sensing: map cells, tasks and robots within r_s."""
-        r = self.sensing_radius
+        """Own sensing: map cells, tasks and robots within r_s (and in sight, with
+        ``line_of_sight``: walls hide robots and tasks as they hide cells)."""
+        r, n = self.sensing_radius, self.n_robots
         gained = self._sensor.sense(self.positions)
         covered_free = int(np.count_nonzero(self.covered & self._free))
         self._coverage = 1.0 if self.free_cells == 0 else covered_free / self.free_cells
-        see_task = sensing.within(self.positions, self.tasks.pos, r)
+        see_task = self.in_sight(sensing.within(self.positions, self.tasks.pos, r),
+                                 self.tasks.pos[None])
         self.task_known |= see_task
         prog = self.tasks.progress()
         self.task_progress_seen = np.where(see_task, prog[None, :], self.task_progress_seen)
         self.sees = sensing.within(self.positions, self.positions, r)
         np.fill_diagonal(self.sees, False)
+        self.sees = self.in_sight(self.sees, np.broadcast_to(self.positions[None], (n, n, 2)))
         holder, subject = np.nonzero(self.sees | np.eye(self.n_robots, dtype=bool))
         self.kb_time[holder, subject] = self.time
         self.kb_pos[holder, subject] = self.positions[subject]

@@ -70,7 +70,7 @@ class Particles:
         self.refuted[fresh] = inconsistent[fresh]
         before = self.refuted.sum(axis=(1, 2))
         d2 = ((self.belief - world.positions[:, None, None, :]) ** 2).sum(-1)
-        covered = d2 <= world.sensing_radius ** 2
+        covered = world.in_sight(d2 <= world.sensing_radius ** 2, self.belief)  # walls hide
         unseen = ~world.sees & ~np.eye(n, dtype=bool)
         self.refuted |= covered & (unseen & ~fresh)[..., None]
         self.refuted |= inconsistent
