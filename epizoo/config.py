@@ -7,8 +7,10 @@ overridden by its bare name::
 
     make_scenario("hetero", n_robots=5, n_faults=1)
 
-Unknown names raise ``TypeError`` listing the allowed ones; impossible values
-raise ``ValueError`` naming the value and what is allowed. A scenario
+Unknown names raise ``TypeError`` listing the allowed ones; a value of the wrong
+type raises ``TypeError`` and an impossible one ``ValueError``, each naming the
+field, the value and what is allowed (``RANGES``: one interval per numeric
+field; sizes that would need absurd memory or time are refused up front). A scenario
 round-trips through ``to_dict``/``from_dict`` (and so YAML/JSON) unchanged.
 
 Units: metres, seconds, metres per second.
@@ -286,7 +288,16 @@ def _apply_overrides(base: Scenario, overrides: dict[str, Any]) -> Scenario:
             whole[key] = value
         else:
             per_section.setdefault(_FIELD_SECTION[key], {})[key] = value
-    new = {**whole}
+    new = {}
+    for section, value in whole.items():
+        cls = _SECTIONS[section]
+        if isinstance(value, dict):  # a partial section: its fields on top of the current ones
+            current = dataclasses.asdict(getattr(base, section))
+            value = _build_section(cls, {**current, **value})
+        elif not isinstance(value, cls):
+            raise TypeError(f"{section}={value!r}; allowed: a {cls.__name__} or a dict of its "
+                            f"fields {sorted(f.name for f in fields(cls))}")
+        new[section] = value
     for section, vals in per_section.items():
         cls = _SECTIONS[section]
         current = new.get(section, getattr(base, section))
@@ -298,76 +309,182 @@ def _apply_overrides(base: Scenario, overrides: dict[str, Any]) -> Scenario:
 # validation
 
 
+# Every numeric field's allowed interval (each element, for tuples). Numbers must be
+# real and not NaN; an infinite bound is allowed only where the interval closes on it
+# ("inf]"). Upper bounds keep memory and time sane; the cost checks in `validate` add
+# what depends on several fields (cells, sensor window, steps, per-step travel).
+RANGES: dict[str, str] = {
+    "width": "(0, 1e4]", "height": "(0, 1e4]", "cell_size": "(0, 1e3]",
+    "n_obstacles": "[0, 1e4]", "obstacle_size": "(0, 1e4]", "home": "[0, 1e4]",
+    "home_radius": "(0, 1e4]", "dt": "(0, 1e3]", "max_time": "(0, 1e7]",
+    "coverage_target": "(0, 1]", "crop_cells": "[3, 1001]",
+    "n_robots": "[1, 64]", "ugv_speed": "(0, 1e3]", "uav_speed": "(0, 1e3]",
+    "noise_std": "[0, 1e3]", "sensing_radius": "(0, 1e4]", "comm_radius": "[0, inf]",
+    "n_tasks": "[0, 256]", "max_tasks": "[1, 256]", "required_robots": "[1, 64]",
+    "total_required_max": "[1, 1e4]", "task_radius": "(0, 1e4]", "work": "[0, 1e7]",
+    "task_reward": "[-1e9, 1e9]",
+    "n_faults": "[0, 64]", "fault_factors": "[0, 1)", "fault_window": "[0, 1]",
+    "hypotheses": "[0, 1]",
+    "time_penalty": "[-1e9, 1e9]", "coverage_weight": "[-1e9, 1e9]",
+    "task_weight": "[-1e9, 1e9]", "mission_bonus": "[-1e9, 1e9]",
+}
+PAIRS = ("n_obstacles", "obstacle_size", "home", "required_robots", "fault_window")
+"""Tuple fields that are exactly (low, high) or (x, y); the other tuples are non-empty lists."""
+OPTIONAL = {"layout": str, "total_required_max": int}
+"""Fields whose default is None, and the type of their value (each row, for ``layout``)."""
+MAX_CELLS = 1_000_000
+"""Largest map, in cells (every robot holds its own copy)."""
+MAX_STEPS = 200_000
+"""Largest ``max_time / dt`` (an episode's steps; a macro step can run up to all of them)."""
+MAX_TEAM_CELLS = 20_000_000
+"""Largest ``n_robots`` x cells (each robot's own map, sensed record and beliefs)."""
+MAX_SENSING_CELLS = 100
+"""Largest ``sensing_radius / cell_size``: the lidar window is (2 x that + 3)^2 cells a step."""
+MAX_STEP_CELLS = 1_000
+"""Largest travel in one step, in cells (motion is collision-checked every quarter cell)."""
+
+
 def _check(cond: bool, msg: str) -> None:
     if not cond:
         raise ValueError(msg)
 
 
+def _in_interval(v: float, interval: str) -> bool:
+    lo_s, hi_s = (x.strip() for x in interval[1:-1].split(","))
+    lo, hi = float(lo_s), float(hi_s)
+    if math.isnan(v) or (math.isinf(v) and not (interval.endswith("inf]") and v > 0)):
+        return False
+    above = v >= lo if interval[0] == "[" else v > lo
+    below = v <= hi if interval[-1] == "]" else v < hi
+    return above and below
+
+
+def _kind_of(default: Any, name: str) -> type:
+    return OPTIONAL[name] if default is None else type(default)
+
+
+def _check_value(name: str, value: Any, kind: type) -> None:
+    """One scalar against its type and interval; ``TypeError``/``ValueError`` naming both."""
+    if kind is bool:
+        ok = isinstance(value, bool)
+    elif kind is int:
+        ok = isinstance(value, int) and not isinstance(value, bool)
+    elif kind is float:
+        ok = isinstance(value, int | float) and not isinstance(value, bool)
+    else:
+        ok = isinstance(value, kind)
+    rng = RANGES.get(name)
+    what = {bool: "a bool", int: "an int", float: "a number", str: "a string"}[kind]
+    allowed = f"{what} in {rng}" if rng and kind in (int, float) else what
+    if not ok:
+        raise TypeError(f"{name}={value!r} ({type(value).__name__}); allowed: {allowed}")
+    if rng and kind in (int, float) and not _in_interval(float(value), rng):
+        raise ValueError(f"{name}={value!r}; allowed: {allowed}")
+
+
+def _check_fields(s: Scenario) -> None:
+    """Every field's type and range (``RANGES``), before anything is computed from them."""
+    for section, cls in _SECTIONS.items():
+        spec = getattr(s, section)
+        if not isinstance(spec, cls):
+            raise TypeError(f"{section}={spec!r}; allowed: a {cls.__name__}")
+        defaults = cls()
+        for f in fields(cls):
+            value, default = getattr(spec, f.name), getattr(defaults, f.name)
+            if value is None and default is None:
+                continue
+            if isinstance(default, tuple) or f.name == "layout":
+                kind = _kind_of(default[0] if default else None, f.name)
+                is_tuple = isinstance(value, tuple)
+                n_ok = is_tuple and (len(value) == 2 if f.name in PAIRS else len(value) >= 1)
+                if not n_ok:
+                    shape = "a (low, high) pair" if f.name in PAIRS else "a non-empty list"
+                    raise TypeError(f"{f.name}={value!r}; allowed: {shape} of "
+                                    f"{kind.__name__} values"
+                                    + (f" in {RANGES[f.name]}" if f.name in RANGES else ""))
+                for v in value:
+                    _check_value(f.name, v, kind)
+            else:
+                _check_value(f.name, value, _kind_of(default, f.name))
+
+
 def _check_range(name: str, rng: tuple, lo: float) -> None:
-    _check(
-        len(rng) == 2 and lo <= rng[0] <= rng[1],
-        f"{name}={rng!r} must be (low, high) with {lo} <= low <= high",
-    )
+    _check(len(rng) == 2 and lo <= rng[0] <= rng[1],
+           f"{name}={rng!r}; allowed: (low, high) with {lo!r} <= low <= high")
+
+
+def _check_costs(s: Scenario, H: int, W: int) -> None:
+    """Refuse up front what would need absurd memory or time."""
+    w, r = s.world, s.robots
+    _check(H * W <= MAX_CELLS, f"a map of {H}x{W} cells (width, height, cell_size = "
+           f"{w.width}, {w.height}, {w.cell_size}); allowed: at most {MAX_CELLS} cells")
+    _check(r.n_robots * H * W <= MAX_TEAM_CELLS, f"n_robots={r.n_robots!r} maps of {H}x{W} "
+           f"cells; allowed: n_robots x cells at most {MAX_TEAM_CELLS}")
+    limit = MAX_SENSING_CELLS * w.cell_size
+    _check(r.sensing_radius <= limit, f"sensing_radius={r.sensing_radius!r} m; allowed: (0, "
+           f"{limit:.6g}] m ({MAX_SENSING_CELLS} cells of cell_size={w.cell_size!r})")
+    steps = w.max_time / w.dt
+    _check(steps <= MAX_STEPS, f"max_time / dt = {w.max_time!r} / {w.dt!r} = {steps:.6g} "
+           f"steps; allowed: at most {MAX_STEPS} (raise dt or lower max_time)")
+    reach = max(r.ugv_speed, r.uav_speed) * w.dt + 6 * r.noise_std
+    _check(reach <= MAX_STEP_CELLS * w.cell_size,
+           f"one step moves up to {reach:.6g} m: max(ugv_speed={r.ugv_speed!r}, "
+           f"uav_speed={r.uav_speed!r}) x dt={w.dt!r} + 6 x noise_std={r.noise_std!r}; "
+           f"allowed: at most {MAX_STEP_CELLS} cells of cell_size={w.cell_size!r}")
 
 
 def validate(s: Scenario) -> None:
-    """Raise ``ValueError`` naming the bad value and what is allowed."""
+    """Raise ``TypeError`` (wrong type) or ``ValueError`` (out of range) naming the field,
+    the value and what is allowed: per field from ``RANGES``, then across fields."""
+    _check_fields(s)
     w, r, t, f = s.world, s.robots, s.tasks, s.faults
     _check(w.prior in PRIORS, f"prior={w.prior!r}; allowed: {PRIORS}")
     _check(w.map_view in MAP_VIEWS, f"map_view={w.map_view!r}; allowed: {MAP_VIEWS}")
     _check(t.progress in PROGRESS_MODES, f"progress={t.progress!r}; allowed: {PROGRESS_MODES}")
-    for name in ("width", "height", "cell_size", "dt", "max_time"):
-        _check(getattr(w, name) > 0, f"{name}={getattr(w, name)!r} must be > 0")
-    _check(w.crop_cells >= 3 and w.crop_cells % 2 == 1,
-           f"crop_cells={w.crop_cells!r} must be an odd integer >= 3")
-    _check(0.0 < w.coverage_target <= 1.0,
-           f"coverage_target={w.coverage_target!r} must be in (0, 1]")
+    _check(w.crop_cells % 2 == 1, f"crop_cells={w.crop_cells!r}; allowed: an odd int in "
+           f"{RANGES['crop_cells']}")
     _check_range("n_obstacles", w.n_obstacles, 0)
     _check_range("obstacle_size", w.obstacle_size, w.cell_size)
-    H, W = s.grid_shape()
-    _check(H >= 3 and W >= 3, f"map of {H}x{W} cells is too small; need at least 3x3")
     if w.layout is not None:
-        _check(all(len(row) == W for row in w.layout), "layout rows must all have the same length")
+        _check(len(w.layout) >= 3 and all(len(row) == len(w.layout[0]) for row in w.layout),
+               f"layout of {len(w.layout)} rows of lengths {sorted({len(r) for r in w.layout})}; "
+               "allowed: at least 3 rows, all of the same length")
+    H, W = s.grid_shape()
+    _check(H >= 3 and W >= 3, f"a map of {H}x{W} cells (width, height, cell_size = "
+           f"{w.width}, {w.height}, {w.cell_size}); allowed: at least 3x3 cells")
+    _check_costs(s, H, W)
+    if w.layout is not None:
         bad = sorted({c for row in w.layout for c in row} - set(".#HT"))
-        _check(not bad, f"layout characters {bad} not allowed; allowed: ['.', '#', 'H', 'T']")
+        _check(not bad, f"layout characters {bad}; allowed: ['.', '#', 'H', 'T']")
     hx, hy = w.home
     width, height = W * w.cell_size, H * w.cell_size
     _check(0 <= hx < width and 0 <= hy < height,
-           f"home={w.home!r} is outside the {width}x{height} m map")
-    _check(r.n_robots >= 1, f"n_robots={r.n_robots!r} must be >= 1")
+           f"home={w.home!r} is outside the map of width x height = {width} x {height} m; "
+           "allowed: a point inside it")
     _check(len(r.kinds) >= 1 and all(k in KINDS for k in r.kinds),
-           f"kinds={r.kinds!r}; each must be one of {KINDS}")
-    for name in ("ugv_speed", "uav_speed"):
-        _check(getattr(r, name) > 0, f"{name}={getattr(r, name)!r} must be > 0")
-    _check(r.noise_std >= 0, f"noise_std={r.noise_std!r} must be >= 0")
-    _check(r.sensing_radius > 0, f"sensing_radius={r.sensing_radius!r} must be > 0")
-    _check(r.comm_radius >= 0, f"comm_radius={r.comm_radius!r} must be >= 0")
-    _check(t.n_tasks >= 0, f"n_tasks={t.n_tasks!r} must be >= 0")
-    _check(t.max_tasks >= 1, f"max_tasks={t.max_tasks!r} must be >= 1")
+           f"kinds={r.kinds!r}; allowed: each one of {KINDS}")
     n_layout_tasks = sum(row.count("T") for row in w.layout) if w.layout else t.n_tasks
     _check(n_layout_tasks <= t.max_tasks,
-           f"{n_layout_tasks} tasks exceed max_tasks={t.max_tasks}; raise max_tasks")
+           f"{n_layout_tasks} tasks ({'T cells in layout' if w.layout else 'n_tasks'}) exceed "
+           f"max_tasks={t.max_tasks}; allowed: n_tasks <= max_tasks")
     _check_range("required_robots", t.required_robots, 1)
     team = s.robot_kinds()
     need = t.required_robots[1] if t.progress == "simultaneous" else 1
     _check(need <= len(team),
-           f"required_robots={t.required_robots!r} needs up to {need} robots "
-           f"but the team has n_robots={len(team)}")
+           f"required_robots={t.required_robots!r} needs up to {need} robots but the team "
+           f"has n_robots={len(team)}; allowed: required_robots high <= n_robots")
     if t.total_required_max is not None:
         _check(t.total_required_max >= t.required_robots[0] * n_layout_tasks,
-               f"total_required_max={t.total_required_max!r} is below "
-               f"{n_layout_tasks} tasks x {t.required_robots[0]} robots")
-    _check(t.task_radius > 0, f"task_radius={t.task_radius!r} must be > 0")
-    _check(t.work >= 0, f"work={t.work!r} must be >= 0")
+               f"total_required_max={t.total_required_max!r} is below {n_layout_tasks} tasks "
+               f"(n_tasks) x {t.required_robots[0]} robots (required_robots low); allowed: "
+               "at least their product")
     _check(0 <= f.n_faults <= r.n_robots,
-           f"n_faults={f.n_faults!r} must be in [0, n_robots={r.n_robots}]")
-    _check(len(f.fault_factors) >= 1 and all(0 <= x < 1 for x in f.fault_factors),
-           f"fault_factors={f.fault_factors!r}: each must be in [0, 1)")
+           f"n_faults={f.n_faults!r}; allowed: [0, n_robots={r.n_robots}]")
     _check(0 <= f.fault_window[0] <= f.fault_window[1] <= 1,
-           f"fault_window={f.fault_window!r} must satisfy 0 <= a <= b <= 1")
+           f"fault_window={f.fault_window!r}; allowed: (a, b) with 0 <= a <= b <= 1")
     _check(len(f.hypotheses) >= 1 and f.hypotheses[0] == 1.0
            and all(0 <= x <= 1 for x in f.hypotheses),
-           f"hypotheses={f.hypotheses!r}: the first must be 1.0 (nominal), all in [0, 1]")
+           f"hypotheses={f.hypotheses!r}; allowed: the first 1.0 (nominal), all in [0, 1]")
 
 
 # ---------------------------------------------------------------------------

@@ -38,7 +38,11 @@ def validate(mode: str, space: spaces.Space, agent: str, action: Any) -> Any:
                              f"allowed: an integer 0..{space.n - 1}")
         return int(a)
     a = np.asarray(action, dtype=float) if _is_numeric(action) else None
-    ok = (a is not None and a.shape == (2,) and np.isfinite(a).all()
+    if a is not None and a.shape != (2,):
+        raise ValueError(f"action {action!r} for {agent} has shape {a.shape}; expected shape "
+                         f"(2,): allowed: (x, y) with 0 <= x <= {space.high[0]:g}, "
+                         f"0 <= y <= {space.high[1]:g} metres")
+    ok = (a is not None and np.isfinite(a).all()
           and (a >= space.low).all() and (a <= space.high).all())
     if not ok:
         raise ValueError(f"action {action!r} for {agent} is not a waypoint in the map; "

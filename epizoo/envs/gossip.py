@@ -158,6 +158,7 @@ class GossipEnv(ParallelEnv, EzPickle):
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
         self._window = None
         self._episode_rng: np.random.Generator | None = None
+        self._started = False  # state() and agent_view() need reset() first, as step() does
         # A sample world fixes every shape; spaces are built from its observation.
         self._new_episode(0)
         self._encoder = ObservationEncoder(self.world, observation_level)
@@ -188,10 +189,19 @@ class GossipEnv(ParallelEnv, EzPickle):
 
     # -- PettingZoo API -----------------------------------------------------------
     def observation_space(self, agent: str) -> spaces.Space:
-        return self.observation_spaces[agent]
+        return self.observation_spaces[self._known_agent(agent)]
 
     def action_space(self, agent: str) -> spaces.Space:
-        return self.action_spaces[agent]
+        return self.action_spaces[self._known_agent(agent)]
+
+    def _known_agent(self, agent: str) -> str:
+        if agent not in self._index:
+            raise ValueError(f"unknown agent {agent!r}; allowed: {self.possible_agents}")
+        return agent
+
+    def _require_reset(self, what: str) -> None:
+        if not self._started:
+            raise RuntimeError(f"{what} called before reset(); call reset() first")
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         # Gymnasium's rule: reset(seed=s) replays exactly; a later reset() without a
@@ -203,12 +213,14 @@ class GossipEnv(ParallelEnv, EzPickle):
                 self._episode_rng = np.random.default_rng()
             seed = int(self._episode_rng.integers(2**63))
         self._new_episode(seed)
+        self._started = True
         self.agents = list(self.possible_agents)
         self._last_coverage = self.world.coverage()
         infos = self._infos(self.agents, success=False, duration=0.0)
         return self._observations(), infos
 
     def step(self, actions: dict[str, Any]):
+        self._require_reset("step()")
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
         commands = self._validated(actions)
@@ -239,12 +251,13 @@ class GossipEnv(ParallelEnv, EzPickle):
 
     def state(self) -> np.ndarray:
         """True global state: for centralized critics only, never for a decentralized policy."""
+        self._require_reset("state()")
         return self._encoder.state(self.world)
 
     def agent_view(self, agent: str) -> AgentView:
         """Read-only snapshot of what ``agent`` knows and believes (for scripted policies)."""
-        if agent not in self._index:
-            raise ValueError(f"unknown agent {agent!r}; allowed: {self.possible_agents}")
+        self._require_reset("agent_view()")
+        self._known_agent(agent)
         if not self._epi.enabled:
             raise ValueError("agent_view() needs the epistemic layer; allowed: belief_order 1, 2")
         return AgentView(self.world, self._epi, self._index[agent], self._slots)
@@ -379,17 +392,22 @@ def _check_args(action_mode: str, render_mode: str | None, max_cycles: int | Non
         raise ValueError(f"action_mode={action_mode!r}; allowed: {ACTION_MODES}")
     if render_mode is not None and render_mode not in RENDER_MODES:
         raise ValueError(f"render_mode={render_mode!r}; allowed: {(None, *RENDER_MODES)}")
-    if max_cycles is not None and max_cycles < 1:
+    def is_int(x: Any) -> bool:
+        return isinstance(x, int | np.integer) and not isinstance(x, bool)
+
+    if max_cycles is not None and not (is_int(max_cycles) and max_cycles >= 1):
         raise ValueError(f"max_cycles={max_cycles!r}; allowed: None or an int >= 1")
-    if belief_order not in (0, 1, 2):
+    if not is_int(belief_order) or belief_order not in (0, 1, 2):
         raise ValueError(f"belief_order={belief_order!r}; allowed: 0 (off), 1, 2")
     if action_mode == "macro" and belief_order == 0:
         raise ValueError("action_mode='macro' needs beliefs; allowed: belief_order 1 or 2")
     if observation_level not in OBSERVATION_LEVELS:
         raise ValueError(f"observation_level={observation_level!r}; "
                          f"allowed: {OBSERVATION_LEVELS}")
-    if not macro_max_time > 0:
-        raise ValueError(f"macro_max_time={macro_max_time!r}; allowed: seconds > 0")
+    if (not isinstance(macro_max_time, int | float | np.floating) or isinstance(macro_max_time, bool)
+            or not macro_max_time > 0):
+        raise ValueError(f"macro_max_time={macro_max_time!r}; allowed: seconds > 0 (inf: only "
+                         "events end a macro)")
 
 
 def parallel_env(scenario: str | Scenario | dict | None = None, **kwargs: Any) -> GossipEnv:

@@ -68,3 +68,37 @@ def test_bad_constructor_arguments(kw, match):
 def test_unknown_scenario_keyword_is_a_type_error():
     with pytest.raises(TypeError, match="allowed"):
         pettingzoo.make("parallel", "epizoo/gossip-v0", n_robtos=3)
+
+
+@pytest.mark.parametrize("call", ["state", "agent_view", "step"])
+def test_state_view_and_step_before_reset_raise_alike(call):
+    env = pettingzoo.make("parallel", "epizoo/gossip-v0", scenario="laptop")
+    args = {"state": (), "agent_view": ("robot_0",), "step": ({},)}[call]
+    with pytest.raises(RuntimeError, match=rf"{call}\(\) called before reset\(\)"):
+        getattr(env, call)(*args)
+
+
+def test_spaces_of_an_unknown_agent_name_it_and_the_allowed_ones():
+    env = make()
+    for method in (env.action_space, env.observation_space):
+        with pytest.raises(ValueError, match=r"unknown agent 'robot_9'.*allowed.*robot_0"):
+            method("robot_9")
+
+
+@pytest.mark.parametrize("bad", [[1.0], [1.0, 2.0, 3.0], [[1.0, 2.0]], 3.0])
+def test_a_waypoint_of_the_wrong_shape_says_the_expected_shape(bad):
+    env = make("waypoint")
+    acts = {a: np.array([3.0, 3.0]) for a in env.agents}
+    acts["robot_0"] = bad
+    with pytest.raises(ValueError, match=r"robot_0 has shape .*expected shape \(2,\)"):
+        env.step(acts)
+
+
+@pytest.mark.parametrize("kw", [dict(max_cycles="3"), dict(max_cycles=2.5), dict(belief_order=True),
+                                dict(belief_order=1.0), dict(macro_max_time=float("nan")),
+                                dict(macro_max_time="30")])
+def test_env_arguments_of_the_wrong_type_are_refused_by_name(kw):
+    (name, value), = kw.items()
+    with pytest.raises(ValueError, match=rf"{name}=.*allowed"):
+        pettingzoo.make("parallel", "epizoo/gossip-v0", scenario="laptop", action_mode="macro",
+                        **kw)
