@@ -21,15 +21,37 @@ from pathlib import Path
 from eval.study import STUDIES_DIR, StudyError, load_study, shipped_names
 
 
+def output_problems(out: Path) -> list[str]:
+    """Why results cannot be written under ``out`` (nothing is created to find out)."""
+    probe = out
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        what = "is" if probe == out else f"lies under {str(probe)!r}, which is"
+        return [f"--out {str(out)!r} {what} a file; allowed: a directory (new or existing)"]
+    if not os.access(probe, os.W_OK | os.X_OK):
+        return [f"--out {str(out)!r}: {str(probe)!r} is not writable; allowed: a directory "
+                "you can write"]
+    return []
+
+
 def _run(args: argparse.Namespace) -> int:
     from eval.runner import ResultsLocked, run_study
 
+    problems, study = [], None
     try:
         study = load_study(args.study)
     except StudyError as e:
-        print(f"epizoo-bench: {e}", file=sys.stderr)
+        problems.append(str(e))
+    if args.workers < 1:
+        problems.append(f"--workers {args.workers}; allowed: an int >= 1")
+    out = Path(args.out) if args.out else Path("results") / (study.name if study else "")
+    if args.out or study:
+        problems += output_problems(out)
+    if problems:  # all of them at once, before anything is written
+        for msg in problems:
+            print(f"epizoo-bench: {msg}", file=sys.stderr)
         return 2
-    out = Path(args.out) if args.out else Path("results") / study.name
     n_jobs = len(study.jobs())
     print(f"study {study.name}: {n_jobs} episodes -> {out / (study.name + '.jsonl')}",
           file=sys.stderr)
@@ -84,7 +106,7 @@ def parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="run (or resume) a study")
     r.add_argument("study", help="study YAML file, or the name of a shipped study")
     r.add_argument("--out", help="results directory (default results/<study name>)")
-    r.add_argument("--workers", type=int, default=os.cpu_count(),
+    r.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                    help="worker processes (default: all cores); 1 runs in this process")
     r.add_argument("--backend", choices=("process", "ray"), default="process")
     r.add_argument("--ray-address", default=None,

@@ -75,22 +75,20 @@ def _normalize(row: dict[str, Any]) -> dict[str, Any]:
 
 
 def load_rows(results_dir: str | Path) -> list[dict[str, Any]]:
-    """Every row of every ``*.jsonl`` under ``results_dir``; bad lines skipped, job ids deduped.
+    """Every row of every ``*.jsonl`` under ``results_dir``; bad lines reported and skipped,
+    job ids deduped.
 
     Files are read in sorted path order; a later row with the same ``job_id``
     replaces an earlier one. Rows come back sorted by (study, policy, cell, seed).
     """
+    from eval.runner import read_jsonl
+
     root = Path(results_dir)
     by_id: dict[Any, dict[str, Any]] = {}
     for i, path in enumerate(sorted(root.rglob("*.jsonl"))):
-        with path.open(encoding="utf-8") as f:
-            for j, line in enumerate(f):
-                try:
-                    row = json.loads(line)
-                except json.JSONDecodeError:
-                    continue  # blank, or torn by a killed writer
-                if isinstance(row, dict):
-                    by_id[row.get("job_id") or ("no-id", i, j)] = _normalize(row)
+        # A line that is not UTF-8 / JSON (torn by a killed writer) is reported by number.
+        for j, row in read_jsonl(path):
+            by_id[row.get("job_id") or ("no-id", i, j)] = _normalize(row)
     return sorted(by_id.values(), key=_row_key)
 
 

@@ -153,23 +153,59 @@ def provenance() -> dict[str, Any]:
 
 
 # -- the results file -------------------------------------------------------------------------
-def completed(path: Path) -> dict[str, dict]:
-    """Rows already in ``path`` by job id; a torn last line (killed mid-write) is cut off."""
+def _to_stderr(msg: str) -> None:
+    print(f"epizoo-bench: {msg}", file=sys.stderr)
+
+
+def read_jsonl(path: Path, warn: Callable[[str], None] = _to_stderr
+               ) -> Iterator[tuple[int, dict[str, Any]]]:
+    """``(line number, row)`` for every JSON-object line of ``path``.
+
+    A line that is not UTF-8, not JSON or not an object is reported through
+    ``warn`` with its line number and skipped; the rest of the file is kept.
+    """
+    for n, raw in enumerate(path.read_bytes().splitlines(), start=1):
+        if not raw.strip():
+            continue
+        try:
+            row = json.loads(raw.decode("utf-8"))
+        except UnicodeDecodeError as e:
+            why = f"not UTF-8 (byte {e.start})"
+        except json.JSONDecodeError as e:
+            why = f"not JSON ({e.msg}, column {e.colno})"
+        else:
+            if isinstance(row, dict):
+                yield n, row
+                continue
+            why = f"not a JSON object ({type(row).__name__})"
+        warn(f"{path}:{n}: {why}; line skipped")
+
+
+def is_finished(row: dict[str, Any]) -> bool:
+    """A row that records an episode: a job id and its metrics or its error."""
+    return (isinstance(row.get("job_id"), str) and
+            (isinstance(row.get("metrics"), dict) or isinstance(row.get("error"), str)))
+
+
+def completed(path: Path, warn: Callable[[str], None] = _to_stderr) -> dict[str, dict]:
+    """Finished rows already in ``path`` by job id; a torn last line (killed mid-write) is cut.
+
+    Malformed lines and rows without metrics or error are reported (``warn``,
+    with the line number), not counted as done, and left in the file.
+    """
     if not path.exists():
         return {}
     data = path.read_bytes()
     if data and not data.endswith(b"\n"):
         with open(path, "r+b") as f:
             f.truncate(data.rfind(b"\n") + 1)
-        data = data[:data.rfind(b"\n") + 1]
     rows = {}
-    for line in data.decode().splitlines():
-        try:
-            row = json.loads(line)
-        except json.JSONDecodeError:
-            continue
-        if isinstance(row, dict) and "job_id" in row:
+    for n, row in read_jsonl(path, warn):
+        if is_finished(row):
             rows[row["job_id"]] = row
+        else:
+            warn(f"{path}:{n}: a row without a job id and metrics or error; not counted as "
+                 "done (its job runs again)")
     return rows
 
 

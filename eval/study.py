@@ -21,7 +21,9 @@ A study is a YAML mapping::
 
 A seed fixes the whole episode (map, tasks, faults, noise), so ``seeds: 15``
 is "15 maps". Repetition ``r > 0`` of seed ``s`` runs episode seed
-``s + 1_000_003 * r`` (another draw of everything). Each (cell, policy, seed,
+``s + 1_000_003 * r`` (another draw of everything). Every problem of a study
+(keys, values, every cell's scenario, env and policies) is reported at once, in
+one :class:`StudyError`. Each (cell, policy, seed,
 repetition) is one *job* with a stable ``job_id``, a hash of everything that
 defines its episode (resolved scenario, env arguments and ``max_time`` included).
 """
@@ -31,6 +33,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -142,43 +145,96 @@ def shipped_names() -> list[str]:
     return sorted(f.stem for f in STUDIES_DIR.glob("*.yaml"))
 
 
+MAX_SEEDS = 100_000
+MAX_REPETITIONS = 1_000
+MAX_JOBS = 1_000_000
+
+
 def load_study(path: str | Path) -> Study:
     """Read and fully validate a study file (see the module docstring)."""
     p = resolve_path(path)
+    if not p.is_file():
+        raise StudyError(f"{p}: not a file; allowed: a YAML study file")
     try:
-        data = yaml.safe_load(p.read_text())
+        data = yaml.safe_load(p.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as e:
+        raise StudyError(f"{p}: not a text (UTF-8) file: {e}") from e
+    except OSError as e:
+        raise StudyError(f"{p}: cannot be read: {e}") from e
     except yaml.YAMLError as e:
         raise StudyError(f"{p}: not valid YAML: {e}") from e
     return parse_study(data, source=str(p))
 
 
+class _Problems:
+    """Collects every problem of a study, so they are all reported at once."""
+
+    def __init__(self, source: str) -> None:
+        self.source, self.items = source, []
+
+    def check(self, f, *args, default=None):
+        """``f(*args)``, or ``default`` with its StudyError recorded."""
+        try:
+            return f(*args)
+        except StudyError as e:
+            self.items.append(str(e).removeprefix(f"{self.source}: "))
+            return default
+
+    def add(self, msg: str) -> None:
+        self.items.append(msg)
+
+    def raise_any(self) -> None:
+        if len(self.items) == 1:
+            raise StudyError(f"{self.source}: {self.items[0]}")
+        if self.items:
+            raise StudyError(f"{self.source}: {len(self.items)} problems:\n"
+                             + "\n".join(f"  - {m}" for m in self.items))
+
+
 def parse_study(data: Any, source: str = "<study>") -> Study:
+    """Validate a study mapping completely; every problem is in the one ``StudyError``."""
     if not isinstance(data, dict):
         raise StudyError(f"{source}: a study is a mapping with keys {list(STUDY_KEYS)}")
-    _no_unknown(data, STUDY_KEYS, f"{source}: study")
+    bad = _Problems(source)
+    bad.check(_no_unknown, data, STUDY_KEYS, f"{source}: study")
     for key in ("name", "scenario", "policies"):
         if key not in data:
-            raise StudyError(f"{source}: missing required key {key!r}")
-    name = data["name"]
-    if not isinstance(name, str) or not name or "/" in name:
-        raise StudyError(f"{source}: name={name!r}; allowed: a non-empty string without '/'")
-    if data["scenario"] not in PRESETS:
-        raise StudyError(f"{source}: scenario={data['scenario']!r}; allowed: {sorted(PRESETS)}")
-    overrides = _mapping(data.get("overrides"), f"{source}: overrides")
-    env = _mapping(data.get("env"), f"{source}: env")
-    _no_unknown(env, ENV_KEYS, f"{source}: env")
-    cells = _cells(data.get("grid"), data.get("cells"), source)
-    seeds = _seeds(data.get("seeds", 1), source)
+            bad.add(f"missing required key {key!r}")
+    name = data.get("name", "")
+    if "name" in data and (not isinstance(name, str) or not name or "/" in name):
+        bad.add(f"name={name!r}; allowed: a non-empty string without '/'")
+    scenario = data.get("scenario")
+    scenario_ok = isinstance(scenario, str) and scenario in PRESETS
+    if "scenario" in data and not scenario_ok:
+        bad.add(f"scenario={scenario!r}; allowed: {sorted(PRESETS)}")
+    overrides = bad.check(_mapping, data.get("overrides"), f"{source}: overrides", default={})
+    env = bad.check(_mapping, data.get("env"), f"{source}: env", default={})
+    env_ok = bad.check(_no_unknown, env, ENV_KEYS, f"{source}: env", default=False) is None
+    cells = bad.check(_cells, data.get("grid"), data.get("cells"), source, default=None)
+    seeds = bad.check(_seeds, data.get("seeds", 1), source, default=[0])
     reps = data.get("repetitions", 1)
-    if not isinstance(reps, int) or isinstance(reps, bool) or reps < 1:
-        raise StudyError(f"{source}: repetitions={reps!r}; allowed: an int >= 1")
+    if (not isinstance(reps, int) or isinstance(reps, bool)
+            or not 1 <= reps <= MAX_REPETITIONS):
+        bad.add(f"repetitions={reps!r}; allowed: an int in [1, {MAX_REPETITIONS}]")
+        reps = 1
     max_time = data.get("max_time")
-    if max_time is not None and not (isinstance(max_time, int | float) and max_time > 0):
-        raise StudyError(f"{source}: max_time={max_time!r}; allowed: null or seconds > 0")
-    policies = _policies(data["policies"], source)
-    study = Study(name, str(data.get("description", "")), data["scenario"], overrides, cells,
-                  seeds, reps, policies, env, None if max_time is None else float(max_time))
-    _check_cells(study, source)
+    if max_time is not None and not (isinstance(max_time, int | float)
+                                     and not isinstance(max_time, bool)
+                                     and math.isfinite(max_time) and max_time > 0):
+        bad.add(f"max_time={max_time!r}; allowed: null or a finite number of seconds > 0")
+        max_time = None
+    policies = bad.check(_policies, data.get("policies"), source, default=None) \
+        if "policies" in data else None
+    n_jobs = len(cells or [{}]) * len(policies or [None]) * len(seeds) * reps
+    if n_jobs > MAX_JOBS:
+        bad.add(f"{n_jobs} episodes (cells x policies x seeds x repetitions); allowed: at most "
+                f"{MAX_JOBS}")
+    if scenario_ok and cells is not None and policies and env_ok:
+        study = Study(name, str(data.get("description", "")), scenario, overrides, cells,
+                      seeds, reps, policies, env, None if max_time is None else float(max_time))
+        for msg in _cell_problems(study, source):
+            bad.add(msg)
+    bad.raise_any()
     return study
 
 
@@ -216,14 +272,16 @@ def _cells(grid: Any, cells: Any, source: str) -> list[dict[str, Any]]:
 
 
 def _seeds(value: Any, source: str) -> list[int]:
-    if isinstance(value, int) and not isinstance(value, bool) and value >= 1:
+    if isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= MAX_SEEDS:
         return list(range(value))
-    if (isinstance(value, list) and value
-            and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in value)
+    if (isinstance(value, list) and 0 < len(value) <= MAX_SEEDS
+            and all(isinstance(s, int) and not isinstance(s, bool) and 0 <= s < 2**63
+                    for s in value)
             and len(set(value)) == len(value)):
         return [int(s) for s in value]
-    raise StudyError(f"{source}: seeds={value!r}; allowed: a count >= 1 or a list of distinct "
-                     "ints >= 0")
+    shown = value if not isinstance(value, list) or len(value) <= 10 else f"<{len(value)} items>"
+    raise StudyError(f"{source}: seeds={shown!r}; allowed: a count in [1, {MAX_SEEDS}] or a "
+                     f"list of at most {MAX_SEEDS} distinct ints >= 0")
 
 
 def _policies(value: Any, source: str) -> list[PolicyEntry]:
@@ -251,29 +309,38 @@ def _policies(value: Any, source: str) -> list[PolicyEntry]:
     return out
 
 
-def _check_cells(study: Study, source: str) -> None:
-    """Resolve every cell's scenario now, so an impossible one fails before any episode."""
+def _cell_problems(study: Study, source: str) -> list[str]:
+    """Build every cell's scenario, env and policies now, so none fails after episodes ran.
+
+    Returns one message per failing (cell, policy); an env is built per cell and
+    policy (its action mode and scenario overrides), so every cell is checked.
+    """
     from epizoo.envs.gossip import GossipEnv
     from epizoo.policies import policy_class
 
-    try:
-        first = make_scenario(study.scenario, **{**study.overrides, **study.cells[0]})
-    except (TypeError, ValueError) as e:
-        raise StudyError(f"{source}: cell {study.cells[0]} (with overrides "
-                         f"{study.overrides}): {e}") from e
-    for p in study.policies:  # env arguments against each policy's action mode
-        cls = policy_class(p.name)
-        try:
-            GossipEnv(first.replace(**cls.scenario_overrides), action_mode=cls.action_mode,
-                      **study.env)
-        except (TypeError, ValueError) as e:
-            raise StudyError(f"{source}: env {study.env} for policy {p.name!r}: {e}") from e
+    out: list[str] = []
     for cell in study.cells:
+        where = f"cell {cell} (with overrides {study.overrides})"
         try:
             spec: Scenario = make_scenario(study.scenario, **{**study.overrides, **cell})
-            for p in study.policies:
-                cls = policy_class(p.name)
-                cls("robot_0", spec.replace(**cls.scenario_overrides), **p.params)
         except (TypeError, ValueError) as e:
-            raise StudyError(f"{source}: cell {cell} (with overrides {study.overrides}): {e}") \
-                from e
+            out.append(f"{where}: {e}")
+            continue
+        env_ok: dict[tuple, bool] = {}  # one env per action mode and scenario overrides
+        for p in study.policies:
+            cls = policy_class(p.name)
+            key = (cls.action_mode, tuple(sorted(cls.scenario_overrides.items())))
+            here = spec.replace(**cls.scenario_overrides)
+            if key not in env_ok:
+                try:
+                    GossipEnv(here, action_mode=cls.action_mode, **study.env)
+                    env_ok[key] = True
+                except (TypeError, ValueError) as e:
+                    env_ok[key] = False
+                    out.append(f"{where}: env {study.env} for policy {p.name!r}: {e}")
+            if env_ok[key]:
+                try:
+                    cls("robot_0", here, **p.params)
+                except (TypeError, ValueError) as e:
+                    out.append(f"{where}: policy {p.display!r}: {e}")
+    return out
