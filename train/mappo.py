@@ -181,15 +181,20 @@ def parse_args(argv: list[str] | None = None) -> tuple[Args, set[str]]:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--preset", choices=sorted(RECIPES), help="a named recipe of defaults")
-    p.add_argument("--scenario", dest="scenario_preset", help="scenario preset (epizoo.config)")
+    p.add_argument("--scenario", dest="scenario_preset",
+                   help="scenario preset (epizoo.config; default: laptop)")
     p.add_argument("--override", action="append", default=[], metavar="FIELD=VALUE",
                    help="scenario field override (repeatable), VALUE a Python literal")
-    p.add_argument("--macro-max-time", type=float)
+    p.add_argument("--macro-max-time", type=float,
+                   help="seconds after which a running macro ends (default: 30.0)")
     for f in dataclasses.fields(Args):
         if f.name == "scenario":
             continue
         flag = "--" + f.name.replace("_", "-")
         doc = _field_docs().get(f.name, "")
+        default = f.default if f.default is not dataclasses.MISSING else None
+        shown = " ".join(default) if isinstance(default, tuple) else default
+        doc = f"{doc} (default: {shown!s}; a --preset may set another)".replace("%", "%%")
         if f.type in ("bool",):
             p.add_argument(flag, action=argparse.BooleanOptionalAction, help=doc)
         elif f.name == "baselines":
@@ -215,13 +220,67 @@ def parse_args(argv: list[str] | None = None) -> tuple[Args, set[str]]:
             args.scenario.overrides[key] = ast.literal_eval(val)
         except (ValueError, SyntaxError):
             args.scenario.overrides[key] = val
-    if args.algo not in ("mappo", "ippo"):
-        p.error(f"--algo {args.algo!r}; allowed: mappo, ippo")
-    if args.collector not in ("sync", "ray"):
-        p.error(f"--collector {args.collector!r}; allowed: sync, ray")
-    if args.frames_per_batch % args.workers:
-        p.error("--frames-per-batch must be a multiple of --workers")
+    problems = arg_problems(args)
+    if problems:  # every one at once, before anything is built
+        p.error("\n  ".join(problems))
     return args, given
+
+
+# Numeric flags: (low, high, low inclusive); None = unbounded. Checked before anything runs.
+ARG_RANGES: dict[str, tuple[float | None, float | None, bool]] = {
+    "total_frames": (1, None, True), "frames_per_batch": (1, None, True),
+    "epochs": (1, None, True), "minibatch_size": (1, None, True), "workers": (1, None, True),
+    "hidden": (1, None, True), "layers": (0, None, True), "eval_episodes": (0, None, True),
+    "checkpoint_every": (0, None, True), "lr": (0, None, False), "gamma": (0, 1, False),
+    "lmbda": (0, 1, True), "clip_epsilon": (0, None, False), "entropy_coeff": (0, None, True),
+    "critic_coeff": (0, None, True), "max_grad_norm": (0, None, False),
+    "reward_scale": (None, None, True),
+}
+
+
+def arg_problems(args: Args) -> list[str]:
+    """Every invalid flag value of ``args``, each naming the flag, the value and what is allowed."""
+    out = []
+    for name, (lo, hi, inclusive) in ARG_RANGES.items():
+        v = getattr(args, name)
+        ok = math.isfinite(v) and (lo is None or (v >= lo if inclusive else v > lo)) \
+            and (hi is None or v <= hi)
+        if not ok:
+            low = "" if lo is None else f" {lo} {'<=' if inclusive else '<'}"
+            high = "" if hi is None else f" <= {hi}"
+            bounds = f" with{low} value{high}" if lo is not None or hi is not None else ""
+            out.append(f"--{name.replace('_', '-')} {v!r}; allowed: a finite value{bounds}")
+    if args.algo not in ("mappo", "ippo"):
+        out.append(f"--algo {args.algo!r}; allowed: mappo, ippo")
+    if args.collector not in ("sync", "ray"):
+        out.append(f"--collector {args.collector!r}; allowed: sync, ray")
+    if args.workers >= 1 and args.frames_per_batch % args.workers:
+        out.append(f"--frames-per-batch {args.frames_per_batch} is not a multiple of "
+                   f"--workers {args.workers}; allowed: a multiple")
+    if not args.scenario.macro_max_time > 0:
+        out.append(f"--macro-max-time {args.scenario.macro_max_time!r}; allowed: seconds > 0")
+    from epizoo.policies import names
+
+    unknown = [b for b in args.baselines if b not in names() or b in ("learned", "sb3")]
+    if unknown:
+        allowed = [n for n in names() if n not in ("learned", "sb3")]
+        out.append(f"--baselines {unknown}: unknown; allowed: {allowed}")
+    try:
+        device = torch.device(args.device)
+    except RuntimeError as e:
+        out.append(f"--device {args.device!r}: {e}; allowed: cpu, cuda[:i] (with CUDA)")
+    else:
+        if device.type == "cuda" and not torch.cuda.is_available():
+            out.append(f"--device {args.device!r}, but CUDA is not available here; "
+                       "allowed: cpu")
+    from epizoo.config import make_scenario
+
+    try:
+        make_scenario(args.scenario.preset, **args.scenario.overrides)
+    except (TypeError, ValueError) as e:
+        out.append(f"--scenario {args.scenario.preset!r} with --override "
+                   f"{args.scenario.overrides}: {e}")
+    return out
 
 
 @functools.cache
@@ -377,7 +436,12 @@ def smdp_advantages(data: TensorDict, critic, args: Args) -> None:
 
 
 def episode_stats(data: TensorDict, max_time: float, reward_scale: float) -> dict[str, float]:
-    """Return, mission time and success of the episodes that *ended* in this batch."""
+    """Return, mission time and success of the episodes that *ended* in this batch.
+
+    These are the training (sampled) policy's episodes; one cut by the end of
+    the batch is not counted, so with short batches long failures are missed:
+    compare with the greedy evaluation (:func:`evaluate`), not as its equal.
+    """
     nxt = data["next"]
     reward = nxt[GROUP, "reward"][..., 0, 0].reshape(-1, nxt.shape[-1])  # [B, T]
     done = nxt["done"][..., 0].reshape(reward.shape)
@@ -523,7 +587,14 @@ def args_from_checkpoint(path: str, argv: list[str] | None) -> Args:
 
 # ---------------------------------------------------------------------------- evaluation
 def evaluate(args: Args, checkpoint: Path, out: Path) -> list[dict[str, Any]]:
-    """Learned policy vs scripted baselines on held-out map seeds (``run_episode``)."""
+    """Learned policy vs scripted baselines on held-out map seeds (``run_episode``).
+
+    ``learned`` plays greedily (the argmax macro), while training samples from
+    the masked distribution; the two can differ a lot early on: after the smoke
+    recipe (300 frames) the sampled policy finished every episode it ended
+    (log "success 1.00") while the greedy one chose MEET at every decision and
+    timed out (0 %). Both numbers were right; the log now says "sampled".
+    """
     import epizoo.policies.learned  # noqa: F401  (registers "learned")
     from epizoo.policies import make_env as make_policy_env
     from epizoo.policies import make_team, run_episode
@@ -543,7 +614,8 @@ def evaluate(args: Args, checkpoint: Path, out: Path) -> list[dict[str, Any]]:
         w = csv.DictWriter(f, list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    print(f"\nheld-out map seeds {seeds.start}..{seeds.stop - 1}:")
+    print(f"\nheld-out map seeds {seeds.start}..{seeds.stop - 1} (learned: the greedy, argmax "
+          "policy; the training log's success is the sampled policy's):")
     print("| policy | success | median mission time (s) |\n|---|---|---|")
     for r in rows:
         print(f"| {r['policy']} | {r['success_rate']:.0%} | {r['median_mission_time']:.1f} |")
@@ -551,6 +623,17 @@ def evaluate(args: Args, checkpoint: Path, out: Path) -> list[dict[str, Any]]:
 
 
 # ---------------------------------------------------------------------------- training
+def progress_line(iteration: int, n_iters: int, frames: int, rate: float, eta: float,
+                  stats: dict[str, float], entropy: float, loss: float) -> str:
+    """One iteration's progress; return, time and success are the *sampled* policy's
+    episodes that ended in the batch (``episode_stats``), not the greedy evaluation's."""
+    return (f"[{iteration:>4}/{n_iters}] frames {frames:>7} | {rate:6.0f} frames/s | "
+            f"ETA {eta / 60:5.1f} min | return {stats['return']:+.3f} | "
+            f"time {stats['mission_time']:6.1f} s | "
+            f"sampled success {stats['success']:.2f} ({stats['episodes']} ended) | "
+            f"entropy {entropy:.3f} | loss {loss:+.4f}")
+
+
 def ppo_update(loss, optim, flat: TensorDict, args: Args) -> dict[str, float]:
     """``args.epochs`` passes of shuffled minibatches; mean losses over the minibatches."""
     sums = {k: 0.0 for k in ("loss_objective", "loss_critic", "loss_entropy", "loss")}
@@ -653,10 +736,8 @@ def train(args: Args) -> Path:
         if args.progress:
             rate = (frames - frames_start) / (time.perf_counter() - t_start)
             eta = (n_iters * args.frames_per_batch - frames) / max(rate, 1e-9)
-            print(f"[{iteration:>4}/{n_iters}] frames {frames:>7} | {rate:6.0f} frames/s | "
-                  f"ETA {eta / 60:5.1f} min | return {stats['return']:+.3f} | "
-                  f"time {stats['mission_time']:6.1f} s | success {stats['success']:.2f} | "
-                  f"entropy {entropy:.3f} | loss {row['loss']:+.4f}", flush=True)
+            print(progress_line(iteration, n_iters, frames, rate, eta, stats, entropy,
+                                row["loss"]), flush=True)
         if args.checkpoint_every and iteration % args.checkpoint_every == 0:
             save_checkpoint(out / f"ckpt_{iteration:06d}.pt", args=args, meta=meta,
                             actor_mlp=actor_mlp, loss_module=loss, optim=optim,

@@ -1,7 +1,7 @@
 """SB3 PPO with parameter sharing on ``epizoo/gossip-v0`` (macro mode), for comparison with torchrl.
 
-    OMP_NUM_THREADS=1 python train/sb3_ppo.py --preset laptop --total-timesteps 200000 \\
-        --out runs/sb3_ppo
+    OMP_NUM_THREADS=1 python train/sb3_ppo.py --scenario laptop --total-timesteps 200000 \\
+        --out-dir runs/sb3_ppo
 
 Pipeline: ``GossipEnv(preset, action_mode="macro")`` -> ``FlattenObservation``
 (one float32 vector, ``action_mask`` last) -> ``MaskFallback`` -> ``EpisodeStatistics``
@@ -19,7 +19,7 @@ uses the log-probability of the *sampled* action; mid-macro steps (only
 unlike ``train/mappo.py``, which drops them from the loss. Discounting is per
 env step (one decision epoch of variable duration), not per simulated second.
 
-Outputs in ``--out``: ``model.zip`` (SB3; written atomically; SB3 unpickles parts of it
+Outputs in ``--out-dir``: ``model.zip`` (SB3; written atomically; SB3 unpickles parts of it
 on load, so load only model.zip files you trust), ``episodes.csv`` (one row per team
 episode: ``timesteps, episode, return, length, mission_time, success,
 coverage, tasks_done, invalid_actions``), ``eval.csv`` (held-out seeds).
@@ -177,13 +177,20 @@ def summarize(rows: list[dict]) -> str:
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--preset", default="laptop", help="scenario preset (epizoo.config)")
+    # The same flag names as train/mappo.py: --scenario (preset name) and --out-dir;
+    # the older --preset / --out still work (hidden).
+    p.add_argument("--scenario", dest="preset", default="laptop",
+                   help="scenario preset (epizoo.config)")
+    p.add_argument("--preset", dest="preset", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
     p.add_argument("--total-timesteps", type=int, default=200_000,
                    help="SB3 timesteps (one per robot per env step)")
     p.add_argument("--seed", type=int, default=0,
                    help="torch/SB3 seed; env copy i maps from seed+i")
     p.add_argument("--n-envs", type=int, default=4, help="team copies (vector slots = n_envs*N)")
-    p.add_argument("--out", type=Path, default=Path("runs/sb3_ppo"), help="output directory")
+    p.add_argument("--out-dir", dest="out", type=Path, default=Path("runs/sb3_ppo"),
+                   help="output directory")
+    p.add_argument("--out", dest="out", type=Path, default=argparse.SUPPRESS,
+                   help=argparse.SUPPRESS)
     p.add_argument("--eval-seeds", type=int, default=50, help="held-out evaluation episodes")
     p.add_argument("--eval-seed-start", type=int, default=10_000,
                    help="first held-out map seed (training never resets with these)")

@@ -151,3 +151,14 @@ def test_ray_collector_smoke(tmp_path):
     assert proc.returncode == 0, proc.stdout[-4000:]
     assert (out / "final.pt").exists()
     assert [r["frames"] for r in _rows(out)] == ["100", "200", "300"]
+
+
+def test_the_evaluation_says_it_plays_the_greedy_policy(runs, capsys):
+    spec = importlib.util.spec_from_file_location("mappo_eval_test", SCRIPT)
+    mappo = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mappo
+    spec.loader.exec_module(mappo)
+    args = mappo.Args(eval_episodes=1, baselines=())
+    rows = mappo.evaluate(args, runs["straight"] / "final.pt", runs["straight"])
+    assert rows[0]["policy"] == "learned" and rows[0]["episodes"] == 1
+    assert "greedy, argmax" in capsys.readouterr().out
