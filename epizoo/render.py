@@ -15,7 +15,7 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Protocol, Self
+from typing import Any, Protocol
 
 import numpy as np
 from skimage import draw
@@ -393,7 +393,7 @@ class HumanWindow:
         self._screen = None
         self.open = False
 
-    def __enter__(self) -> Self:
+    def __enter__(self) -> HumanWindow:
         return self
 
     def __exit__(self, *exc: object) -> None:

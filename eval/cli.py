@@ -63,9 +63,14 @@ def _list(args: argparse.Namespace) -> int:
 
     print(f"studies ({STUDIES_DIR}):")
     for name in shipped_names():
-        s = load_study(STUDIES_DIR / f"{name}.yaml")
+        # Listing builds no policy: no torch, no model file, any current directory.
+        s = load_study(STUDIES_DIR / f"{name}.yaml", build_policies=False)
         pols = ", ".join(p.display for p in s.policies)
-        print(f"  {name:<14} {len(s.jobs()):>5} episodes  [{pols}]  {s.description}")
+        print(f"  {name:<20} {len(s.jobs()):>5} episodes  [{pols}]  {s.description}")
+        missing = [v for p in s.policies for k, v in p.policy_params().items()
+                   if k in policy_class(p.name).path_params and v and not Path(v).exists()]
+        if missing:
+            print(f"  {'':<20} repository checkout only: needs {', '.join(missing)}")
     print("policies:")
     for name in names():
         cls = policy_class(name)

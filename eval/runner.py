@@ -63,8 +63,8 @@ def run_job(job: Job) -> dict[str, Any]:
     try:
         spec = from_dict(job.scenario)
         env = GossipEnv(spec, action_mode=policy_class(job.policy).action_mode, **job.env)
-        m = run_episode(env, make_team(job.policy, env, **job.params), seed=job.episode_seed,
-                        max_time=job.max_time)
+        team = make_team(job.policy, env, **job.policy_params())
+        m = run_episode(env, team, seed=job.episode_seed, max_time=job.max_time)
         lat = np.asarray(m.pop("decision_latency")) * 1e3
         view = np.asarray(m.pop("view_latency")) * 1e3
         m.pop("wall_time")
@@ -236,32 +236,53 @@ def _run_ray(jobs: list[Job], workers: int, address: str | None) -> Iterator[dic
 
 
 class _Progress:
-    """One stderr line: done/total, episodes/s, ETA (no dependency; off when not wanted)."""
+    """Progress on stderr: done/total, episodes/s, ETA (no dependency; off when not wanted).
 
-    def __init__(self, total: int, already: int, enabled: bool) -> None:
+    On a terminal one line is redrawn in place (``\\r``); otherwise (a log file, CI,
+    a pipe) plain lines are written, at most one per ``PLAIN_EVERY_S`` seconds plus
+    the first and the last, so logs stay readable and short.
+    """
+
+    PLAIN_EVERY_S = 10.0
+
+    def __init__(self, total: int, already: int, enabled: bool, stream: Any = None) -> None:
         self.total, self.done, self.errors = total, already, 0
         self.start, self.ran = time.perf_counter(), 0
         self.enabled = enabled
+        self.stream = sys.stderr if stream is None else stream
+        isatty = getattr(self.stream, "isatty", None)
+        self.tty = bool(isatty and isatty())
+        self._last_plain = -math.inf
         self._draw()
 
     def tick(self, error: bool) -> None:
         self.done, self.ran, self.errors = self.done + 1, self.ran + 1, self.errors + error
         self._draw()
 
-    def _draw(self) -> None:
-        if not self.enabled:
-            return
+    def _line(self) -> str:
         dt = time.perf_counter() - self.start
         rate = self.ran / dt if dt > 0 and self.ran else 0.0
         eta = (self.total - self.done) / rate if rate else float("nan")
         eta_s = f"{eta:5.0f} s" if math.isfinite(eta) else "    ? s"
         err = f", {self.errors} errors" if self.errors else ""
-        sys.stderr.write(f"\r[{self.done:>5}/{self.total}] {rate:5.2f} ep/s  ETA {eta_s}{err}")
-        sys.stderr.flush()
+        return f"[{self.done:>5}/{self.total}] {rate:5.2f} ep/s  ETA {eta_s}{err}"
+
+    def _draw(self) -> None:
+        if not self.enabled:
+            return
+        if self.tty:
+            self.stream.write("\r" + self._line())
+        else:
+            now = time.perf_counter()
+            if now - self._last_plain < self.PLAIN_EVERY_S and self.done < self.total:
+                return
+            self._last_plain = now
+            self.stream.write(self._line() + "\n")
+        self.stream.flush()
 
     def close(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\n")
+        if self.enabled and self.tty:
+            self.stream.write("\n")
 
 
 def strip_timing(rows: Iterable[dict]) -> dict[str, dict]:

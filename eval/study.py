@@ -19,6 +19,11 @@ A study is a YAML mapping::
     env: {belief_order: 1}           # env arguments (belief_order, macro_max_time, ...)
     max_time: null                   # optional hard cap on simulated seconds
 
+A relative file path among a policy's parameters (``learned``'s ``checkpoint``,
+``sb3``'s ``path``: the class's ``path_params``) is relative to the study file's
+folder, so a study runs from any current directory; the job id keeps the path
+as written.
+
 A seed fixes the whole episode (map, tasks, faults, noise), so ``seeds: 15``
 is "15 maps". Repetition ``r > 0`` of seed ``s`` runs episode seed
 ``s + 1_000_003 * r`` (another draw of everything). Each (cell, policy, seed,
@@ -55,6 +60,11 @@ class PolicyEntry:
     name: str
     params: dict[str, Any] = field(default_factory=dict)
     label: str = ""
+    base_dir: str = ""  # the study file's folder: where relative path parameters start
+
+    def policy_params(self) -> dict[str, Any]:
+        """``params`` with relative path parameters joined to ``base_dir``."""
+        return resolve_path_params(self.name, self.params, self.base_dir)
 
     @property
     def display(self) -> str:
@@ -75,6 +85,11 @@ class Job:
     scenario: dict[str, Any]  # fully resolved (Scenario.to_dict), policy overrides applied
     env: dict[str, Any]
     max_time: float | None
+    base_dir: str = ""  # not part of job_id: the same study resumes from any checkout
+
+    def policy_params(self) -> dict[str, Any]:
+        """The parameters to build the policy with (relative paths joined to ``base_dir``)."""
+        return resolve_path_params(self.policy, self.params, self.base_dir)
 
     @property
     def episode_seed(self) -> int:
@@ -115,8 +130,23 @@ class Study:
                 for seed in self.seeds:
                     for rep in range(self.repetitions):
                         out.append(Job(self.name, p.name, p.display, dict(p.params), dict(cell),
-                                       int(seed), rep, resolved, dict(self.env), self.max_time))
+                                       int(seed), rep, resolved, dict(self.env), self.max_time,
+                                       p.base_dir))
         return out
+
+
+def resolve_path_params(policy: str, params: dict[str, Any], base_dir: str) -> dict[str, Any]:
+    """``params`` with ``policy``'s relative path parameters joined to ``base_dir``."""
+    from epizoo.policies import policy_class
+
+    out = dict(params)
+    if not base_dir:
+        return out
+    for key in policy_class(policy).path_params:
+        value = out.get(key)
+        if isinstance(value, str) and value and not Path(value).is_absolute():
+            out[key] = str(Path(base_dir) / value)
+    return out
 
 
 def resolve_path(study: str | Path) -> Path:
@@ -134,17 +164,25 @@ def shipped_names() -> list[str]:
     return sorted(f.stem for f in STUDIES_DIR.glob("*.yaml"))
 
 
-def load_study(path: str | Path) -> Study:
-    """Read and fully validate a study file (see the module docstring)."""
+def load_study(path: str | Path, build_policies: bool = True) -> Study:
+    """Read and fully validate a study file (see the module docstring).
+
+    ``build_policies=False`` skips constructing each policy (which loads learned
+    models, so needs torch and the files): for listing studies, not for running them.
+    """
     p = resolve_path(path)
     try:
         data = yaml.safe_load(p.read_text())
     except yaml.YAMLError as e:
         raise StudyError(f"{p}: not valid YAML: {e}") from e
-    return parse_study(data, source=str(p))
+    return parse_study(data, source=str(p), base_dir=str(p.resolve().parent),
+                       build_policies=build_policies)
 
 
-def parse_study(data: Any, source: str = "<study>") -> Study:
+def parse_study(data: Any, source: str = "<study>", base_dir: str = "",
+                build_policies: bool = True) -> Study:
+    """Validate a study mapping; ``base_dir`` is where relative path parameters start
+    (empty: the current directory); ``build_policies`` as in :func:`load_study`."""
     if not isinstance(data, dict):
         raise StudyError(f"{source}: a study is a mapping with keys {list(STUDY_KEYS)}")
     _no_unknown(data, STUDY_KEYS, f"{source}: study")
@@ -167,10 +205,10 @@ def parse_study(data: Any, source: str = "<study>") -> Study:
     max_time = data.get("max_time")
     if max_time is not None and not (isinstance(max_time, int | float) and max_time > 0):
         raise StudyError(f"{source}: max_time={max_time!r}; allowed: null or seconds > 0")
-    policies = _policies(data["policies"], source)
+    policies = _policies(data["policies"], source, base_dir)
     study = Study(name, str(data.get("description", "")), data["scenario"], overrides, cells,
                   seeds, reps, policies, env, None if max_time is None else float(max_time))
-    _check_cells(study, source)
+    _check_cells(study, source, build_policies)
     return study
 
 
@@ -218,7 +256,7 @@ def _seeds(value: Any, source: str) -> list[int]:
                      "ints >= 0")
 
 
-def _policies(value: Any, source: str) -> list[PolicyEntry]:
+def _policies(value: Any, source: str, base_dir: str = "") -> list[PolicyEntry]:
     from epizoo.policies import names, policy_class
 
     if not isinstance(value, list) or not value:
@@ -236,14 +274,14 @@ def _policies(value: Any, source: str) -> list[PolicyEntry]:
         params = _mapping(entry.get("params"), f"{source}: policies[{i}].params")
         allowed = policy_class(name).parameters()
         _no_unknown(params, tuple(allowed), f"{source}: policies[{i}] ({name}) params")
-        out.append(PolicyEntry(name, params, str(entry.get("label", ""))))
+        out.append(PolicyEntry(name, params, str(entry.get("label", "")), base_dir))
     labels = [p.display for p in out]
     if len(set(labels)) != len(labels):
         raise StudyError(f"{source}: policies {labels} repeat a label; give each a 'label'")
     return out
 
 
-def _check_cells(study: Study, source: str) -> None:
+def _check_cells(study: Study, source: str, build_policies: bool = True) -> None:
     """Resolve every cell's scenario now, so an impossible one fails before any episode."""
     from epizoo.envs.gossip import GossipEnv
     from epizoo.policies import policy_class
@@ -263,9 +301,9 @@ def _check_cells(study: Study, source: str) -> None:
     for cell in study.cells:
         try:
             spec: Scenario = make_scenario(study.scenario, **{**study.overrides, **cell})
-            for p in study.policies:
+            for p in study.policies if build_policies else ():
                 cls = policy_class(p.name)
-                cls("robot_0", spec.replace(**cls.scenario_overrides), **p.params)
+                cls("robot_0", spec.replace(**cls.scenario_overrides), **p.policy_params())
         except (TypeError, ValueError) as e:
             raise StudyError(f"{source}: cell {cell} (with overrides {study.overrides}): {e}") \
                 from e

@@ -41,6 +41,9 @@ class Policy(ABC):
     """Whether ``act`` reads the ``AgentView`` (needs ``belief_order >= 1``)."""
     scenario_overrides: ClassVar[dict[str, Any]] = {}
     """Scenario fields this method is defined by (e.g. ``ideal``: ``comm_radius=inf``)."""
+    path_params: ClassVar[tuple[str, ...]] = ()
+    """Parameters that are file paths; a study file's relative ones are resolved against
+    the study file's folder (``eval.study``)."""
 
     def __init__(self, agent: str, spec: Scenario, **params: Any) -> None:
         defaults = self.parameters()

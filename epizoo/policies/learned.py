@@ -68,6 +68,7 @@ class LearnedPolicy(Policy):
     name: ClassVar[str] = "learned"
     action_mode: ClassVar[str] = "macro"
     needs_view: ClassVar[bool] = False
+    path_params: ClassVar[tuple[str, ...]] = ("checkpoint",)
 
     def __init__(self, agent: str, spec: Any, **params: Any) -> None:
         super().__init__(agent, spec, **params)
@@ -132,6 +133,7 @@ class SB3Policy(Policy):
     name = "sb3"
     action_mode = "macro"
     needs_view = False
+    path_params = ("path",)
 
     @classmethod
     def parameters(cls) -> dict[str, Any]:
