@@ -2,8 +2,9 @@
 
 ``heuristic`` is the dissertation's approach as one robot's decentralized
 waypoint policy; ``rendezvous`` is its Ch. 2.5 baseline (same exploration and
-rendezvous, no task allocation). A robot reads only its own ``view`` (map,
-knowledge base, known tasks) and the public spec. Joint decisions are taken
+rendezvous, no task allocation: a task's finder works it alone, L615). A robot
+reads only its own ``view`` (map, knowledge base, known tasks) and the public
+spec. Joint decisions are taken
 at a *sync*, when every robot is connected (a global sync) or at a missed
 rendezvous (a partial sync of the robots at the meeting point); each member
 evaluates the same deterministic function of what the component shares
@@ -37,7 +38,8 @@ or ``wait`` seconds past the meeting (then the partial sync). Every trip
 unknown cells is fed to the env's known-free waypoint controller as the
 farthest point of the route the robot can already plan to.
 
-A task found while exploring triggers (2.10) with travel *times*: go cost =
+A task found while exploring is taken up by one finder: the lowest-index robot
+that perceives it among those it is linked to. It triggers (2.10) with travel *times*: go cost =
 (2.9) cost to x_r, ``p_e`` = distance travelled since the last global sync,
 ``mu_nu`` = the robot's own estimate of the task's length (``mu_L`` before it
 has worked on it, then robot-seconds worked / progress seen, re-evaluated
@@ -171,12 +173,14 @@ class HeuristicPlanner(Policy):
 
         for key, prog in new:  # (2.10) on tasks I perceived myself while exploring
             if (self.role == "explore" and prog < 1.0 - 1e-9 and len(fcells)
-                    and np.hypot(*(np.array(key) - pos)) <= self.r_s + self.cs):
+                    and self._finder(view, np.array(key))):
                 self._set_task(key, keep_schedule=True)
                 if self.allocate_tasks:
                     self.stayer = self._stay(view, key)
                     self.keep_schedule = not self.stayer
-                self.events.append((t, "found", key, self.stayer))
+                else:  # the Ch. 2.5 baseline: work it alone, no meetings, until done (L615)
+                    self.keep_schedule = False
+                self.events.append((t, "found", key, self.stayer or not self.keep_schedule))
                 break
 
         if self.role == "task" and progress.get(self.task_key, 1.0) >= 1.0 - 1e-9:
@@ -216,6 +220,18 @@ class HeuristicPlanner(Policy):
         if self._meeting_due(view):
             return self._goto(view, self.xr)
         return self._explore(view, fcells)
+
+    def _finder(self, view: Any, at: np.ndarray) -> bool:
+        """Whether I am the one robot that takes up a task I just perceived at ``at``:
+        within sensing range, and no linked teammate of lower index is (one finder per
+        task, which every member of a group computes alike from the shared ``kb_pos``)."""
+        reach = self.r_s + self.cs
+        if np.hypot(*(np.asarray(view.position) - at)) > reach:
+            return False
+        kb, linked = np.asarray(view.kb_pos), np.asarray(view.linked)
+        lower = [j for j in range(self.index)
+                 if linked[j] and np.hypot(*(kb[j] - at)) <= reach]
+        return not lower
 
     # -- exploration (2.6)-(2.7) ----------------------------------------------------------
     def _frontier_cells(self, known: np.ndarray, reach: np.ndarray) -> np.ndarray:
@@ -320,6 +336,16 @@ class HeuristicPlanner(Policy):
         """Joint allocation of ``group``; ``meeting`` None for a global sync (see module doc)."""
         t, me, known = view.time, self.index, view.known_map
         kb = np.asarray(view.kb_pos, dtype=float)
+        if not self.allocate_tasks:  # the Ch. 2.5 baseline keeps a task's worker on it
+            workers = self._lone_workers(kb, group, tasks)
+            if me in workers:
+                self._set_task(workers[me], keep_schedule=False)
+                self.target, self.heading, self.syncs = None, None, self.syncs + 1
+                if meeting is None:
+                    self.S, self.partial_k, self.odo = t, 0, 0.0
+                self.events.append((t, "keep_task", tuple(group), workers[me]))
+                return
+            group = [r for r in group if r not in workers]
         cells = planning.cell_of(kb[group], self.cs, self.shape)
         trav = known == rules.FREE
         trav[cells[:, 0], cells[:, 1]] = True
@@ -392,6 +418,21 @@ class HeuristicPlanner(Policy):
         self.events.append((t, "sync" if meeting is None else "partial", tuple(group), z,
                             int(mine), xr))
 
+    def _lone_workers(self, kb: np.ndarray, group: list[int],
+                      tasks: list) -> dict[int, tuple[float, float]]:
+        """Baseline only (no (2.12)): for each unfinished task, the lowest-index member of
+        ``group`` within the task radius keeps working it alone; robot -> task key. Every
+        member computes this alike from the shared ``kb_pos`` and tasks."""
+        out: dict[int, tuple[float, float]] = {}
+        for key, prog in tasks:
+            if prog >= 1.0 - 1e-9:
+                continue
+            near = [r for r in group if r not in out
+                    and np.hypot(*(kb[r] - np.array(key))) <= self.r_t]
+            if near:
+                out[near[0]] = key
+        return out
+
     # -- tasks (2.10) -------------------------------------------------------------------
     def _set_task(self, key: tuple[float, float], keep_schedule: bool) -> None:
         if self.role != "task" or self.task_key != key:
@@ -435,12 +476,14 @@ class HeuristicPlanner(Policy):
 class RendezvousPlanner(HeuristicPlanner):
     """Ch. 2.5 baseline: the same exploration and rendezvous, no task allocation.
 
-    Every sync makes every group member an explorer (no (2.12), no searchers).
-    A robot that perceives a task while exploring works it until it must
-    leave for the next meeting (it keeps the schedule; no (2.10) stay), then
-    explores again after the sync. Tasks are finished once a robot's map is
-    complete: it works the nearest known unfinished task until done, then
-    goes home.
+    As the seed describes it (L615: "agents complete tasks alone until the other
+    agents have completed their respective partitions"): the robot that finds a
+    task while exploring stays and works it alone until it is done, skipping
+    every meeting (no (2.10) choice). A sync makes every other member an explorer
+    (no (2.12), no searchers); a member at an unfinished task (the lowest-index
+    one within its radius) keeps working it, and the others partition the map
+    without it. Once a robot's map is complete it works the nearest known
+    unfinished task until done, then goes home.
     """
 
     name = "rendezvous"

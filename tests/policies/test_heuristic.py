@@ -131,7 +131,61 @@ def test_finishes_explore(name, n, seed):
     assert m["success"], m
     assert m["mission_time"] < env.spec.world.max_time
     assert all(targets)
-    # Decentralized agreement: every global sync was taken by all robots, identically.
-    # (time, kind, group, split, my slot, x_r): all but my slot must match.
-    syncs = [[e[:4] + e[5:] for e in p.events if e[1] == "sync"] for p in team.values()]
-    assert syncs[0] and all(s == syncs[0] for s in syncs)
+    # Decentralized agreement: every global sync was taken by all members of its group,
+    # identically. (time, kind, group, split, my slot, x_r): all but my slot must match.
+    # (The baseline's lone task worker leaves the group: it logs "keep_task" instead.)
+    syncs = [{e[0]: e[:4] + e[5:] for e in p.events if e[1] == "sync"}
+             for p in team.values()]
+    assert all(0.0 in s for s in syncs)  # all start connected: everyone takes the first
+    for mine in syncs:
+        for t, event in mine.items():
+            assert all(syncs[r].get(t) == event for r in event[2])
+
+
+def _finder_trace(name: str, n: int, seed: int):
+    """Play ``name`` on explore; return (team, metrics, the finder's index, its found time,
+    the task position, [(time, distance of the finder to the task, task progress)])."""
+    env = make_env(name, "explore", n_robots=n)
+    team = make_team(name, env)
+    trace: dict[str, list] = {a: [] for a in team}
+
+    def record(agent, obs, view, act):
+        prog = [k.progress for k in view.tasks]
+        trace[agent].append((view.time, np.asarray(view.position, float).copy(), prog))
+
+    m = run_episode(env, team, seed, recorder=record)
+    finders = [(p.index, e) for p in team.values() for e in p.events if e[1] == "found"]
+    assert len(finders) == 1, finders  # one finder per task
+    i, found = finders[0]
+    at = np.array(found[2])
+    rows = [(t, float(np.hypot(*(pos - at))), max(prog) if prog else 0.0)
+            for t, pos, prog in trace[f"robot_{i}"]]
+    return team, m, i, found, rows
+
+
+@pytest.fixture(scope="module")
+def baseline_trace():
+    return _finder_trace("rendezvous", 3, 1000)
+
+
+def test_rendezvous_baseline_finder_works_the_task_alone_until_done(baseline_trace):
+    # L615: in the baseline "agents complete tasks alone": after reaching the task, the
+    # finder never leaves it (no meetings) until its progress is complete.
+    team, m, i, found, rows = baseline_trace
+    assert m["success"]
+    r_t = team[f"robot_{i}"].r_t
+    arrived = next(t for t, d, _ in rows if t >= found[0] and d <= r_t)
+    during = [d for t, d, p in rows if t >= arrived and p < 1.0 - 1e-9]
+    assert during and max(during) <= r_t + 0.5
+    # the others explored on without it: syncs it kept out of
+    assert any(e[1] == "keep_task" for e in team[f"robot_{i}"].events)
+
+
+def test_heuristic_finder_follows_2_10_and_leaves_for_the_meeting(baseline_trace):
+    # Same map: (2.10) chooses to rendezvous (psi = 1), so the heuristic's finder leaves
+    # the unfinished task, and the team explores with every robot: faster coverage.
+    team, m, i, found, rows = _finder_trace("heuristic", 3, 1000)
+    assert m["success"] and found[3] is False  # found[3]: stays (psi = 0)?
+    r_t = team[f"robot_{i}"].r_t
+    assert any(d > 3 * r_t for t, d, p in rows if t > found[0] and p < 1.0 - 1e-9)
+    assert m["coverage_time"] < baseline_trace[1]["coverage_time"]
