@@ -1,9 +1,11 @@
 """Raster rendering of an epizoo world: RGB frames, GIF export, a pygame window.
 
 Coordinates: a position ``(x, y)`` in metres lies in grid cell
-``(row, col) = (y // cell_size, x // cell_size)`` and in image pixel
-``(y * s, x * s)`` with ``s = pixels_per_cell / cell_size`` px/m. Image row 0
-is grid row 0 -- the image is *not* flipped, so +y points down on screen.
+``(row, col) = (y // cell_size, x // cell_size)``. By default frames are drawn
+north up, as the env's docs name the directions (+y = north): pixel
+``(Hp - 1 - y * s, x * s)`` with ``s = pixels_per_cell / cell_size`` px/m and
+``Hp`` the image height. ``north_up=False`` gives the raw grid layout (image
+row 0 = grid row 0, +y down), pixel ``(y * s, x * s)``.
 
 Only numpy and ``skimage.draw`` are imported here; PIL is imported inside
 :func:`save_gif` and pygame inside :class:`HumanWindow`, so importing this
@@ -255,18 +257,20 @@ def _check_world(occupancy: np.ndarray, sensed_by: np.ndarray, positions: np.nda
         raise ValueError(f"sensed_by must be (N, H, W) = {want}, got {sensed_by.shape}")
 
 
-def render_frame(world: RenderableWorld, pixels_per_cell: int | None = None) -> np.ndarray:
+def render_frame(world: RenderableWorld, pixels_per_cell: int | None = None,
+                 north_up: bool = True) -> np.ndarray:
     """Draw ``world`` as an RGB image.
 
     Args:
         world: any object with the :class:`RenderableWorld` attributes.
         pixels_per_cell: side of one grid cell in px; default from
             :func:`default_pixels_per_cell` (longer side about 500 px, >= 2).
+        north_up: +y (north) up on screen (default); False keeps image row 0 =
+            grid row 0.
 
     Returns:
-        uint8 array (H * ppc, W * ppc, 3). Image row 0 is grid row 0 (not
-        flipped); pixel ``(y * s, x * s)`` holds position ``(x, y)`` metres,
-        ``s = ppc / cell_size``.
+        uint8 array (H * ppc, W * ppc, 3); see the module docstring for where
+        position ``(x, y)`` lands.
     """
     occupancy = np.asarray(world.occupancy, dtype=bool)
     sensed_by = np.asarray(world.sensed_by, dtype=bool)
@@ -290,7 +294,9 @@ def render_frame(world: RenderableWorld, pixels_per_cell: int | None = None) -> 
         _ring(canvas, (r, c), float(world.sensing_radius) * scale, robot_colour(i))
     _draw_links(canvas, robots, np.asarray(world.links, dtype=bool), line_w)
     _draw_robots(canvas, world, robots, unit)
-    return np.clip(np.rint(canvas), 0, 255).astype(np.uint8)
+    if north_up:  # drawn in grid layout, then flipped so +y points up
+        canvas = canvas[::-1]
+    return np.ascontiguousarray(np.clip(np.rint(canvas), 0, 255).astype(np.uint8))
 
 
 def _draw_tasks(canvas: np.ndarray, world: RenderableWorld, scale: float, unit: float) -> None:

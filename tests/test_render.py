@@ -55,24 +55,29 @@ def make_world(**overrides: object) -> types.SimpleNamespace:
     return world
 
 
+def raw_frame(world, **kw):
+    """The grid layout (image row 0 = grid row 0), which these pixel checks are written in."""
+    return render.render_frame(world, north_up=False, **kw)
+
+
 def cell_centre_px(row: int, col: int, ppc: int = PPC) -> tuple[int, int]:
     return row * ppc + ppc // 2, col * ppc + ppc // 2
 
 
 def test_frame_dtype_and_shape() -> None:
-    frame = render.render_frame(make_world(), pixels_per_cell=PPC)
+    frame = raw_frame(make_world(), pixels_per_cell=PPC)
     assert frame.dtype == np.uint8
     assert frame.shape == (H * PPC, W * PPC, 3)
 
 
 def test_default_size_is_moderate() -> None:
-    frame = render.render_frame(make_world())
+    frame = raw_frame(make_world())
     assert 400 <= max(frame.shape[:2]) <= 600
     assert render.default_pixels_per_cell((1000, 1000)) == 2
 
 
 def test_obstacle_pixels_have_obstacle_colour() -> None:
-    frame = render.render_frame(make_world(), pixels_per_cell=PPC)
+    frame = raw_frame(make_world(), pixels_per_cell=PPC)
     block = frame[0 : 4 * PPC, 25 * PPC : 30 * PPC]
     assert (block == render.OBSTACLE_COLOUR).all()
 
@@ -80,21 +85,21 @@ def test_obstacle_pixels_have_obstacle_colour() -> None:
 def test_obstacle_drawn_over_sensed_tint() -> None:
     world = make_world()
     world.sensed_by[0, 0:4, 25:30] = True
-    frame = render.render_frame(world, pixels_per_cell=PPC)
+    frame = raw_frame(world, pixels_per_cell=PPC)
     assert tuple(frame[cell_centre_px(1, 27)]) == render.OBSTACLE_COLOUR
 
 
 @pytest.mark.parametrize("robot", [0, 1, 2])
 def test_robot_pixel_has_robot_colour(robot: int) -> None:
     world = make_world()
-    frame = render.render_frame(world, pixels_per_cell=PPC)
+    frame = raw_frame(world, pixels_per_cell=PPC)
     x, y = world.positions[robot] * PPC / world.cell_size
     assert tuple(frame[int(y), int(x)]) == render.robot_colour(robot)
 
 
 def test_faulted_robot_has_red_rim() -> None:
     world = make_world()
-    frame = render.render_frame(world, pixels_per_cell=PPC)
+    frame = raw_frame(world, pixels_per_cell=PPC)
     x, y = (world.positions[2] * PPC).astype(int)
     ring = frame[y - 15 : y + 16, x - 15 : x + 16].reshape(-1, 3)
     assert (ring == render.FAULT_COLOUR).all(axis=1).any()
@@ -104,7 +109,7 @@ def test_faulted_robot_has_red_rim() -> None:
 
 
 def test_unknown_and_sensed_cells() -> None:
-    frame = render.render_frame(make_world(), pixels_per_cell=PPC)
+    frame = raw_frame(make_world(), pixels_per_cell=PPC)
     unknown = frame[cell_centre_px(18, 2)]  # sensed by nobody, far from overlays
     sensed = frame[cell_centre_px(2, 1)]  # sensed by robot 0 only
     assert tuple(unknown) == render.UNKNOWN_COLOUR
@@ -115,7 +120,7 @@ def test_unknown_and_sensed_cells() -> None:
 def test_cells_sensed_by_two_robots_blend_colours() -> None:
     world = make_world()
     world.sensed_by[:2, 16:19, 20:23] = True
-    frame = render.render_frame(world, pixels_per_cell=PPC)
+    frame = raw_frame(world, pixels_per_cell=PPC)
     both = frame[cell_centre_px(17, 21)].astype(int)
     only0 = frame[cell_centre_px(2, 1)].astype(int)
     only1 = frame[cell_centre_px(5, 12)].astype(int)
@@ -124,9 +129,9 @@ def test_cells_sensed_by_two_robots_blend_colours() -> None:
 
 def test_link_drawn_between_linked_robots() -> None:
     world = make_world()
-    with_link = render.render_frame(world, pixels_per_cell=PPC)
+    with_link = raw_frame(world, pixels_per_cell=PPC)
     world.links = np.zeros((3, 3), dtype=bool)
-    without = render.render_frame(world, pixels_per_cell=PPC)
+    without = raw_frame(world, pixels_per_cell=PPC)
     # midpoint of robots 0 and 1
     x, y = ((world.positions[0] + world.positions[1]) / 2 * PPC).astype(int)
     assert not np.array_equal(with_link[y, x], without[y, x])
@@ -142,7 +147,7 @@ def test_no_tasks_and_infinite_comm_radius() -> None:
         sensing_radius=np.inf,
         links=~np.eye(3, dtype=bool),
     )
-    frame = render.render_frame(world)
+    frame = raw_frame(world)
     assert frame.dtype == np.uint8 and frame.ndim == 3
 
 
@@ -153,13 +158,13 @@ def test_objects_outside_image_are_clipped() -> None:
         home=np.array([0.0, 20.0]),
         sensing_radius=1e9,
     )
-    frame = render.render_frame(world, pixels_per_cell=2)
+    frame = raw_frame(world, pixels_per_cell=2)
     assert frame.shape == (H * 2, W * 2, 3)
 
 
 def test_bad_world_shape_raises() -> None:
     with pytest.raises(ValueError, match="sensed_by"):
-        render.render_frame(make_world(sensed_by=np.zeros((2, H, W), dtype=bool)))
+        raw_frame(make_world(sensed_by=np.zeros((2, H, W), dtype=bool)))
 
 
 def test_save_gif_round_trip(tmp_path: Path) -> None:
@@ -169,7 +174,7 @@ def test_save_gif_round_trip(tmp_path: Path) -> None:
     frames = []
     for _step in range(4):  # distinct frames: Pillow merges identical ones
         world.positions = world.positions + np.array([1.0, 0.0])
-        frames.append(render.render_frame(world, pixels_per_cell=4))
+        frames.append(raw_frame(world, pixels_per_cell=4))
     out = render.save_gif(frames, tmp_path / "run.gif", fps=5)
     assert out == tmp_path / "run.gif" and out.is_file()
     with Image.open(out) as gif:
@@ -211,7 +216,7 @@ def test_import_does_not_load_pygame_or_pil() -> None:
 def test_human_window_dummy_driver(monkeypatch: pytest.MonkeyPatch) -> None:
     pytest.importorskip("pygame")
     monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
-    frame = render.render_frame(make_world(), pixels_per_cell=4)
+    frame = raw_frame(make_world(), pixels_per_cell=4)
     window = render.HumanWindow(title="test")
     try:
         assert window.show(frame) is True
@@ -230,3 +235,11 @@ def test_human_window_without_pygame(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(sys.modules, "pygame", None)  # makes `import pygame` fail
     with pytest.raises(ImportError, match=r'pip install "epizoo\[render\]"'):
         render.HumanWindow()
+
+
+def test_default_frame_is_north_up() -> None:
+    # +y is north in the env's docs: the default frame is the grid layout flipped,
+    # so a robot at large y is drawn near the top of the image.
+    world = make_world()
+    assert np.array_equal(render.render_frame(world, pixels_per_cell=PPC),
+                          raw_frame(world, pixels_per_cell=PPC)[::-1])
