@@ -9,11 +9,18 @@ Pipeline: ``GossipEnv(preset, action_mode="macro")`` -> ``FlattenObservation``
 slot, so one ``MlpPolicy`` is shared by all robots) -> ``concat_vec_envs_v1(...,
 base_class="stable_baselines3")`` (``--n-envs`` copies of the team) -> ``PPO("MlpPolicy")``.
 
-Invalid macros: SB3's ``PPO`` samples from all ``n_macros`` logits and does not
-enforce masks (``sb3-contrib``'s ``MaskablePPO`` is not a dependency). A
-sampled action the mask forbids is replaced by ``epizoo.wrappers.fallback_action``
-(``CONTINUE`` mid-macro, else ``EXPLORE`` if valid, else ``HOME``), counted in
-``infos["invalid_actions"]`` and the CSV, and not penalized. PPO's loss still
+``--algo maskable`` trains sb3-contrib's ``MaskablePPO`` instead: the same
+pipeline plus :class:`ObservationMasks`, which hands MaskablePPO each slot's
+``action_mask`` (the last ``n_macros`` entries of the flat observation), so it
+samples only valid macros; mid-macro steps (only ``CONTINUE`` valid) then have
+log-probability 0 and add nothing to the policy gradient. It plays as the
+registered policy ``sb3_maskable``.
+
+Invalid macros with ``--algo ppo``: SB3's ``PPO`` samples from all ``n_macros``
+logits and does not enforce masks. A sampled action the mask forbids is
+replaced by ``epizoo.wrappers.fallback_action`` (``CONTINUE`` mid-macro, else
+``EXPLORE`` if valid, else ``HOME``), counted in ``infos["invalid_actions"]``
+and the CSV, and not penalized. PPO's loss still
 uses the log-probability of the *sampled* action; mid-macro steps (only
 ``CONTINUE`` valid) therefore add zero-mean noise to the policy gradient,
 unlike ``train/mappo.py``, which drops them from the loss. Discounting is per
@@ -45,6 +52,7 @@ from typing import Any
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
+import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 from epizoo.envs.gossip import GossipEnv  # noqa: E402
@@ -78,6 +86,42 @@ def make_vec_env(preset: str, n_envs: int, seed: int):
     # seed each copy here (copy i maps from seed + i); PPO.learn's reset() continues the streams.
     venv.venv.reset(seed=seed)
     return venv, len(env.possible_agents)
+
+
+def observation_masks(venv, n_actions: int):
+    """``venv`` with ``action_masks()`` for MaskablePPO, read from the flat observations."""
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    class ObservationMasks(VecEnvWrapper):
+        """Masks = the last ``n_actions`` entries of each slot's latest observation
+        (``FlattenObservation`` puts ``action_mask`` last); after an auto-reset that is
+        the new episode's first observation, which is the one the next action is for."""
+
+        def __init__(self, venv) -> None:
+            super().__init__(venv)
+            self._obs = None
+
+        def reset(self):
+            self._obs = self.venv.reset()
+            return self._obs
+
+        def step_wait(self):
+            obs, rewards, dones, infos = self.venv.step_wait()
+            self._obs = obs
+            return obs, rewards, dones, infos
+
+        def action_masks(self):
+            return np.asarray(self._obs)[:, -n_actions:] > 0.5
+
+        def has_attr(self, attr_name: str) -> bool:
+            return attr_name == "action_masks" or self.venv.has_attr(attr_name)
+
+        def env_method(self, method_name: str, *args, indices=None, **kwargs):
+            if method_name == "action_masks":
+                return list(self.action_masks())
+            return self.venv.env_method(method_name, *args, indices=indices, **kwargs)
+
+    return ObservationMasks(venv)
 
 
 # -- the policy adapter ------------------------------------------------------------------------
@@ -135,10 +179,17 @@ def episode_logger(path: Path, n_agents: int):
 
 
 # -- evaluation ---------------------------------------------------------------------------------
-def evaluate(model_path: Path, preset: str, seeds: list[int], out: Path | None = None):
-    """Play ``seeds`` with :class:`SB3Policy`; return (and optionally write) per-seed metrics."""
+def evaluate(model_path: Path, preset: str, seeds: list[int], out: Path | None = None,
+             algo: str = "ppo"):
+    """Play ``seeds`` with :class:`SB3Policy` (``algo="maskable"``: ``sb3_maskable``); return
+    (and optionally write) per-seed metrics."""
     env = GossipEnv(preset, action_mode="macro")
-    team = load_sb3_team(model_path, env)
+    if algo == "maskable":
+        from epizoo.policies import make_team
+
+        team = make_team("sb3_maskable", env, path=str(model_path))
+    else:
+        team = load_sb3_team(model_path, env)
     rows = []
     for s in seeds:
         m = run_episode(env, team, seed=s)
@@ -171,6 +222,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--preset", default="laptop", help="scenario preset (epizoo.config)")
+    p.add_argument("--algo", choices=("ppo", "maskable"), default="ppo",
+                   help="SB3 PPO with the mask fallback, or sb3-contrib MaskablePPO")
     p.add_argument("--total-timesteps", type=int, default=200_000,
                    help="SB3 timesteps (one per robot per env step)")
     p.add_argument("--seed", type=int, default=0,
@@ -199,12 +252,20 @@ def main(argv: list[str] | None = None) -> list[dict]:
     from stable_baselines3 import PPO
     from stable_baselines3.common.utils import set_random_seed
 
+    algo_cls = PPO
+    if args.algo == "maskable":
+        from sb3_contrib import MaskablePPO
+
+        algo_cls = MaskablePPO
+
     set_random_seed(args.seed)  # torch, numpy, random: network init and action sampling
     args.out.mkdir(parents=True, exist_ok=True)
     venv, n_agents = make_vec_env(args.preset, args.n_envs, args.seed)
+    if args.algo == "maskable":
+        venv = observation_masks(venv, int(venv.action_space.n))
     n_steps = max(2, min(args.n_steps, args.total_timesteps // venv.num_envs))
     batch = min(args.batch_size, n_steps * venv.num_envs)
-    model = PPO("MlpPolicy", venv, n_steps=n_steps, batch_size=batch, n_epochs=args.n_epochs,
+    model = algo_cls("MlpPolicy", venv, n_steps=n_steps, batch_size=batch, n_epochs=args.n_epochs,
                 learning_rate=args.learning_rate, gamma=args.gamma, gae_lambda=args.gae_lambda,
                 ent_coef=args.ent_coef, device="cpu", verbose=args.verbose,
                 policy_kwargs={"net_arch": [int(h) for h in args.net_arch.split(",") if h]})
@@ -217,7 +278,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     print(f"trained {model.num_timesteps} timesteps in {elapsed:.1f} s "
           f"({model.num_timesteps / max(elapsed, 1e-9):.0f} steps/s); saved {model_path}")
     seeds = list(range(args.eval_seed_start, args.eval_seed_start + args.eval_seeds))
-    rows = evaluate(model_path, args.preset, seeds, args.out / "eval.csv")
+    rows = evaluate(model_path, args.preset, seeds, args.out / "eval.csv", algo=args.algo)
     print(summarize(rows))
     return rows
 

@@ -146,9 +146,14 @@ class SB3Policy(Policy):
         if model is None:
             if self.params["path"] is None:
                 raise ValueError("SB3Policy needs path= (a saved model.zip) or model=")
-            model = _load_model(self.params["path"])
+            model = self._load(self.params["path"])
         self.model = model
         self.invalid_actions = 0
+
+    @staticmethod
+    def _load(path: str | os.PathLike):
+        """The model behind ``path=`` (SB3 ``PPO``; :mod:`epizoo.policies.maskable` overrides)."""
+        return _load_model(path)
 
     def reset(self, seed: int | None = None) -> None:
         """Forget the last episode (the policy itself is deterministic)."""

@@ -197,3 +197,41 @@ def test_saved_model_plays_an_episode_with_valid_actions_only(trained):
     one = script.load_sb3_policy(trained / "model.zip", "robot_1", env.spec)
     obs, _ = env.reset(seed=10_001)
     assert obs["robot_1"]["action_mask"][one.act(obs["robot_1"], None)]
+
+
+@pytest.fixture(scope="module")
+def trained_maskable(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("maskable")
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    cmd = [sys.executable, str(SCRIPT), "--algo", "maskable", "--preset", "laptop",
+           "--total-timesteps", "300", "--n-envs", "1", "--seed", "0", "--eval-seeds", "1",
+           "--out", str(out)]
+    proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
+    return out
+
+
+def test_maskable_ppo_never_samples_a_forbidden_macro(trained_maskable):
+    # The fallback wrapper is still in the pipeline and counts replacements: with
+    # MaskablePPO reading the masks, there are none, in training or in evaluation.
+    with open(trained_maskable / "episodes.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert rows and all(int(r["invalid_actions"]) == 0 for r in rows)
+    with open(trained_maskable / "eval.csv") as f:
+        assert all(int(r["invalid_actions"]) == 0 for r in csv.DictReader(f))
+
+
+def test_maskable_model_plays_as_sb3_maskable_with_valid_actions(trained_maskable):
+    from epizoo.policies import make_team
+
+    env = laptop()
+    team = make_team("sb3_maskable", env, path=str(trained_maskable / "model.zip"))
+    checked = []
+
+    def check(agent, obs, view, action):
+        assert obs["action_mask"][action], (agent, action)
+        checked.append(action)
+
+    m = run_episode(env, team, seed=10_002, recorder=check)
+    assert checked and m["steps"] > 0
+    assert sum(p.invalid_actions for p in team.values()) == 0
