@@ -10,6 +10,9 @@
 - :class:`MaskFallback` replaces an action the mask forbids by a valid one
   (:func:`fallback_action`) and counts it, for learners that cannot enforce
   masks (SB3's ``PPO``; ``sb3-contrib``'s ``MaskablePPO`` is not a dependency).
+- :class:`ActionMaskDict` gives each agent ``{"observations": flat vector,
+  "action_mask": 0/1 float32}``, the layout RLlib's action-masking RLModule
+  reads (``examples/rllib_ppo.py``); it needs no ray.
 - :class:`EpisodeStatistics` adds an ``episode`` summary to the infos of the
   last step, which survives SuperSuit's vector env (it merges the reset infos
   over the last step's, so ``success``/``mission_time`` of the last step are lost).
@@ -283,3 +286,48 @@ class EpisodeStatistics(BaseParallelWrapper):
                          and not isinstance(v, bool)}
                 infos[a]["episode"] = {"r": self._return.get(a, 0.0), "l": self._steps, **stats}
         return obs, rewards, terms, truncs, infos
+
+
+class ActionMaskDict(BaseParallelWrapper):
+    """Each agent's observation as ``{"observations": Box, "action_mask": Box}`` (macro mode).
+
+    ``observations`` is the :class:`FlattenObservation` vector (``action_mask``
+    still its last block, so a network sees it too); ``action_mask`` is the
+    same mask as float32 0/1, ``Box(0, 1, (n_macros,))``. This is the
+    observation RLlib's example ``ActionMaskingTorchRLModule`` expects (it
+    adds ``log(mask)`` to the logits, so only valid macros are sampled);
+    ``examples/rllib_ppo.py`` wraps it in RLlib's ``ParallelPettingZooEnv``.
+    Rewards, actions and infos pass through, ``infos[agent]["duration"]``
+    (simulated seconds of the step) included.
+    """
+
+    def __init__(self, env) -> None:
+        flat = env if isinstance(env, FlattenObservation) else FlattenObservation(env)
+        super().__init__(flat)
+        if MASK_KEY not in flat.layout.blocks:
+            raise ValueError("ActionMaskDict needs an env with an action_mask "
+                             "(GossipEnv(..., action_mode='macro'))")
+        n = flat.layout.blocks[MASK_KEY][1][0]
+        self._n = int(n)
+        mask_box = spaces.Box(0.0, 1.0, (self._n,), np.float32)
+        self._spaces = {a: spaces.Dict({"observations": flat.observation_space(a),
+                                        "action_mask": mask_box})
+                        for a in flat.possible_agents}
+
+    def observation_space(self, agent: str) -> spaces.Dict:
+        """``Dict(observations=<flat Box>, action_mask=Box(0, 1, (n_macros,)))``."""
+        return self._spaces[agent]
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        """``reset`` of the wrapped env, observations split as above."""
+        obs, infos = self.env.reset(seed=seed, options=options)
+        return self._split(obs), infos
+
+    def step(self, actions: dict[str, Any]):
+        """``step`` of the wrapped env, observations split as above."""
+        obs, rewards, terms, truncs, infos = self.env.step(actions)
+        return self._split(obs), rewards, terms, truncs, infos
+
+    def _split(self, obs: dict) -> dict[str, dict[str, np.ndarray]]:
+        return {a: {"observations": v, "action_mask": v[-self._n:].astype(np.float32)}
+                for a, v in obs.items()}
