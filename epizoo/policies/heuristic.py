@@ -330,7 +330,11 @@ class HeuristicPlanner(Policy):
         linked = np.asarray(view.linked).copy()
         linked[self.index] = True
         group = [int(r) for r in np.flatnonzero(near & linked)]
-        self._sync(view, group, tasks, self.S + k * self.tau_e)
+        # The baseline has no searchers, so keeping x_r for the absent robots' sake would
+        # only make the present ones commute to a stale point: they re-plan it (and the
+        # schedule) among themselves, as at a global sync. An absent robot then meets
+        # nobody at the old point and explores on alone (L557).
+        self._sync(view, group, tasks, self.S + k * self.tau_e if self.allocate_tasks else None)
 
     def _sync(self, view: Any, group: list[int], tasks: list, meeting: float | None) -> None:
         """Joint allocation of ``group``; ``meeting`` None for a global sync (see module doc)."""
@@ -482,8 +486,10 @@ class RendezvousPlanner(HeuristicPlanner):
     every meeting (no (2.10) choice). A sync makes every other member an explorer
     (no (2.12), no searchers); a member at an unfinished task (the lowest-index
     one within its radius) keeps working it, and the others partition the map
-    without it. Once a robot's map is complete it works the nearest known
-    unfinished task until done, then goes home.
+    without it. With no searchers, the robots present at a missed meeting
+    re-plan x_r and the schedule among themselves, as at a global sync. Once a
+    robot's map is complete it works the nearest known unfinished task until
+    done, then goes home.
     """
 
     name = "rendezvous"
