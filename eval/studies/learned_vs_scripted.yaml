@@ -1,5 +1,5 @@
 name: learned_vs_scripted
-description: learned macro policies (torchrl MAPPO, SB3 PPO) vs scripted ones on the laptop preset, held-out maps
+description: learned macro policies (torchrl MAPPO, SB3 PPO, MaskablePPO) vs scripted ones on the laptop preset, held-out maps
 scenario: laptop
 # Held-out maps: training resets draw 63-bit seeds from seeded streams (train/mappo.py,
 # train/sb3_ppo.py), never these small ones.
@@ -13,6 +13,8 @@ seeds: [10000, 10001, 10002, 10003, 10004, 10005, 10006, 10007, 10008, 10009,
 policies:
   - {name: learned, label: mappo, params: {checkpoint: ../../docs/results/laptop/final.pt}}
   - {name: sb3, label: sb3_ppo, params: {path: ../../docs/results/laptop_sb3/model.zip}}
+  - {name: sb3_maskable, label: sb3_maskable,
+     params: {path: ../../docs/results/laptop_maskable/model.zip}}
   - del
   - heuristic
   - greedy_frontier
