@@ -31,7 +31,9 @@ def _same(a, b) -> bool:
 
 
 ROOT = Path(__file__).resolve().parents[2]
-PRESET = {"heuristic": "explore", "rendezvous": "explore", "learned": "laptop", "sb3": "laptop"}
+PRESET = {"heuristic": "explore", "rendezvous": "explore", "learned": "laptop", "sb3": "laptop",
+          "sb3_maskable": "laptop"}
+TRAINED = ("learned", "sb3", "sb3_maskable")
 
 
 def _trained(name: str, out: Path) -> dict:
@@ -44,7 +46,7 @@ def _trained(name: str, out: Path) -> dict:
     else:
         cmd = [sys.executable, str(ROOT / "train" / "sb3_ppo.py"), "--preset", "laptop",
                "--total-timesteps", "200", "--n-envs", "1", "--eval-seeds", "1", "--out",
-               str(out)]
+               str(out)] + (["--algo", "maskable"] if name == "sb3_maskable" else [])
         params = {"path": str(out / "model.zip")}
     proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
@@ -53,7 +55,7 @@ def _trained(name: str, out: Path) -> dict:
 
 @pytest.mark.parametrize("name", policies.names())
 def test_replayed_streams_give_the_recorded_actions(name, tmp_path):
-    params = _trained(name, tmp_path) if name in ("learned", "sb3") else {}
+    params = _trained(name, tmp_path) if name in TRAINED else {}
     env = policies.make_env(name, PRESET.get(name, "single_task"), n_robots=3, max_time=120.0)
     spec = env.spec
     streams: dict[str, list] = {a: [] for a in env.possible_agents}
