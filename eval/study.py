@@ -19,6 +19,11 @@ A study is a YAML mapping::
     env: {belief_order: 1}           # env arguments (belief_order, macro_max_time, ...)
     max_time: null                   # optional hard cap on simulated seconds
 
+A relative file path among a policy's parameters (``learned``'s ``checkpoint``,
+``sb3``'s ``path``: the class's ``path_params``) is relative to the study file's
+folder, so a study runs from any current directory; the job id keeps the path
+as written.
+
 A seed fixes the whole episode (map, tasks, faults, noise), so ``seeds: 15``
 is "15 maps". Repetition ``r > 0`` of seed ``s`` runs episode seed
 ``s + 1_000_003 * r`` (another draw of everything). Every problem of a study
@@ -59,6 +64,11 @@ class PolicyEntry:
     name: str
     params: dict[str, Any] = field(default_factory=dict)
     label: str = ""
+    base_dir: str = ""  # the study file's folder: where relative path parameters start
+
+    def policy_params(self) -> dict[str, Any]:
+        """``params`` with relative path parameters joined to ``base_dir``."""
+        return resolve_path_params(self.name, self.params, self.base_dir)
 
     @property
     def display(self) -> str:
@@ -79,6 +89,11 @@ class Job:
     scenario: dict[str, Any]  # fully resolved (Scenario.to_dict), policy overrides applied
     env: dict[str, Any]
     max_time: float | None
+    base_dir: str = ""  # not part of job_id: the same study resumes from any checkout
+
+    def policy_params(self) -> dict[str, Any]:
+        """The parameters to build the policy with (relative paths joined to ``base_dir``)."""
+        return resolve_path_params(self.policy, self.params, self.base_dir)
 
     @property
     def episode_seed(self) -> int:
@@ -126,8 +141,23 @@ class Study:
                 for seed in self.seeds:
                     for rep in range(self.repetitions):
                         out.append(Job(self.name, p.name, p.display, dict(p.params), dict(cell),
-                                       int(seed), rep, resolved, dict(self.env), self.max_time))
+                                       int(seed), rep, resolved, dict(self.env), self.max_time,
+                                       p.base_dir))
         return out
+
+
+def resolve_path_params(policy: str, params: dict[str, Any], base_dir: str) -> dict[str, Any]:
+    """``params`` with ``policy``'s relative path parameters joined to ``base_dir``."""
+    from epizoo.policies import policy_class
+
+    out = dict(params)
+    if not base_dir:
+        return out
+    for key in policy_class(policy).path_params:
+        value = out.get(key)
+        if isinstance(value, str) and value and not Path(value).is_absolute():
+            out[key] = str(Path(base_dir) / value)
+    return out
 
 
 def resolve_path(study: str | Path) -> Path:
@@ -150,8 +180,12 @@ MAX_REPETITIONS = 1_000
 MAX_JOBS = 1_000_000
 
 
-def load_study(path: str | Path) -> Study:
-    """Read and fully validate a study file (see the module docstring)."""
+def load_study(path: str | Path, build_policies: bool = True) -> Study:
+    """Read and fully validate a study file (see the module docstring).
+
+    ``build_policies=False`` skips constructing each policy (which loads learned
+    models, so needs torch and the files): for listing studies, not for running them.
+    """
     p = resolve_path(path)
     if not p.is_file():
         raise StudyError(f"{p}: not a file; allowed: a YAML study file")
@@ -163,7 +197,8 @@ def load_study(path: str | Path) -> Study:
         raise StudyError(f"{p}: cannot be read: {e}") from e
     except yaml.YAMLError as e:
         raise StudyError(f"{p}: not valid YAML: {e}") from e
-    return parse_study(data, source=str(p))
+    return parse_study(data, source=str(p), base_dir=str(p.resolve().parent),
+                       build_policies=build_policies)
 
 
 class _Problems:
@@ -191,8 +226,13 @@ class _Problems:
                              + "\n".join(f"  - {m}" for m in self.items))
 
 
-def parse_study(data: Any, source: str = "<study>") -> Study:
-    """Validate a study mapping completely; every problem is in the one ``StudyError``."""
+def parse_study(data: Any, source: str = "<study>", base_dir: str = "",
+                build_policies: bool = True) -> Study:
+    """Validate a study mapping completely; every problem is in the one ``StudyError``.
+
+    ``base_dir`` is where relative path parameters start (empty: the current directory);
+    ``build_policies`` as in :func:`load_study`.
+    """
     if not isinstance(data, dict):
         raise StudyError(f"{source}: a study is a mapping with keys {list(STUDY_KEYS)}")
     bad = _Problems(source)
@@ -223,7 +263,7 @@ def parse_study(data: Any, source: str = "<study>") -> Study:
                                      and math.isfinite(max_time) and max_time > 0):
         bad.add(f"max_time={max_time!r}; allowed: null or a finite number of seconds > 0")
         max_time = None
-    policies = bad.check(_policies, data.get("policies"), source, default=None) \
+    policies = bad.check(_policies, data.get("policies"), source, base_dir, default=None) \
         if "policies" in data else None
     n_jobs = len(cells or [{}]) * len(policies or [None]) * len(seeds) * reps
     if n_jobs > MAX_JOBS:
@@ -232,7 +272,7 @@ def parse_study(data: Any, source: str = "<study>") -> Study:
     if scenario_ok and cells is not None and policies and env_ok:
         study = Study(name, str(data.get("description", "")), scenario, overrides, cells,
                       seeds, reps, policies, env, None if max_time is None else float(max_time))
-        for msg in _cell_problems(study, source):
+        for msg in _cell_problems(study, source, build_policies):
             bad.add(msg)
     bad.raise_any()
     return study
@@ -284,7 +324,7 @@ def _seeds(value: Any, source: str) -> list[int]:
                      f"list of at most {MAX_SEEDS} distinct ints >= 0")
 
 
-def _policies(value: Any, source: str) -> list[PolicyEntry]:
+def _policies(value: Any, source: str, base_dir: str = "") -> list[PolicyEntry]:
     from epizoo.policies import names, policy_class
 
     if not isinstance(value, list) or not value:
@@ -302,18 +342,19 @@ def _policies(value: Any, source: str) -> list[PolicyEntry]:
         params = _mapping(entry.get("params"), f"{source}: policies[{i}].params")
         allowed = policy_class(name).parameters()
         _no_unknown(params, tuple(allowed), f"{source}: policies[{i}] ({name}) params")
-        out.append(PolicyEntry(name, params, str(entry.get("label", ""))))
+        out.append(PolicyEntry(name, params, str(entry.get("label", "")), base_dir))
     labels = [p.display for p in out]
     if len(set(labels)) != len(labels):
         raise StudyError(f"{source}: policies {labels} repeat a label; give each a 'label'")
     return out
 
 
-def _cell_problems(study: Study, source: str) -> list[str]:
+def _cell_problems(study: Study, source: str, build_policies: bool = True) -> list[str]:
     """Build every cell's scenario, env and policies now, so none fails after episodes ran.
 
     Returns one message per failing (cell, policy); an env is built per cell and
-    policy (its action mode and scenario overrides), so every cell is checked.
+    policy (its action mode and scenario overrides), so every cell is checked;
+    ``build_policies=False`` skips constructing the policies (see :func:`load_study`).
     """
     from epizoo.envs.gossip import GossipEnv
     from epizoo.policies import policy_class
@@ -338,9 +379,9 @@ def _cell_problems(study: Study, source: str) -> list[str]:
                 except (TypeError, ValueError) as e:
                     env_ok[key] = False
                     out.append(f"{where}: env {study.env} for policy {p.name!r}: {e}")
-            if env_ok[key]:
+            if env_ok[key] and build_policies:
                 try:
-                    cls("robot_0", here, **p.params)
+                    cls("robot_0", here, **p.policy_params())
                 except (TypeError, ValueError) as e:
                     out.append(f"{where}: policy {p.display!r}: {e}")
     return out

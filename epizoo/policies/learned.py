@@ -177,6 +177,7 @@ class LearnedPolicy(Policy):
     name: ClassVar[str] = "learned"
     action_mode: ClassVar[str] = "macro"
     needs_view: ClassVar[bool] = False
+    path_params: ClassVar[tuple[str, ...]] = ("checkpoint",)
 
     def __init__(self, agent: str, spec: Any, **params: Any) -> None:
         super().__init__(agent, spec, **params)
@@ -267,6 +268,7 @@ class SB3Policy(Policy):
     name = "sb3"
     action_mode = "macro"
     needs_view = False
+    path_params = ("path",)
 
     @classmethod
     def parameters(cls) -> dict[str, Any]:
@@ -279,7 +281,7 @@ class SB3Policy(Policy):
         if model is None:
             if self.params["path"] is None:
                 raise ValueError("SB3Policy needs path= (a saved model.zip) or model=")
-            model = _load_model(self.params["path"])
+            model = self._load(self.params["path"])
         self.model = model
         self.invalid_actions = 0
         self._what = f"SB3 model {self.params['path'] or 'given as model='!s}"
@@ -292,6 +294,11 @@ class SB3Policy(Policy):
                           stacklevel=2)
             model._epizoo_warned = True
         self._record, self._checked = record, False
+
+    @staticmethod
+    def _load(path: str | os.PathLike):
+        """The model behind ``path=`` (SB3 ``PPO``; :mod:`epizoo.policies.maskable` overrides)."""
+        return _load_model(path)
 
     def reset(self, seed: int | None = None) -> None:
         """Forget the last episode (the policy itself is deterministic)."""
