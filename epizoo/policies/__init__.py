@@ -7,7 +7,13 @@
 See :mod:`epizoo.policies.base` for the interface and the team runner.
 """
 
-from epizoo.policies import baselines, del_planner, heuristic, learned  # noqa: F401  (register)
+from epizoo.policies import (  # noqa: F401  (register)
+    active_inference,
+    baselines,
+    del_planner,
+    heuristic,
+    learned,
+)
 from epizoo.policies.base import (
     REGISTRY,
     Policy,

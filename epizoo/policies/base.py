@@ -25,7 +25,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from epizoo.config import Scenario, make_scenario
+from epizoo.config import Scenario
 
 REGISTRY: dict[str, type[Policy]] = {}
 
@@ -35,6 +35,8 @@ class Policy(ABC):
 
     name: ClassVar[str] = ""
     """Registry name (``epizoo.policies.make(name, ...)``)."""
+    env_id: ClassVar[str] = "epizoo/gossip-v0"
+    """The registered env id this policy plays (``epizoo.registration.ENV_IDS``)."""
     action_mode: ClassVar[str] = "macro"
     """The env ``action_mode`` this policy's actions belong to."""
     needs_view: ClassVar[bool] = True
@@ -100,10 +102,16 @@ def make(name: str, agent: str, spec: Scenario, **params: Any) -> Policy:
 def make_team(name: str, env: Any, **params: Any) -> dict[str, Policy]:
     """One policy object per robot of ``env``, all of kind ``name``."""
     cls = policy_class(name)
+    env_name = getattr(env, "metadata", {}).get("name")
+    if env_name in _ENV_NAMES.values() and env_name != _ENV_NAMES.get(cls.env_id):
+        raise ValueError(f"policy {name!r} plays {cls.env_id!r}; the env is {env_name!r}")
     if env.action_mode != cls.action_mode:
         raise ValueError(f"policy {name!r} acts in action_mode={cls.action_mode!r}; "
                          f"the env has {env.action_mode!r}")
     return {a: cls(a, env.spec, **params) for a in env.possible_agents}
+
+
+_ENV_NAMES = {"epizoo/gossip-v0": "gossip_v0", "epizoo/converge-v0": "converge_v0"}
 
 
 def make_env(name: str, scenario: str | Scenario | dict | None = None,
@@ -112,14 +120,15 @@ def make_env(name: str, scenario: str | Scenario | dict | None = None,
 
     ``overrides`` are scenario fields or env arguments (``belief_order``, ...).
     """
-    from epizoo.envs.gossip import GossipEnv
+    from epizoo.registration import env_api
 
     cls = policy_class(name)
+    api = env_api(cls.env_id)
     env_args = {k: overrides.pop(k) for k in ("belief_order", "observation_level",
                                               "macro_max_time", "max_cycles", "render_mode")
                 if k in overrides}
-    spec = make_scenario(scenario, **overrides).replace(**cls.scenario_overrides)
-    return GossipEnv(spec, action_mode=cls.action_mode, **env_args)
+    spec = api.make_scenario(scenario, **overrides).replace(**cls.scenario_overrides)
+    return api.env_class(spec, action_mode=cls.action_mode, **env_args)
 
 
 def episode_seeds(seed: int, n: int) -> list[int]:
@@ -130,7 +139,7 @@ def episode_seeds(seed: int, n: int) -> list[int]:
 def run_episode(env: Any, policies: dict[str, Policy], seed: int,
                 max_time: float | None = None, recorder: Any = None,
                 on_step: Any = None) -> dict[str, Any]:
-    """Run one episode; return its metrics.
+    """Run one episode; return its metrics (converge-v0: see ``converge_runner``).
 
     Each policy receives only ``(obs[agent], env.agent_view(agent))`` for its
     own agent. ``max_time`` (simulated s, default the scenario's) is a hard
@@ -147,6 +156,10 @@ def run_episode(env: Any, policies: dict[str, Policy], seed: int,
     (seconds each deciding ``act`` call took), ``view_latency`` (seconds
     building that robot's ``AgentView`` took) and ``wall_time``.
     """
+    if env.metadata.get("name") == "converge_v0":  # its own metrics (no map, no tasks)
+        from epizoo.policies.converge_runner import run_converge_episode
+
+        return run_converge_episode(env, policies, seed, max_time, recorder, on_step)
     spec = env.spec
     cap = spec.world.max_time if max_time is None else min(max_time, spec.world.max_time)
     if not cap > 0:

@@ -9,36 +9,52 @@ from pettingzoo.test import api_test, parallel_api_test, render_test
 
 import epizoo  # noqa: F401  (registers the ids)
 from epizoo.config import PRESETS
+from epizoo.envs.converge_config import PRESETS as CONVERGE_PRESETS
 from epizoo.registration import ENV_IDS
 
-MODES = ("primitive", "waypoint")
-CASES = [(i, p, m) for i in ENV_IDS for p in sorted(PRESETS) for m in MODES]
+# Per id: its presets, the action modes a random agent can drive, and a short-episode override.
+SUITES = {
+    "epizoo/gossip-v0": (sorted(PRESETS), ("primitive", "waypoint"), "max_time"),
+    "epizoo/converge-v0": (sorted(CONVERGE_PRESETS), ("primitive", "goal", "heading"),
+                           "max_iterations"),
+}
+CASES = [(i, p, m) for i in ENV_IDS for p in SUITES[i][0] for m in SUITES[i][1]]
+PRESET_CASES = [(i, p) for i in ENV_IDS for p in SUITES[i][0]]
+
+
+def short(env_id, seconds):
+    """Keyword that caps an episode at about ``seconds`` (1 s iterations in converge-v0)."""
+    return {SUITES[env_id][2]: seconds if SUITES[env_id][2] == "max_time" else int(seconds)}
 
 
 def make(env_id, preset, mode, **kw):
     return pettingzoo.make("parallel", env_id, scenario=preset, action_mode=mode, **kw)
 
 
+def test_every_registered_id_has_a_suite():
+    assert set(SUITES) == set(ENV_IDS)
+
+
 @pytest.mark.parametrize("env_id, preset, mode", CASES)
 def test_parallel_api(env_id, preset, mode):
-    parallel_api_test(make(env_id, preset, mode, max_time=60.0), num_cycles=200)
+    parallel_api_test(make(env_id, preset, mode, **short(env_id, 60.0)), num_cycles=200)
 
 
 @pytest.mark.parametrize("env_id, preset, mode", CASES)
 def test_aec_api(env_id, preset, mode):
-    env = pettingzoo.make("aec", env_id, scenario=preset, action_mode=mode, max_time=30.0)
+    env = pettingzoo.make("aec", env_id, scenario=preset, action_mode=mode,
+                          **short(env_id, 30.0))
     api_test(env, num_cycles=60)
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
-@pytest.mark.parametrize("preset", sorted(PRESETS))
+@pytest.mark.parametrize("env_id, preset", PRESET_CASES)
 def test_render_rgb_array_headless(env_id, preset):
     def env_fn(render_mode=None):  # PettingZoo's render_test drives the AEC form
         return pettingzoo.make("aec", env_id, scenario=preset, render_mode=render_mode,
                                max_cycles=3)
 
     render_test(env_fn)
-    env = make(env_id, preset, "primitive", render_mode="rgb_array")
+    env = make(env_id, preset, SUITES[env_id][1][0], render_mode="rgb_array")
     env.reset(seed=0)
     frame = env.render()
     assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
