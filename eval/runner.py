@@ -54,15 +54,15 @@ def run_job(job: Job) -> dict[str, Any]:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     import numpy as np
 
-    from epizoo.config import from_dict
-    from epizoo.envs.gossip import GossipEnv
     from epizoo.policies import make_team, policy_class, run_episode
+    from epizoo.registration import env_api
 
     t0 = time.perf_counter()
     metrics, error, timing = None, None, {}
     try:
-        spec = from_dict(job.scenario)
-        env = GossipEnv(spec, action_mode=policy_class(job.policy).action_mode, **job.env)
+        api = env_api(job.env_id)
+        spec = api.from_dict(job.scenario)
+        env = api.env_class(spec, action_mode=policy_class(job.policy).action_mode, **job.env)
         m = run_episode(env, make_team(job.policy, env, **job.params), seed=job.episode_seed,
                         max_time=job.max_time)
         lat = np.asarray(m.pop("decision_latency")) * 1e3

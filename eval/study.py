@@ -3,6 +3,7 @@
 A study is a YAML mapping::
 
     name: multi_task                 # results go to <out>/<name>.jsonl
+    env_id: epizoo/gossip-v0         # optional; the env the study runs (default gossip-v0)
     description: Ch. 4.6.2 ...       # free text
     scenario: multi_task             # preset name (epizoo.config.PRESETS)
     overrides: {max_time: 600}       # scenario fields applied to every cell
@@ -36,12 +37,14 @@ from typing import Any
 
 import yaml
 
-from epizoo.config import PRESETS, Scenario, make_scenario
+from epizoo.config import PRESETS, Scenario
 
-STUDY_KEYS = ("name", "description", "scenario", "overrides", "grid", "cells", "seeds",
+STUDY_KEYS = ("name", "description", "env_id", "scenario", "overrides", "grid", "cells", "seeds",
               "repetitions", "policies", "env", "max_time")
+DEFAULT_ENV_ID = "epizoo/gossip-v0"
 POLICY_KEYS = ("name", "params", "label")
 ENV_KEYS = ("belief_order", "observation_level", "macro_max_time", "max_cycles")
+CONVERGE_ENV_KEYS = ("observation_level", "max_cycles")
 REPETITION_STRIDE = 1_000_003
 STUDIES_DIR = Path(__file__).resolve().parent / "studies"
 
@@ -75,6 +78,7 @@ class Job:
     scenario: dict[str, Any]  # fully resolved (Scenario.to_dict), policy overrides applied
     env: dict[str, Any]
     max_time: float | None
+    env_id: str = DEFAULT_ENV_ID  # not part of job_id: existing results keep their ids
 
     @property
     def episode_seed(self) -> int:
@@ -101,21 +105,25 @@ class Study:
     policies: list[PolicyEntry]
     env: dict[str, Any]
     max_time: float | None
+    env_id: str = DEFAULT_ENV_ID
 
     def jobs(self) -> list[Job]:
         """Every job, in a fixed order (cell, policy, seed, repetition)."""
         from epizoo.policies import policy_class
+        from epizoo.registration import env_api
 
+        make = env_api(self.env_id).make_scenario
         out = []
         for cell in self.cells:
-            base = make_scenario(self.scenario, **{**self.overrides, **cell})
+            base = make(self.scenario, **{**self.overrides, **cell})
             for p in self.policies:
                 spec = base.replace(**policy_class(p.name).scenario_overrides)
                 resolved = spec.to_dict()
                 for seed in self.seeds:
                     for rep in range(self.repetitions):
                         out.append(Job(self.name, p.name, p.display, dict(p.params), dict(cell),
-                                       int(seed), rep, resolved, dict(self.env), self.max_time))
+                                       int(seed), rep, resolved, dict(self.env), self.max_time,
+                                       self.env_id))
         return out
 
 
@@ -154,11 +162,18 @@ def parse_study(data: Any, source: str = "<study>") -> Study:
     name = data["name"]
     if not isinstance(name, str) or not name or "/" in name:
         raise StudyError(f"{source}: name={name!r}; allowed: a non-empty string without '/'")
-    if data["scenario"] not in PRESETS:
-        raise StudyError(f"{source}: scenario={data['scenario']!r}; allowed: {sorted(PRESETS)}")
+    from epizoo.registration import ENV_IDS, env_api
+
+    env_id = data.get("env_id", DEFAULT_ENV_ID)
+    if env_id not in ENV_IDS:
+        raise StudyError(f"{source}: env_id={env_id!r}; allowed: {sorted(ENV_IDS)}")
+    presets = PRESETS if env_id == DEFAULT_ENV_ID else env_api(env_id).presets
+    if data["scenario"] not in presets:
+        raise StudyError(f"{source}: scenario={data['scenario']!r}; allowed: {sorted(presets)}")
     overrides = _mapping(data.get("overrides"), f"{source}: overrides")
     env = _mapping(data.get("env"), f"{source}: env")
-    _no_unknown(env, ENV_KEYS, f"{source}: env")
+    _no_unknown(env, ENV_KEYS if env_id == DEFAULT_ENV_ID else CONVERGE_ENV_KEYS,
+                f"{source}: env")
     cells = _cells(data.get("grid"), data.get("cells"), source)
     seeds = _seeds(data.get("seeds", 1), source)
     reps = data.get("repetitions", 1)
@@ -167,9 +182,10 @@ def parse_study(data: Any, source: str = "<study>") -> Study:
     max_time = data.get("max_time")
     if max_time is not None and not (isinstance(max_time, int | float) and max_time > 0):
         raise StudyError(f"{source}: max_time={max_time!r}; allowed: null or seconds > 0")
-    policies = _policies(data["policies"], source)
+    policies = _policies(data["policies"], source, env_id)
     study = Study(name, str(data.get("description", "")), data["scenario"], overrides, cells,
-                  seeds, reps, policies, env, None if max_time is None else float(max_time))
+                  seeds, reps, policies, env, None if max_time is None else float(max_time),
+                  env_id)
     _check_cells(study, source)
     return study
 
@@ -218,7 +234,7 @@ def _seeds(value: Any, source: str) -> list[int]:
                      "ints >= 0")
 
 
-def _policies(value: Any, source: str) -> list[PolicyEntry]:
+def _policies(value: Any, source: str, env_id: str = DEFAULT_ENV_ID) -> list[PolicyEntry]:
     from epizoo.policies import names, policy_class
 
     if not isinstance(value, list) or not value:
@@ -233,6 +249,9 @@ def _policies(value: Any, source: str) -> list[PolicyEntry]:
         if name not in names():
             raise StudyError(f"{source}: policies[{i}]: unknown policy {name!r}; "
                              f"allowed: {names()}")
+        if policy_class(name).env_id != env_id:
+            raise StudyError(f"{source}: policies[{i}]: {name!r} plays "
+                             f"{policy_class(name).env_id!r}, the study runs {env_id!r}")
         params = _mapping(entry.get("params"), f"{source}: policies[{i}].params")
         allowed = policy_class(name).parameters()
         _no_unknown(params, tuple(allowed), f"{source}: policies[{i}] ({name}) params")
@@ -245,24 +264,25 @@ def _policies(value: Any, source: str) -> list[PolicyEntry]:
 
 def _check_cells(study: Study, source: str) -> None:
     """Resolve every cell's scenario now, so an impossible one fails before any episode."""
-    from epizoo.envs.gossip import GossipEnv
     from epizoo.policies import policy_class
+    from epizoo.registration import env_api
 
+    api = env_api(study.env_id)
     try:
-        first = make_scenario(study.scenario, **{**study.overrides, **study.cells[0]})
+        first = api.make_scenario(study.scenario, **{**study.overrides, **study.cells[0]})
     except (TypeError, ValueError) as e:
         raise StudyError(f"{source}: cell {study.cells[0]} (with overrides "
                          f"{study.overrides}): {e}") from e
     for p in study.policies:  # env arguments against each policy's action mode
         cls = policy_class(p.name)
         try:
-            GossipEnv(first.replace(**cls.scenario_overrides), action_mode=cls.action_mode,
-                      **study.env)
+            api.env_class(first.replace(**cls.scenario_overrides),
+                          action_mode=cls.action_mode, **study.env)
         except (TypeError, ValueError) as e:
             raise StudyError(f"{source}: env {study.env} for policy {p.name!r}: {e}") from e
     for cell in study.cells:
         try:
-            spec: Scenario = make_scenario(study.scenario, **{**study.overrides, **cell})
+            spec: Scenario = api.make_scenario(study.scenario, **{**study.overrides, **cell})
             for p in study.policies:
                 cls = policy_class(p.name)
                 cls("robot_0", spec.replace(**cls.scenario_overrides), **p.params)

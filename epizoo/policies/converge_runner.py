@@ -16,7 +16,7 @@ def run_converge_episode(env: Any, policies: dict[str, Any], seed: int,
     ``convergence_time`` (s at success, ``nan`` otherwise), ``occupied`` (index
     in 𝒢, −1 if none), ``config_distance`` (m, at the end), ``distance``
     (team metres), ``decisions``, ``steps``, ``decision_latency`` (s per
-    ``act``), ``view_latency`` (empty: the env has no views), ``wall_time``.
+    ``act``), ``view_latency`` (0.0 per decision: the env has no views), ``wall_time``.
     """
     from epizoo.policies.base import episode_seeds
 
@@ -63,6 +63,6 @@ def run_converge_episode(env: Any, policies: dict[str, Any], seed: int,
         "decisions": len(latency),
         "steps": steps,
         "decision_latency": latency,
-        "view_latency": [],
+        "view_latency": [0.0] * len(latency),
         "wall_time": time.perf_counter() - t_wall,
     }
