@@ -46,6 +46,12 @@ its envs at every iteration (``reset_at_each_iter``, the cut marked
 RNG states, the step counters, the log and ``Args``), so ``--resume``
 replays the uninterrupted run bit for bit.
 
+**converge-v0.** ``--env converge-v0`` trains on Ch. 6's no-communication
+env instead (``action_mode="goal"``: one goal macro per robot per 1 s
+iteration, an all-ones ``action_mask``; default scenario ``rendezvous``,
+evaluated against ``aif_higher``, ``aif_first`` and ``nearest_goal``, and
+played back by the ``learned_converge`` policy).
+
 **Reward.** The env's team reward (time penalty, coverage, tasks, mission
 bonus) times ``reward_scale``.
 """
@@ -82,6 +88,9 @@ from epizoo.policies.learned import build_mlp, flatten_obs  # noqa: E402
 torch.set_num_threads(1)
 GROUP = "robot"
 OBS_EXCLUDE = ("action_mask",)
+GOSSIP_ID, CONVERGE_ID = "epizoo/gossip-v0", "epizoo/converge-v0"
+CONVERGE_ALIASES = (CONVERGE_ID, "converge-v0")
+CONVERGE_BASELINES = ("aif_higher", "aif_first", "nearest_goal")
 
 
 # ---------------------------------------------------------------------------- config
@@ -90,7 +99,9 @@ class ScenarioConfig:
     """The env the team trains in (and is evaluated in, on held-out map seeds)."""
 
     preset: str = "laptop"
-    """Scenario preset name (``epizoo.config``)."""
+    """Scenario preset name (``epizoo.config``; converge-v0: ``epizoo.envs.converge_config``)."""
+    env_id: str = "epizoo/gossip-v0"
+    """Registered env id to train on (``--env``): gossip-v0 (macro mode) or converge-v0 (goal)."""
     overrides: dict[str, Any] = field(default_factory=dict)
     """Scenario fields to override, e.g. ``{"n_robots": 4}`` (``--override n_robots=4``)."""
     macro_max_time: float = 30.0
@@ -179,6 +190,8 @@ def parse_args(argv: list[str] | None = None) -> tuple[Args, set[str]]:
     p.add_argument("--override", action="append", default=[], metavar="FIELD=VALUE",
                    help="scenario field override (repeatable), VALUE a Python literal")
     p.add_argument("--macro-max-time", type=float)
+    p.add_argument("--env", dest="env_id", choices=sorted({*CONVERGE_ALIASES, GOSSIP_ID}),
+                   help="env id to train on (default epizoo/gossip-v0)")
     for f in dataclasses.fields(Args):
         if f.name == "scenario":
             continue
@@ -199,6 +212,11 @@ def parse_args(argv: list[str] | None = None) -> tuple[Args, set[str]]:
         if f.name != "scenario" and v is not None:
             values[f.name] = tuple(v) if f.name == "baselines" else v
     args = Args(**values)
+    if ns.env_id in CONVERGE_ALIASES:
+        args.scenario.env_id = CONVERGE_ID
+        args.scenario.preset = "rendezvous"
+        if "baselines" not in given:
+            args.baselines = CONVERGE_BASELINES
     if ns.scenario_preset:
         args.scenario.preset = ns.scenario_preset
     if ns.macro_max_time is not None:
@@ -236,21 +254,35 @@ def _field_docs() -> dict[str, str]:
 
 
 # ---------------------------------------------------------------------------- env
-def make_env(preset: str, overrides: dict[str, Any], macro_max_time: float):
-    """One torchrl env over the macro-action GossipEnv (top level: picklable for workers)."""
+def make_env(preset: str, overrides: dict[str, Any], macro_max_time: float,
+             env_id: str = GOSSIP_ID):
+    """One torchrl env over the macro-action GossipEnv, or converge-v0 in ``goal`` mode
+    (top level: picklable for workers)."""
     torch.set_num_threads(1)
     from torchrl.envs.libs.pettingzoo import PettingZooWrapper
 
-    from epizoo.envs.gossip import GossipEnv
-
     warnings.filterwarnings("ignore", message="PettingZoo in TorchRL is tested")
-    pz = GossipEnv(preset, action_mode="macro", macro_max_time=macro_max_time, **overrides)
+    if env_id == CONVERGE_ID:
+        from epizoo.envs.converge import ConvergeEnv
+
+        pz = ConvergeEnv(preset, action_mode="goal", **overrides)
+    else:
+        from epizoo.envs.gossip import GossipEnv
+
+        pz = GossipEnv(preset, action_mode="macro", macro_max_time=macro_max_time, **overrides)
     return PettingZooWrapper(pz, use_mask=True, return_state=True, categorical_actions=True)
 
 
 def env_fn(args: Args):
     s = args.scenario
-    return functools.partial(make_env, s.preset, dict(s.overrides), s.macro_max_time)
+    return functools.partial(make_env, s.preset, dict(s.overrides), s.macro_max_time, s.env_id)
+
+
+def episode_cap(spec) -> float:
+    """Simulated seconds after which an episode of ``spec`` is truncated."""
+    if hasattr(spec, "arena"):  # converge-v0
+        return spec.arena.max_iterations * spec.arena.dt
+    return spec.world.max_time
 
 
 # ---------------------------------------------------------------------------- model
@@ -503,7 +535,7 @@ def args_from_checkpoint(path: str, argv: list[str] | None) -> Args:
     for name in given:
         if name in {f.name for f in dataclasses.fields(Args)}:
             setattr(args, name, getattr(cli, name))
-    if {"scenario_preset", "override", "macro_max_time"} & given:
+    if {"scenario_preset", "override", "macro_max_time", "env_id"} & given:
         args.scenario = cli.scenario
     return args
 
@@ -518,9 +550,11 @@ def evaluate(args: Args, checkpoint: Path, out: Path) -> list[dict[str, Any]]:
     s = args.scenario
     seeds = range(args.eval_seed, args.eval_seed + args.eval_episodes)
     rows = []
-    for name in ("learned", *args.baselines):
-        env = make_policy_env(name, s.preset, macro_max_time=s.macro_max_time, **s.overrides)
-        params = {"checkpoint": str(checkpoint)} if name == "learned" else {}
+    learned = "learned_converge" if s.env_id == CONVERGE_ID else "learned"
+    env_args = {} if s.env_id == CONVERGE_ID else {"macro_max_time": s.macro_max_time}
+    for name in (learned, *args.baselines):
+        env = make_policy_env(name, s.preset, **env_args, **s.overrides)
+        params = {"checkpoint": str(checkpoint)} if name == learned else {}
         team = make_team(name, env, **params)
         ms = [run_episode(env, team, seed=sd) for sd in seeds]
         rows.append({"policy": name, "episodes": len(ms),
@@ -582,7 +616,7 @@ def train(args: Args) -> Path:
     probe = env_fn(args)()
     meta = policy_meta(probe, args)
     actor, critic, actor_mlp = build_models(meta, args, probe.full_action_spec[GROUP, "action"])
-    max_time = probe._env.spec.world.max_time
+    max_time = episode_cap(probe._env.spec)
     probe.close()
 
     loss = make_loss(actor, critic, args)

@@ -35,6 +35,9 @@ obs, infos = env.reset(seed=0)
 - `measurements` (N, 4): my own noisy measurement of each teammate this
   iteration: range / arena diagonal (0 for a bearing sensor), cos and sin of
   the bearing, 1 if the range is measured. My own row is zero.
+- `action_mask` (|G|,) int8, only in `goal` mode: all ones (every goal is
+  always a valid macro; it lets mask-aware trainers such as `train/mappo.py`
+  treat both envs alike).
 - `posterior` (|𝒢|,), only with `observation_level="posterior"`: my own
   posterior over 𝒢 from the higher-order inference of
   `epizoo.epistemic.intent` (order 3), fed with my own observations only.
@@ -314,6 +317,9 @@ class ConvergeEnv(ParallelEnv, EzPickle):
                 "measurements": self._meas[i].astype(np.float32),
             }
             out.append(o)
+        if self.action_mode == "goal":
+            for o in out:
+                o["action_mask"] = np.ones(s.goals.n_goals, dtype=np.int8)
         if self.observation_level == "posterior":
             self._update_filters(out)
             for i in range(n):
@@ -383,6 +389,8 @@ class ConvergeEnv(ParallelEnv, EzPickle):
 
 
 def _box(key: str, sample: np.ndarray) -> spaces.Box:
+    if key == "action_mask":
+        return spaces.Box(0, 1, sample.shape, np.int8)
     lo, hi = {"goals": (-1.0, 1.0), "measurements": (-1.0, 1.0)}.get(key, (0.0, 1.0))
     return spaces.Box(lo, hi, sample.shape, np.float32)
 

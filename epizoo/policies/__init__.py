@@ -13,6 +13,7 @@ from epizoo.policies import (  # noqa: F401  (register)
     del_planner,
     heuristic,
     learned,
+    learned_converge,
 )
 from epizoo.policies.base import (
     REGISTRY,
