@@ -31,15 +31,20 @@ def _same(a, b) -> bool:
 
 
 ROOT = Path(__file__).resolve().parents[2]
-PRESET = {"heuristic": "explore", "rendezvous": "explore", "learned": "laptop", "sb3": "laptop"}
+PRESET = {"heuristic": "explore", "rendezvous": "explore", "learned": "laptop", "sb3": "laptop",
+          **{n: "rendezvous" for n in ("aif_first", "aif_higher", "nearest_goal",
+                                       "learned_converge")}}
+SHORT = {"epizoo/converge-v0": {"max_iterations": 60}}  # per env id; gossip: max_time=120
 
 
 def _trained(name: str, out: Path) -> dict:
     """A tiny trained model for the learned policies (the replay needs real weights)."""
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    if name == "learned":
+    if name in ("learned", "learned_converge"):
         cmd = [sys.executable, str(ROOT / "train" / "mappo.py"), "--preset", "smoke",
                "--eval-episodes", "0", "--no-progress", "--out-dir", str(out)]
+        if name == "learned_converge":
+            cmd += ["--env", "converge-v0"]
         params = {"checkpoint": str(out / "final.pt")}
     else:
         cmd = [sys.executable, str(ROOT / "train" / "sb3_ppo.py"), "--preset", "laptop",
@@ -53,8 +58,9 @@ def _trained(name: str, out: Path) -> dict:
 
 @pytest.mark.parametrize("name", policies.names())
 def test_replayed_streams_give_the_recorded_actions(name, tmp_path):
-    params = _trained(name, tmp_path) if name in ("learned", "sb3") else {}
-    env = policies.make_env(name, PRESET.get(name, "single_task"), n_robots=3, max_time=120.0)
+    params = _trained(name, tmp_path) if name in ("learned", "sb3", "learned_converge") else {}
+    short = SHORT.get(policies.policy_class(name).env_id, {"max_time": 120.0})
+    env = policies.make_env(name, PRESET.get(name, "single_task"), n_robots=3, **short)
     spec = env.spec
     streams: dict[str, list] = {a: [] for a in env.possible_agents}
 
