@@ -163,6 +163,9 @@ def write(results_dir: str | Path, out_dir: str | Path | None = None) -> Path:
     lines = ["# converge study (Ch. 6.4)", "", _provenance(rows), "",
              "Success: a valid goal configuration occupied (every robot within 1.5 m of its "
              "goal) within 100 iterations. Time to convergence over successful episodes only.",
+             "Policies and every choice the seed leaves open: `epizoo/policies/active_inference.py`"
+             ", `epizoo/epistemic/intent.py`, `epizoo/epistemic/tracks.py`. `learned_converge` "
+             "(when present) was trained for one cell only; see `converge_learned/README.md`.",
              ""]
     for mission, title in EXPERIMENTS.items():
         cells = _cells(summary, mission)
