@@ -41,3 +41,24 @@ def test_write_makes_the_report_and_plot(tmp_path):
     text = path.read_text()
     assert "| 2 | 3 | 90 (10) | 80 (10) |" in text and "1 of 3 checks pass." in text
     assert (tmp_path / "converge_rendezvous.png").stat().st_size > 0
+
+
+def test_a_study_names_its_env_and_policies_must_play_it():
+    import pytest
+
+    from eval.study import StudyError, parse_study
+
+    good = {"name": "c", "env_id": "epizoo/converge-v0", "scenario": "distinct",
+            "cells": [{"n_robots": 2, "n_goals": 2}], "seeds": [1000],
+            "policies": ["aif_higher", "nearest_goal"]}
+    jobs = parse_study(good).jobs()
+    assert len(jobs) == 2 and {j.env_id for j in jobs} == {"epizoo/converge-v0"}
+    assert jobs[0].scenario["goals"]["mission"] == "distinct"
+    with pytest.raises(StudyError, match="'del' plays 'epizoo/gossip-v0'"):
+        parse_study({**good, "policies": ["del"]})
+    with pytest.raises(StudyError, match="env_id='epizoo/nope-v0'"):
+        parse_study({**good, "env_id": "epizoo/nope-v0"})
+    with pytest.raises(StudyError, match="scenario='multi_task'"):
+        parse_study({**good, "scenario": "multi_task"})
+    with pytest.raises(StudyError, match="n_goals=2 < n_robots=3"):
+        parse_study({**good, "cells": [{"n_robots": 3, "n_goals": 2}]})
