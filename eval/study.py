@@ -3,6 +3,7 @@
 A study is a YAML mapping::
 
     name: multi_task                 # results go to <out>/<name>.jsonl
+    env_id: epizoo/gossip-v0         # optional; the env the study runs (default gossip-v0)
     description: Ch. 4.6.2 ...       # free text
     scenario: multi_task             # preset name (epizoo.config.PRESETS)
     overrides: {max_time: 600}       # scenario fields applied to every cell
@@ -45,12 +46,14 @@ from typing import Any
 
 import yaml
 
-from epizoo.config import PRESETS, Scenario, make_scenario
+from epizoo.config import PRESETS, Scenario
 
-STUDY_KEYS = ("name", "description", "scenario", "overrides", "grid", "cells", "seeds",
+STUDY_KEYS = ("name", "description", "env_id", "scenario", "overrides", "grid", "cells", "seeds",
               "repetitions", "policies", "env", "max_time")
+DEFAULT_ENV_ID = "epizoo/gossip-v0"
 POLICY_KEYS = ("name", "params", "label")
 ENV_KEYS = ("belief_order", "observation_level", "macro_max_time", "max_cycles")
+CONVERGE_ENV_KEYS = ("observation_level", "max_cycles")
 REPETITION_STRIDE = 1_000_003
 STUDIES_DIR = Path(__file__).resolve().parent / "studies"
 
@@ -90,6 +93,7 @@ class Job:
     env: dict[str, Any]
     max_time: float | None
     base_dir: str = ""  # not part of job_id: the same study resumes from any checkout
+    env_id: str = DEFAULT_ENV_ID  # not part of job_id: existing results keep their ids
 
     def policy_params(self) -> dict[str, Any]:
         """The parameters to build the policy with (relative paths joined to ``base_dir``)."""
@@ -127,14 +131,17 @@ class Study:
     policies: list[PolicyEntry]
     env: dict[str, Any]
     max_time: float | None
+    env_id: str = DEFAULT_ENV_ID
 
     def jobs(self) -> list[Job]:
         """Every job, in a fixed order (cell, policy, seed, repetition)."""
         from epizoo.policies import policy_class
+        from epizoo.registration import env_api
 
+        make = env_api(self.env_id).make_scenario
         out = []
         for cell in self.cells:
-            base = make_scenario(self.scenario, **{**self.overrides, **cell})
+            base = make(self.scenario, **{**self.overrides, **cell})
             for p in self.policies:
                 spec = base.replace(**policy_class(p.name).scenario_overrides)
                 resolved = spec.to_dict()
@@ -142,7 +149,7 @@ class Study:
                     for rep in range(self.repetitions):
                         out.append(Job(self.name, p.name, p.display, dict(p.params), dict(cell),
                                        int(seed), rep, resolved, dict(self.env), self.max_time,
-                                       p.base_dir))
+                                       base_dir=p.base_dir, env_id=self.env_id))
         return out
 
 
@@ -243,13 +250,22 @@ def parse_study(data: Any, source: str = "<study>", base_dir: str = "",
     name = data.get("name", "")
     if "name" in data and (not isinstance(name, str) or not name or "/" in name):
         bad.add(f"name={name!r}; allowed: a non-empty string without '/'")
+    from epizoo.registration import ENV_IDS, env_api
+
+    env_id = data.get("env_id", DEFAULT_ENV_ID)
+    env_id_ok = isinstance(env_id, str) and env_id in ENV_IDS
+    if not env_id_ok:
+        bad.add(f"env_id={env_id!r}; allowed: {sorted(ENV_IDS)}")
+        env_id = DEFAULT_ENV_ID
+    presets = PRESETS if env_id == DEFAULT_ENV_ID else env_api(env_id).presets
     scenario = data.get("scenario")
-    scenario_ok = isinstance(scenario, str) and scenario in PRESETS
-    if "scenario" in data and not scenario_ok:
-        bad.add(f"scenario={scenario!r}; allowed: {sorted(PRESETS)}")
+    scenario_ok = env_id_ok and isinstance(scenario, str) and scenario in presets
+    if "scenario" in data and env_id_ok and not scenario_ok:
+        bad.add(f"scenario={scenario!r}; allowed: {sorted(presets)}")
     overrides = bad.check(_mapping, data.get("overrides"), f"{source}: overrides", default={})
     env = bad.check(_mapping, data.get("env"), f"{source}: env", default={})
-    env_ok = bad.check(_no_unknown, env, ENV_KEYS, f"{source}: env", default=False) is None
+    env_keys = ENV_KEYS if env_id == DEFAULT_ENV_ID else CONVERGE_ENV_KEYS
+    env_ok = bad.check(_no_unknown, env, env_keys, f"{source}: env", default=False) is None
     cells = bad.check(_cells, data.get("grid"), data.get("cells"), source, default=None)
     seeds = bad.check(_seeds, data.get("seeds", 1), source, default=[0])
     reps = data.get("repetitions", 1)
@@ -263,7 +279,8 @@ def parse_study(data: Any, source: str = "<study>", base_dir: str = "",
                                      and math.isfinite(max_time) and max_time > 0):
         bad.add(f"max_time={max_time!r}; allowed: null or a finite number of seconds > 0")
         max_time = None
-    policies = bad.check(_policies, data.get("policies"), source, base_dir, default=None) \
+    policies = bad.check(_policies, data.get("policies"), source, base_dir, env_id,
+                         default=None) \
         if "policies" in data else None
     n_jobs = len(cells or [{}]) * len(policies or [None]) * len(seeds) * reps
     if n_jobs > MAX_JOBS:
@@ -271,7 +288,8 @@ def parse_study(data: Any, source: str = "<study>", base_dir: str = "",
                 f"{MAX_JOBS}")
     if scenario_ok and cells is not None and policies and env_ok:
         study = Study(name, str(data.get("description", "")), scenario, overrides, cells,
-                      seeds, reps, policies, env, None if max_time is None else float(max_time))
+                      seeds, reps, policies, env, None if max_time is None else float(max_time),
+                      env_id)
         for msg in _cell_problems(study, source, build_policies):
             bad.add(msg)
     bad.raise_any()
@@ -324,7 +342,8 @@ def _seeds(value: Any, source: str) -> list[int]:
                      f"list of at most {MAX_SEEDS} distinct ints >= 0")
 
 
-def _policies(value: Any, source: str, base_dir: str = "") -> list[PolicyEntry]:
+def _policies(value: Any, source: str, base_dir: str = "",
+              env_id: str = DEFAULT_ENV_ID) -> list[PolicyEntry]:
     from epizoo.policies import names, policy_class
 
     if not isinstance(value, list) or not value:
@@ -339,6 +358,9 @@ def _policies(value: Any, source: str, base_dir: str = "") -> list[PolicyEntry]:
         if name not in names():
             raise StudyError(f"{source}: policies[{i}]: unknown policy {name!r}; "
                              f"allowed: {names()}")
+        if policy_class(name).env_id != env_id:
+            raise StudyError(f"{source}: policies[{i}]: {name!r} plays "
+                             f"{policy_class(name).env_id!r}, the study runs {env_id!r}")
         params = _mapping(entry.get("params"), f"{source}: policies[{i}].params")
         allowed = policy_class(name).parameters()
         _no_unknown(params, tuple(allowed), f"{source}: policies[{i}] ({name}) params")
@@ -356,14 +378,15 @@ def _cell_problems(study: Study, source: str, build_policies: bool = True) -> li
     policy (its action mode and scenario overrides), so every cell is checked;
     ``build_policies=False`` skips constructing the policies (see :func:`load_study`).
     """
-    from epizoo.envs.gossip import GossipEnv
     from epizoo.policies import policy_class
+    from epizoo.registration import env_api
 
+    api = env_api(study.env_id)
     out: list[str] = []
     for cell in study.cells:
         where = f"cell {cell} (with overrides {study.overrides})"
         try:
-            spec: Scenario = make_scenario(study.scenario, **{**study.overrides, **cell})
+            spec: Scenario = api.make_scenario(study.scenario, **{**study.overrides, **cell})
         except (TypeError, ValueError) as e:
             out.append(f"{where}: {e}")
             continue
@@ -374,7 +397,7 @@ def _cell_problems(study: Study, source: str, build_policies: bool = True) -> li
             here = spec.replace(**cls.scenario_overrides)
             if key not in env_ok:
                 try:
-                    GossipEnv(here, action_mode=cls.action_mode, **study.env)
+                    api.env_class(here, action_mode=cls.action_mode, **study.env)
                     env_ok[key] = True
                 except (TypeError, ValueError) as e:
                     env_ok[key] = False

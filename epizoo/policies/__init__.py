@@ -8,10 +8,12 @@ See :mod:`epizoo.policies.base` for the interface and the team runner.
 """
 
 from epizoo.policies import (  # noqa: F401  (register)
+    active_inference,
     baselines,
     del_planner,
     heuristic,
     learned,
+    learned_converge,
     maskable,
 )
 from epizoo.policies.base import (
