@@ -227,10 +227,11 @@ def _trained_scenario(ckpt: dict[str, Any]) -> dict[str, Any]:
     """The resolved scenario a checkpoint was trained on (older ones: from their ``args``)."""
     if "scenario" in ckpt["policy"]:
         return ckpt["policy"]["scenario"]
-    from epizoo.config import make_scenario
+    from epizoo.registration import env_api
 
     s = ckpt["args"]["scenario"]
-    return make_scenario(s["preset"], **s["overrides"]).to_dict()
+    api = env_api(s.get("env_id", "epizoo/gossip-v0"))  # converge-v0 checkpoints name theirs
+    return api.make_scenario(s["preset"], **s["overrides"]).to_dict()
 
 
 def _load_model(path: str | os.PathLike):

@@ -14,4 +14,4 @@ seeds: [1000, 1001, 1002, 1003, 1004, 1005, 1006, 1007, 1008, 1009,
         1030, 1031, 1032, 1033, 1034, 1035, 1036, 1037, 1038, 1039,
         1040, 1041, 1042, 1043, 1044, 1045, 1046, 1047, 1048, 1049]
 policies:
-  - {name: learned_converge, params: {checkpoint: docs/results/converge_learned/final.pt}}
+  - {name: learned_converge, params: {checkpoint: ../../docs/results/converge_learned/final.pt}}
