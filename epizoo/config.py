@@ -334,8 +334,8 @@ OPTIONAL = {"layout": str, "total_required_max": int}
 """Fields whose default is None, and the type of their value (each row, for ``layout``)."""
 MAX_CELLS = 1_000_000
 """Largest map, in cells (every robot holds its own copy)."""
-MAX_STEPS = 200_000
-"""Largest ``max_time / dt`` (an episode's steps; a macro step can run up to all of them)."""
+MAX_MACRO_STEPS = 100_000
+"""Largest ``macro_max_time / dt`` in macro mode (the steps one ``env.step()`` may run)."""
 MAX_TEAM_CELLS = 20_000_000
 """Largest ``n_robots`` x cells (each robot's own map, sensed record and beliefs)."""
 MAX_SENSING_CELLS = 100
@@ -423,9 +423,6 @@ def _check_costs(s: Scenario, H: int, W: int) -> None:
     limit = MAX_SENSING_CELLS * w.cell_size
     _check(r.sensing_radius <= limit, f"sensing_radius={r.sensing_radius!r} m; allowed: (0, "
            f"{limit:.6g}] m ({MAX_SENSING_CELLS} cells of cell_size={w.cell_size!r})")
-    steps = w.max_time / w.dt
-    _check(steps <= MAX_STEPS, f"max_time / dt = {w.max_time!r} / {w.dt!r} = {steps:.6g} "
-           f"steps; allowed: at most {MAX_STEPS} (raise dt or lower max_time)")
     reach = max(r.ugv_speed, r.uav_speed) * w.dt + 6 * r.noise_std
     _check(reach <= MAX_STEP_CELLS * w.cell_size,
            f"one step moves up to {reach:.6g} m: max(ugv_speed={r.ugv_speed!r}, "

@@ -53,7 +53,7 @@ def test_any_override_is_accepted_and_builds_or_is_refused_by_name(field, value)
 @pytest.mark.parametrize("field, value, error", [
     ("sensing_radius", math.inf, ValueError), ("sensing_radius", 1e4, ValueError),
     ("width", math.inf, ValueError), ("ugv_speed", math.inf, ValueError),
-    ("noise_std", math.inf, ValueError), ("dt", 1e9, ValueError), ("dt", 1e-4, ValueError),
+    ("noise_std", math.inf, ValueError), ("dt", 1e9, ValueError),
     ("layout", (), TypeError), ("n_robots", "3", TypeError), ("n_robots", 2.5, TypeError),
     ("n_robots", True, TypeError), ("work", math.inf, ValueError),
     ("time_penalty", math.inf, ValueError), ("mission_bonus", math.nan, ValueError),

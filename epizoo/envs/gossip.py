@@ -112,7 +112,7 @@ from gymnasium.utils import EzPickle
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec, parallel_to_aec_wrapper
 
-from epizoo.config import Scenario, make_scenario
+from epizoo.config import MAX_MACRO_STEPS, Scenario, make_scenario
 from epizoo.core.world import build_world
 from epizoo.envs import actions as act
 from epizoo.envs.belief_obs import OBSERVATION_LEVELS
@@ -147,6 +147,11 @@ class GossipEnv(ParallelEnv, EzPickle):
         _check_args(action_mode, render_mode, max_cycles, belief_order, observation_level,
                     macro_max_time)
         self.spec: Scenario = make_scenario(scenario, **overrides)
+        steps = macro_max_time / self.spec.world.dt
+        if action_mode == "macro" and steps > MAX_MACRO_STEPS:
+            raise ValueError(f"macro_max_time / dt = {macro_max_time!r} / {self.spec.world.dt!r}"
+                             f" = {steps:.6g} steps in one step(); allowed: at most "
+                             f"{MAX_MACRO_STEPS} (raise dt or lower macro_max_time)")
         self.action_mode = action_mode
         self.max_cycles = max_cycles
         self.render_mode = render_mode

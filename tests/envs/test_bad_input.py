@@ -102,3 +102,9 @@ def test_env_arguments_of_the_wrong_type_are_refused_by_name(kw):
     with pytest.raises(ValueError, match=rf"{name}=.*allowed"):
         pettingzoo.make("parallel", "epizoo/gossip-v0", scenario="laptop", action_mode="macro",
                         **kw)
+
+
+def test_a_tiny_dt_in_macro_mode_is_refused_up_front():
+    with pytest.raises(ValueError, match=r"macro_max_time / dt = 30.0 / 0.0001.*allowed"):
+        pettingzoo.make("parallel", "epizoo/gossip-v0", scenario="laptop", action_mode="macro",
+                        dt=1e-4)

@@ -54,7 +54,10 @@ def _trained(name: str, out: Path) -> dict:
 @pytest.mark.parametrize("name", policies.names())
 def test_replayed_streams_give_the_recorded_actions(name, tmp_path):
     params = _trained(name, tmp_path) if name in ("learned", "sb3") else {}
-    env = policies.make_env(name, PRESET.get(name, "single_task"), n_robots=3, max_time=120.0)
+    # A trained model refuses another scenario (max_time is in its observation), so the
+    # episode is capped by run_episode rather than by overriding the scenario.
+    scenario = {} if name in ("learned", "sb3") else {"max_time": 120.0}
+    env = policies.make_env(name, PRESET.get(name, "single_task"), n_robots=3, **scenario)
     spec = env.spec
     streams: dict[str, list] = {a: [] for a in env.possible_agents}
 
@@ -62,7 +65,7 @@ def test_replayed_streams_give_the_recorded_actions(name, tmp_path):
         streams[agent].append((copy.deepcopy(obs), view, copy.deepcopy(action)))
 
     team = policies.make_team(name, env, **params)
-    metrics = policies.run_episode(env, team, seed=3, recorder=record)
+    metrics = policies.run_episode(env, team, seed=3, recorder=record, max_time=120.0)
     assert metrics["decisions"] >= 3  # the streams hold real choices
     agents = list(env.possible_agents)
     del env, team
