@@ -15,9 +15,8 @@ is the plan it announces):
 | TASK(k) | the task in my slot k; I stay there and work | I see it done |
 
 Any running macro also ends on an *event* — I learned of a new task, made a
-new contact, my own fault struck, or I refuted a belief — when no path
-leads to its goal on my own map (a UGV's goal in a pocket it cannot reach),
-or after `macro_max_time` seconds. A robot whose macro ended stops and must decide;
+new contact, my own fault struck, or I refuted a belief — or after
+`macro_max_time` seconds. A robot whose macro ended stops and must decide;
 while its macro runs, ``CONTINUE`` is its only valid action.
 """
 
@@ -26,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from epizoo.core import planning
-from epizoo.core.world import UAV, World
+from epizoo.core.world import World
 from epizoo.envs.actions import WaypointController, reachable
 from epizoo.epistemic.state import EpistemicState
 
@@ -164,8 +163,7 @@ class MacroController:
         event |= world.factor != prev_factor
         event |= events["new_refutations"]
         timeout = world.time - self.started >= self.max_time - 1e-9
-        no_path = np.array([p is None for p in self.waypoint.paths]) & (world.kinds != UAV)
-        ended = ~self.deciding & (done | event | timeout | no_path)
+        ended = ~self.deciding & (done | event | timeout)
         self.deciding |= ended
         self.goal[ended] = world.positions[ended]
         return ended
