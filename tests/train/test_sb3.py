@@ -218,8 +218,10 @@ def test_a_new_model_records_its_scenario_and_refuses_another(trained):
 
 
 def test_the_shipped_model_still_loads_and_checks_its_spaces():
+    from epizoo.policies import learned
     from epizoo.policies.learned import SB3Policy
 
+    learned._MODELS.clear()  # a model loaded earlier in this process has warned already
     path = str(ROOT / "docs" / "results" / "laptop_sb3" / "model.zip")
     with pytest.warns(UserWarning, match="records no training scenario"):
         policy = SB3Policy("robot_0", laptop().spec, path=path)
