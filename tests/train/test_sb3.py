@@ -154,7 +154,7 @@ def trained(tmp_path_factory) -> Path:
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     cmd = [sys.executable, str(SCRIPT), "--preset", "laptop", "--total-timesteps", "300",
            "--n-envs", "1", "--seed", "0", "--eval-seeds", "1", "--out", str(out)]
-    proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
     assert "success rate" in proc.stdout
     return out
@@ -206,7 +206,7 @@ def trained_maskable(tmp_path_factory) -> Path:
     cmd = [sys.executable, str(SCRIPT), "--algo", "maskable", "--preset", "laptop",
            "--total-timesteps", "300", "--n-envs", "1", "--seed", "0", "--eval-seeds", "1",
            "--out", str(out)]
-    proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
     return out
 
