@@ -28,6 +28,10 @@ KINDS: tuple[str, ...] = ("ugv", "uav")
 PRIORS = ("unknown", "free")
 PROGRESS_MODES = ("simultaneous", "proportional")
 MAP_VIEWS = ("full", "crop")
+MISSIONS = ("explore", "open_mtsp")
+"""Mission rules a scenario may name (``epizoo.core.mission``)."""
+DEPOT_MODES = ("home", "random")
+FAULT_CLOCKS = ("max_time", "makespan_estimate")
 
 
 @dataclass(frozen=True)
@@ -71,6 +75,17 @@ class WorldSpec:
     """Observation ``map``: ``"full"`` own known map, or ``"crop"`` egocentric."""
     crop_cells: int = 21
     """Side of the egocentric crop in cells (odd) when ``map_view="crop"``."""
+    mission: str = "explore"
+    """Mission rules (``epizoo.core.mission``): ``"explore"`` (Ch. 2–4: tasks done,
+    coverage where required, everyone home) or ``"open_mtsp"`` (Ch. 5: tasks done,
+    every robot that can move at its own end depot, every stopped robot found)."""
+    depots: str = "home"
+    """``"home"``: every robot starts on a ring around ``home`` and ends at ``home``;
+    ``"random"``: each robot has its own start and end depot (L1355), drawn uniformly
+    on the map (at least ``home_radius`` from its edges) from the map seed."""
+    map_seed: int | None = None
+    """When set, the map, task positions and depots (the *instance*) come from this
+    seed instead of the episode seed; faults and noise still follow the episode seed."""
 
 
 @dataclass(frozen=True)
@@ -128,7 +143,12 @@ class FaultSpec:
     fault_factors: tuple[float, ...] = (0.5, 0.25)
     """Speed factors a fault may drop a robot to (0 = stopped)."""
     fault_window: tuple[float, float] = (0.1, 0.6)
-    """Faults occur uniformly in this fraction of ``max_time``."""
+    """Faults occur uniformly in this fraction of the fault clock (``fault_clock``)."""
+    fault_clock: str = "max_time"
+    """What ``fault_window`` is a fraction of: ``"max_time"``, or
+    ``"makespan_estimate"``, the expected min-max tour time of the instance
+    (``epizoo.core.world.makespan_estimate``), so faults strike while tours are
+    under way whatever the team size (Ch. 5)."""
     hypotheses: tuple[float, ...] = (1.0, 0.5, 0.25)
     """Belief hypothesis speed factors B, most likely first (nominal = 1)."""
 
@@ -314,6 +334,11 @@ def validate(s: Scenario) -> None:
     w, r, t, f = s.world, s.robots, s.tasks, s.faults
     _check(w.prior in PRIORS, f"prior={w.prior!r}; allowed: {PRIORS}")
     _check(w.map_view in MAP_VIEWS, f"map_view={w.map_view!r}; allowed: {MAP_VIEWS}")
+    _check(w.mission in MISSIONS, f"mission={w.mission!r}; allowed: {MISSIONS}")
+    _check(w.depots in DEPOT_MODES, f"depots={w.depots!r}; allowed: {DEPOT_MODES}")
+    _check(f.fault_clock in FAULT_CLOCKS, f"fault_clock={f.fault_clock!r}; allowed: {FAULT_CLOCKS}")
+    _check(w.map_seed is None or (isinstance(w.map_seed, int) and w.map_seed >= 0),
+           f"map_seed={w.map_seed!r}; allowed: None or an int >= 0")
     _check(t.progress in PROGRESS_MODES, f"progress={t.progress!r}; allowed: {PROGRESS_MODES}")
     for name in ("width", "height", "cell_size", "dt", "max_time"):
         _check(getattr(w, name) > 0, f"{name}={getattr(w, name)!r} must be > 0")
@@ -404,13 +429,27 @@ _preset("hetero", n_robots=4, kinds=("uav", "ugv"), uav_speed=6.0, ugv_speed=2.0
         n_obstacles=(5, 15), n_tasks=3, required_robots=(1, 2), total_required_max=4,
         hypotheses=(1.0, 0.6, 0.2), fault_factors=(0.6, 0.2), max_time=600.0,
         fault_window=(0.02, 0.15))
-# Ch. 5.4 (L1508): tasks known a priori, visiting completes them, 5 m/s,
-# particles 80/60 %, r_c 5 m, faults include stopping; 30x30 m with 10 tasks.
-_preset("mtsp", n_robots=3, width=30.0, height=30.0, n_obstacles=(0, 0), n_tasks=10,
-        max_tasks=10, required_robots=(1, 1), work=0.0, task_radius=1.0,
-        known_a_priori=True, coverage_required=False, ugv_speed=5.0, comm_radius=5.0,
-        hypotheses=(1.0, 0.8, 0.6, 0.0), fault_factors=(0.8, 0.6, 0.0), n_faults=1,
-        max_time=600.0)
+# Ch. 5.4 (L1508): the open mTSP. Tasks known a priori, visiting completes them, 5 m/s,
+# |B| = 3 particles at 100/80/60 % (L1515), r_c 5 m, faults slow a robot to 80 % or 60 %
+# or stop it, striking while tours are under way (a fraction of the estimated makespan);
+# each robot has its own start and end depot. ``mtsp`` draws a fresh instance per episode
+# seed; the four settings of L1509 fix their instance by ``map_seed`` (two 30x30 maps with
+# 10 tasks, 90x90 with 30, 150x150 with 50) while faults and noise follow the episode seed.
+_MTSP = dict(n_robots=3, width=30.0, height=30.0, n_obstacles=(0, 0), n_tasks=10,
+             max_tasks=10, required_robots=(1, 1), work=0.0, task_radius=1.0,
+             known_a_priori=True, coverage_required=False, ugv_speed=5.0, comm_radius=5.0,
+             hypotheses=(1.0, 0.8, 0.6), fault_factors=(0.8, 0.6, 0.0), n_faults=1,
+             mission="open_mtsp", depots="random", fault_clock="makespan_estimate",
+             fault_window=(0.1, 0.7), max_time=300.0)
+_preset("mtsp", **_MTSP)
+_preset("mtsp_30a", **{**_MTSP, "map_seed": 1001})
+_preset("mtsp_30b", **{**_MTSP, "map_seed": 1002})
+_preset("mtsp_90", **{**_MTSP, "width": 90.0, "height": 90.0, "cell_size": 2.0, "n_tasks": 30,
+                      "max_tasks": 30, "max_time": 600.0, "map_seed": 1003})
+_preset("mtsp_150", **{**_MTSP, "width": 150.0, "height": 150.0, "cell_size": 3.0,
+                       "n_tasks": 50, "max_tasks": 50, "max_time": 900.0, "map_seed": 1004})
+MTSP_SETTINGS = ("mtsp_30a", "mtsp_30b", "mtsp_90", "mtsp_150")
+"""The seed's four mTSP map/task settings (L1509–L1512)."""
 
 # A training recipe that learns on a laptop (issue 6): multi_task shrunk to 3 robots on 20x20 m.
 _preset("laptop", n_robots=3, width=20.0, height=20.0, n_obstacles=(2, 5),

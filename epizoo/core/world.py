@@ -69,9 +69,15 @@ class World:
     kb_extra: list[np.ndarray] = field(default_factory=list)
     """More (N, N, ...) knowledge-base columns (e.g. announced plans) that travel with
     ``kb_time`` through merges: the epistemic layer registers them here."""
+    ends: np.ndarray | None = None
+    """(N, 2) each robot's end depot, metres (default: ``home`` for everyone)."""
+    starts: np.ndarray = field(init=False)  # (N, 2) start depots: the initial positions
 
     def __post_init__(self) -> None:
         n, (_H, _W), t = len(self.kinds), self.occupancy.shape, self.tasks.n
+        self.starts = self.positions.copy()
+        if self.ends is None:
+            self.ends = np.repeat(np.asarray(self.home, dtype=float)[None], n, axis=0)
         self.factor = np.ones(n)
         w = self.scenario.world
         self._sensor = sensing.Sensor(self.occupancy, n, self.sensing_radius, w.cell_size,
@@ -147,14 +153,13 @@ class World:
         return self._coverage
 
     def at_home(self) -> np.ndarray:
-        d2 = ((self.positions - self.home) ** 2).sum(-1)
-        return d2 <= self.home_radius ** 2
+        """(N,) bool: robot within ``home_radius`` of its own end point (``ends``).
 
-    def mission_complete(self) -> bool:
-        """All tasks done, coverage done where required, everyone home."""
-        w = self.scenario.world
-        covered = not w.coverage_required or self.coverage() >= w.coverage_target - 1e-12
-        return bool(self.tasks.done.all() and covered and self.at_home().all())
+        The mission rules (termination, success, reward) live in
+        ``epizoo.core.mission``, one object per scenario, not here.
+        """
+        d2 = ((self.positions - self.ends) ** 2).sum(-1)
+        return d2 <= self.home_radius ** 2
 
     # -- dynamics -------------------------------------------------------------
     def speed_limit(self) -> np.ndarray:
@@ -306,11 +311,31 @@ def _start_positions(home: np.ndarray, n: int, radius: float, occ: np.ndarray,
     return pos
 
 
-def _schedule_faults(scenario: Scenario, rng: np.random.Generator) -> Faults:
+def makespan_estimate(scenario: Scenario, task_pos: np.ndarray, starts: np.ndarray,
+                      ends: np.ndarray) -> float:
+    """Expected min-max tour time (s) of an open mTSP instance, for the fault clock.
+
+    Beardwood–Halton–Hammersley: a tour through T random points in area A is
+    about 0.7124·sqrt(T·A) long; split evenly over N robots (each covering A/N
+    with T/N tasks) that is 0.7124·sqrt(T·A)/N, plus the mean start-to-end
+    depot distance, at the nominal speed of the slowest kind on the team.
+    """
+    H, W = scenario.grid_shape()
+    area = H * W * scenario.world.cell_size ** 2
+    n, t = len(starts), len(task_pos)
+    r = scenario.robots
+    speed = min([r.ugv_speed, r.uav_speed][KINDS.index(k)] for k in scenario.robot_kinds())
+    legs = float(np.hypot(*(ends - starts).T).mean())
+    return (0.7124 * np.sqrt(t * area) / n + legs) / speed
+
+
+def _schedule_faults(scenario: Scenario, rng: np.random.Generator,
+                     clock: float | None = None) -> Faults:
     f, n = scenario.faults, scenario.robots.n_robots
     robot = rng.choice(n, size=f.n_faults, replace=False)
     lo, hi = f.fault_window
-    time = rng.uniform(lo, hi, size=f.n_faults) * scenario.world.max_time
+    time = rng.uniform(lo, hi, size=f.n_faults) * (scenario.world.max_time if clock is None
+                                                   else clock)
     factor = rng.choice(np.asarray(f.fault_factors), size=f.n_faults)
     return Faults(robot=robot.astype(np.int64), time=time, factor=factor)
 
@@ -333,9 +358,11 @@ def _random_task_positions(scenario: Scenario, occ: np.ndarray, home: np.ndarray
 
 def build_world(scenario: Scenario, seed: int | None) -> World:
     """Generate the map, tasks and fault schedule from ``seed`` (same seed, same world)."""
-    ss = np.random.SeedSequence(seed)
-    map_ss, task_ss, fault_ss, noise_ss = ss.spawn(4)
+    # Children 0-3 are what they were before depots existed: old episodes replay exactly.
+    map_ss, task_ss, fault_ss, noise_ss, depot_ss = np.random.SeedSequence(seed).spawn(5)
     w = scenario.world
+    if w.map_seed is not None:  # a fixed instance; faults and noise still follow ``seed``
+        map_ss, task_ss, _, _, depot_ss = np.random.SeedSequence(w.map_seed).spawn(5)
     home = np.asarray(w.home, dtype=float)
     if w.layout is not None:
         occ, task_positions = maps.parse_layout(scenario)
@@ -349,14 +376,47 @@ def build_world(scenario: Scenario, seed: int | None) -> World:
         task_positions = _random_task_positions(scenario, occ, home, task_rng)
     kinds = np.array([KINDS.index(k) for k in scenario.robot_kinds()], dtype=np.int64)
     speeds = np.array([scenario.robots.ugv_speed, scenario.robots.uav_speed])[kinds]
+    if w.depots == "random":
+        starts, ends = _random_depots(scenario, occ, kinds, np.random.default_rng(depot_ss))
+    else:
+        starts = _start_positions(home, len(kinds), w.home_radius, occ, w.cell_size, kinds)
+        ends = None
+    tasks = make_tasks(scenario, task_positions, task_rng)
+    clock = None
+    if scenario.faults.fault_clock == "makespan_estimate":
+        clock = makespan_estimate(scenario, tasks.pos, starts,
+                                  np.repeat(home[None], len(kinds), 0) if ends is None else ends)
     return World(
         scenario=scenario,
         occupancy=occ,
         home=home,
         kinds=kinds,
         max_speed=speeds,
-        positions=_start_positions(home, len(kinds), w.home_radius, occ, w.cell_size, kinds),
-        tasks=make_tasks(scenario, task_positions, task_rng),
-        faults=_schedule_faults(scenario, np.random.default_rng(fault_ss)),
+        positions=starts,
+        tasks=tasks,
+        faults=_schedule_faults(scenario, np.random.default_rng(fault_ss), clock),
         rng=np.random.default_rng(noise_ss),
+        ends=ends,
     )
+
+
+def _random_depots(scenario: Scenario, occ: np.ndarray, kinds: np.ndarray,
+                   rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 2) start and (N, 2) end depots, uniform on free cells ``home_radius`` from the edges.
+
+    Drawn as cell centres without replacement, starts first, so depots never coincide.
+    """
+    w, n = scenario.world, len(kinds)
+    cs = w.cell_size
+    H, W = occ.shape
+    rows, cols = np.nonzero(~occ)
+    cx, cy = (cols + 0.5) * cs, (rows + 0.5) * cs
+    m = w.home_radius
+    inside = (cx >= m) & (cx <= W * cs - m) & (cy >= m) & (cy <= H * cs - m)
+    idx = np.flatnonzero(inside)
+    if len(idx) < 2 * n:
+        raise ValueError(f"depots='random' needs {2 * n} free cells at least home_radius="
+                         f"{m} from the edges, found {len(idx)}; allowed: a larger map")
+    pick = rng.choice(idx, size=2 * n, replace=False)
+    pts = np.column_stack([cx[pick], cy[pick]])
+    return pts[:n].copy(), pts[n:].copy()

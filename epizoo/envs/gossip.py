@@ -73,13 +73,16 @@ path it follows, and particles advance along it.
 Actions outside the space (or the mask), unknown agent names and missing
 actions for active agents raise `ValueError`; nothing is clipped.
 
-## Reward (team, the same for every agent)
-`-time_penalty·dt + coverage_weight·Δcoverage + task_weight·Σ task_reward
-(completed this step) + mission_bonus` (on success).
-
-## Termination and truncation
-`terminated` when every task is done, coverage ≥ `coverage_target` (if
-`coverage_required`) and every robot is within `home_radius` of home;
+## Reward (team, the same for every agent) and termination
+Both belong to the scenario's mission (`WorldSpec.mission`, `env.mission`,
+see `epizoo.core.mission`). `"explore"` (Ch. 2–4): reward `-time_penalty·dt +
+coverage_weight·Δcoverage + task_weight·Σ task_reward` (completed this step)
+`+ mission_bonus` (on success); `terminated` when every task is done,
+coverage ≥ `coverage_target` (if `coverage_required`) and every robot is
+within `home_radius` of home. `"open_mtsp"` (Ch. 5): no coverage term, a
+reward for finding a stopped robot; `terminated` when every task is done,
+every robot that can move is at its own end depot and every stopped robot
+has been found (a teammate came within `r_c`).
 `truncated` at `max_time` simulated seconds or after `max_cycles` steps.
 
 ## Info (per agent, numeric, fixed keys)
@@ -110,6 +113,7 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec, parallel_to_aec_wrapper
 
 from epizoo.config import Scenario, make_scenario
+from epizoo.core.mission import make_mission
 from epizoo.core.world import build_world
 from epizoo.envs import actions as act
 from epizoo.envs.belief_obs import OBSERVATION_LEVELS
@@ -155,6 +159,8 @@ class GossipEnv(ParallelEnv, EzPickle):
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
         self._window = None
         self._episode_rng: np.random.Generator | None = None
+        self.mission = make_mission(self.spec)
+        """The scenario's mission rules (termination, success, reward): ``epizoo.core.mission``."""
         # A sample world fixes every shape; spaces are built from its observation.
         self._new_episode(0)
         self._encoder = ObservationEncoder(self.world, observation_level)
@@ -186,7 +192,6 @@ class GossipEnv(ParallelEnv, EzPickle):
             seed = int(self._episode_rng.integers(2**63))
         self._new_episode(seed)
         self.agents = list(self.possible_agents)
-        self._last_coverage = self.world.coverage()
         infos = self._infos(self.agents, success=False, duration=0.0)
         return self._observations(), infos
 
@@ -201,12 +206,12 @@ class GossipEnv(ParallelEnv, EzPickle):
         while True:
             reward_step, ended = self._advance(commands)
             reward += reward_step
-            success = self.world.mission_complete()
+            success = self.mission.success(self.world)
             truncate = not success and self._out_of_time()
             if self.action_mode != "macro" or ended.any() or success or truncate:
                 break
         if success:
-            reward += self.spec.rewards.mission_bonus
+            reward += self.mission.bonus()
         obs = self._observations()
         agents = self.agents
         rewards = {a: reward for a in agents}
@@ -255,6 +260,7 @@ class GossipEnv(ParallelEnv, EzPickle):
     # -- helpers --------------------------------------------------------------------
     def _new_episode(self, seed: int | None) -> None:
         self.world = build_world(self.spec, seed)
+        self.mission.reset(self.world)
         self._epi = EpistemicState(self.world, self.belief_order)
         self._slots = np.full((self.world.n_robots, self.world.tasks.n), -1)
         task_slots(self.world, self._slots)
@@ -280,7 +286,7 @@ class GossipEnv(ParallelEnv, EzPickle):
         ended = np.zeros(w.n_robots, dtype=bool)
         if self.action_mode == "macro":
             ended = self._controller.finish(w, events, self._slots, prev_slots, prev_factor)
-        return self._team_reward(events), ended
+        return self.mission.update(w, events), ended
 
     def _announce_plans(self) -> None:
         """A robot announces the path its controller follows whenever that path changes."""
@@ -318,14 +324,6 @@ class GossipEnv(ParallelEnv, EzPickle):
     def _observations(self) -> dict[str, dict[str, np.ndarray]]:
         obs = self._observe_all()
         return {a: obs[self._index[a]] for a in self.agents}
-
-    def _team_reward(self, events: dict[str, np.ndarray]) -> float:
-        r = self.spec.rewards
-        cov = self.world.coverage()
-        gain, self._last_coverage = cov - self._last_coverage, cov
-        done_reward = float(self.world.tasks.reward[events["newly_done"]].sum())
-        return float(-r.time_penalty * self.spec.world.dt + r.coverage_weight * gain
-                     + r.task_weight * done_reward)
 
     def _out_of_time(self) -> bool:
         w = self.world

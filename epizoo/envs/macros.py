@@ -9,7 +9,7 @@ is the plan it announces):
 | macro | goal | ends when |
 |---|---|---|
 | EXPLORE | best frontier cell of my own map inside my Voronoi cell of the common belief ((4.2)–(4.5), distance utility, penalty Δ = map diagonal outside it), re-chosen whenever the current goal's neighbourhood is sensed | my map has no frontier left |
-| HOME | home, then wait there | I arrive (within `home_radius`); started at home, it waits until an event or the time cap |
+| HOME | home (my own end depot in `depots="random"` scenarios), then wait there | I arrive (within `home_radius`); started at home, it waits until an event or the time cap |
 | MEET | the common meeting place, the centroid of the common-belief particles (4.16) | I arrive (within one cell); started there, it waits |
 | GOSSIP(j) | j's most likely live belief particle, re-read every step (4.3 rules, L981) | j is in my comm component, or every particle of j is refuted |
 | TASK(k) | the task in my slot k; I stay there and work | I see it done |
@@ -105,7 +105,7 @@ class MacroController:
         if a == EXPLORE:
             return self._explore_goal(world, i)
         if a == HOME:
-            return world.home.copy()
+            return world.ends[i].copy()  # its own end point (home, or its depot)
         if a == MEET:
             cb = self.epi.common_belief(world, i)
             return self._reachable(world, i, cb.positions(world.time).mean(axis=0))

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from epizoo.config import make_scenario
+from epizoo.core.mission import make_mission
 from epizoo.core.world import build_world
 from tests.conftest import layout_world, place
 
@@ -93,18 +94,20 @@ def test_mission_ends_only_when_tasks_done_coverage_done_and_everyone_home():
     lay = ["H...", "....", "..T.", "...."]
     w = layout_world(lay, n_robots=1, required_robots=(1, 1), work=0.5, dt=0.5,
                      sensing_radius=1.0, coverage_target=1.0, task_radius=0.8)
-    assert not w.mission_complete()
+    mission = make_mission(w.scenario)
+    mission.reset(w)
+    assert not mission.success(w)
     task = w.tasks.pos[0]
     place(w, [task])
     w.step(np.zeros((1, 2)))
     assert w.tasks.done.all()
-    assert w.coverage() < 1.0 and not w.mission_complete()  # not covered, not home
+    assert w.coverage() < 1.0 and not mission.success(w)  # not covered, not home
     for p in [[0.5, 3.5], [3.5, 3.5], [3.5, 0.5], [1.5, 1.5], [0.5, 0.5]]:  # sweep it
         place(w, [p])
     assert w.coverage() == 1.0
-    assert w.at_home().all() and w.mission_complete()
+    assert w.at_home().all() and mission.success(w)
     place(w, [[3.5, 3.5]])
-    assert not w.mission_complete()  # covered and done, but away from home
+    assert not mission.success(w)  # covered and done, but away from home
 
 
 def test_obstacle_on_home_and_split_free_space_are_rejected():
