@@ -69,6 +69,7 @@ class Instance:
     n_robots: int
     n_tasks: int
     speed: np.ndarray  # (n,) m/s, > 0
+    pos: np.ndarray | None = None  # (m + 2n, 2) metres, when the instance is Euclidean
 
     @classmethod
     def euclidean(cls, starts: np.ndarray, ends: np.ndarray, tasks: np.ndarray,
@@ -84,7 +85,7 @@ class Instance:
         v = np.broadcast_to(np.asarray(speed, float), (n,)).copy()
         if not (v > 0).all():
             raise ValueError(f"speed={speed!r}; allowed: every robot's speed > 0")
-        return cls(d, n, len(tasks), v)
+        return cls(d, n, len(tasks), v, pts)
 
     def start(self, r: int) -> int:
         return self.n_tasks + r
