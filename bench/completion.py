@@ -14,6 +14,8 @@ are printed as markdown tables with the machine. Every number is measured.
     python bench/completion.py grid
     python bench/completion.py order
     python bench/completion.py grid --policy del --presets hetero --sizes 2 3
+    python bench/completion.py mtsp --policy mcts    # issue 11: the four mTSP settings,
+                                                     # N 2-5, 0-2 faults (< N), seeds 0-4
 """
 
 from __future__ import annotations
@@ -50,10 +52,17 @@ def run_jobs(jobs: list, workers: int) -> list[dict]:
         return list(pool.map(episode, jobs, chunksize=1))
 
 
+MTSP_GRID = {f"{p}/{f}": {"n_faults": f} for p in ("mtsp_30a", "mtsp_30b", "mtsp_90", "mtsp_150")
+             for f in (0, 1, 2)}
+
+
 def grid(args) -> None:
-    presets = args.presets or (["explore"] if args.policy == "heuristic" else list(GRID))
-    jobs = [(args.policy, p, {**GRID.get(p, {}), **_fit(p, n), "n_robots": n}, s)
-            for p in presets for n in args.sizes for s in range(args.seeds)]
+    table = MTSP_GRID if args.what == "mtsp" else GRID
+    presets = args.presets or (["explore"] if args.policy == "heuristic" else list(table))
+    jobs = [(args.policy, p, {**table.get(p, {}), **_fit(p, n), "n_robots": n}, s)
+            for p in presets for n in args.sizes for s in range(args.seeds)
+            # mTSP faults may stop robots: with every robot stopped no one could find them.
+            if args.what != "mtsp" or table[p]["n_faults"] < n]
     results = run_jobs(jobs, args.workers)
     print("| policy | preset | N | success | median mission s | max mission s | failures |")
     print("|---|---|---:|---:|---:|---:|---|")
@@ -104,17 +113,19 @@ def order(args) -> None:
 
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("what", choices=("grid", "order"))
+    p.add_argument("what", choices=("grid", "order", "mtsp"))
     p.add_argument("--policy", default="del")
     p.add_argument("--presets", nargs="*")
-    p.add_argument("--sizes", type=int, nargs="*", default=[2, 3, 5, 8])
+    p.add_argument("--sizes", type=int, nargs="*", default=None)
     p.add_argument("--seeds", type=int, default=None)
     p.add_argument("--workers", type=int, default=os.cpu_count())
     args = p.parse_args(argv)
     if args.seeds is None:
-        args.seeds = 5 if args.what == "grid" else 10
+        args.seeds = 10 if args.what == "order" else 5
+    if args.sizes is None:
+        args.sizes = [2, 3, 4, 5] if args.what == "mtsp" else [2, 3, 5, 8]
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores")
-    grid(args) if args.what == "grid" else order(args)
+    order(args) if args.what == "order" else grid(args)
 
 
 if __name__ == "__main__":

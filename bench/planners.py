@@ -12,8 +12,16 @@ allocation on the allocation problems the planner actually met.
 Targets (issue 4): p95 under 50 ms per decision at N = 8 on 2 cores; a
 5-robot mission at least 10x faster than real time.
 
+``--mtsp``: the Ch. 5 replanners (``mcts``, ``mtsp_epistemic``,
+``mtsp_backtrack``) at 5 robots x 50 tasks (``mtsp_150``), 1 and 2 faults,
+seeds 0..S-1: decision latency (every step is a decision in waypoint mode)
+median, p95 and max, with the robot's first call — where it computes the
+centralized plan before moving — reported apart. Target (issue 11): ``mcts``
+p95 <= 1 s with its default budget.
+
     python bench/planners.py            # seeds 0-4
     python bench/planners.py --quick    # one seed (used by tests)
+    python bench/planners.py --mtsp --seeds 3
 """
 
 from __future__ import annotations
@@ -66,11 +74,43 @@ class _TimedGA:
         return out
 
 
+def mtsp_rows(seeds: range) -> None:
+    print("\n| policy | faults | decisions | median ms | p95 ms | max ms (after the plan) | "
+          "first call (plan) s | success |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|")
+    p95 = {}
+    for name in ("mcts", "mtsp_epistemic", "mtsp_backtrack"):
+        for faults in (1, 2):
+            lat, first, ok = [], [], 0
+            for s in seeds:
+                env = make_env(name, "mtsp_150", n_robots=5, n_faults=faults)
+                m = run_episode(env, make_team(name, env), seed=s)
+                both = [a + b for a, b in zip(m["decision_latency"], m["view_latency"],
+                                              strict=True)]
+                n = env.spec.robots.n_robots
+                first += both[:n]  # every robot's first call plans the mission
+                lat += both[n:]
+                ok += m["success"]
+            ms = np.array(lat) * 1e3
+            p95[(name, faults)] = float(np.percentile(ms, 95))
+            print(f"| {name} | {faults} | {len(ms)} | {np.median(ms):.2f} | "
+                  f"{np.percentile(ms, 95):.2f} | {ms.max():.1f} | {np.median(first):.2f} | "
+                  f"{ok}/{len(seeds)} |", flush=True)
+    worst = max(p95[("mcts", f)] for f in (1, 2))
+    print(f"- mcts p95 decision latency at 5 x 50 <= 1000 ms: "
+          f"{'PASS' if worst <= 1000 else 'FAIL'} ({worst:.2f} ms)")
+
+
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--quick", action="store_true", help="one seed, N = 2 and 5 only")
+    p.add_argument("--mtsp", action="store_true", help="only the Ch. 5 replanners at 5 x 50")
     args = p.parse_args(argv)
+    if args.mtsp:
+        print(f"machine: {machine()}")
+        mtsp_rows(range(args.seeds))
+        return
     seeds = range(1 if args.quick else args.seeds)
     sizes = (2, 5) if args.quick else (2, 5, 8)
     print(f"machine: {machine()}")

@@ -84,6 +84,46 @@ def _explore_checks(recs: list[dict], study: str) -> list[dict]:
     return out
 
 
+def _mtsp_checks(recs: list[dict], study: str) -> list[dict]:
+    """Fig. 5.7 (L1517): mcts beats the baseline in every cell, by more with two faults;
+    mcts <= mtsp_epistemic; decision latency per policy (the issue's 1 s p95 bar for mcts)."""
+    out = []
+    for cell in _cells(recs, study):
+        m = _median(pooled(recs, study, "mcts", **cell))
+        b = _median(pooled(recs, study, "mtsp_backtrack", **cell))
+        if m is not None and b is not None:
+            out.append(_check(study, f"median mission time mcts < mtsp_backtrack at "
+                                     f"{_cell_label(cell)}", m < b,
+                              f"mcts {m:.1f} s, mtsp_backtrack {b:.1f} s"))
+    margin = {}
+    for f in (1, 2):
+        m = _median(pooled(recs, study, "mcts", n_faults=f))
+        b = _median(pooled(recs, study, "mtsp_backtrack", n_faults=f))
+        if m is not None and b:
+            margin[f] = (b - m) / b
+    if len(margin) == 2:
+        out.append(_check(study, "margin (1 − mcts/mtsp_backtrack median mission time) larger "
+                                 "with two faults than with one, pooled", margin[2] > margin[1],
+                          f"one fault {margin[1]:+.1%}, two faults {margin[2]:+.1%}"))
+    m = _median(pooled(recs, study, "mcts"))
+    e = _median(pooled(recs, study, "mtsp_epistemic"))
+    if m is not None and e is not None:
+        out.append(_check(study, "median mission time mcts ≤ mtsp_epistemic, pooled", m <= e,
+                          f"mcts {m:.1f} s, mtsp_epistemic {e:.1f} s"))
+    for policy in ("mcts", "mtsp_epistemic", "mtsp_backtrack"):
+        p95 = [v for r in recs if r["study"] == study and r["policy"] == policy
+               for v in r.get("decision_ms_p95s", [])]
+        med = [v for r in recs if r["study"] == study and r["policy"] == policy
+               for v in r.get("decision_ms_medians", [])]
+        if p95:
+            worst = max(p95)
+            out.append(_check(study, f"{policy} decision latency p95 ≤ 1000 ms in every episode",
+                              worst <= 1000.0, f"median of episode medians "
+                              f"{_median(med):.2f} ms, of episode p95s {_median(p95):.2f} ms, "
+                              f"worst p95 {worst:.1f} ms"))
+    return out
+
+
 def headline_checks(recs: list[dict]) -> list[dict[str, Any]]:
     """DESIGN §8's orderings, evaluated where the data exist: {study, check, passed, detail}."""
     out = []
@@ -96,6 +136,8 @@ def headline_checks(recs: list[dict]) -> list[dict[str, Any]]:
             out += _fault_trend_check(recs, study)
         if study == "explore":
             out += _explore_checks(recs, study)
+        if study == "mtsp":
+            out += _mtsp_checks(recs, study)
     return out
 
 

@@ -166,6 +166,31 @@ PUBLISHED: dict[str, dict[str, Any]] = {
             *_table_4_1(),
         ],
     },
+    "mtsp": {
+        "section": "Ch. 5.4",
+        "line": 1508,
+        "setup": [
+            {"claim": "The square environment used for the simulations has dimensions of "
+                      "30×30 , 30×30 , 90×90 , and 150×150 [m], and for each scenario, a total "
+                      "of 10, 10, 30, and 50 tasks were generated.", "line": 1510},
+            {"claim": "In our proposed approach, each robot propagates three particles.",
+             "line": 1512},
+            {"claim": "The maximum communication range is 5 [m] from the center of the robot.",
+             "line": 1512},
+            {"claim": "We let δ equal 30% to increase the number of interactions between robots "
+                      "from (5.8) such that the makespan of our solution can be up to 30% longer "
+                      "than the baseline heuristic solution.", "line": 1517},
+        ],
+        "claims": [
+            {"claim": "As shown in Fig. 5.7, our approach outperforms the baseline heuristic by "
+                      "a significant margin in all scenarios, and we note that the margin "
+                      "increases as the number of failures increases between Fig. 5.7(a) and "
+                      "Fig. 5.7(b).", "line": 1517},
+            {"claim": "Note – We emphasize that the margin of improvement is smaller as the "
+                      "teams become larger because information sharing becomes more inefficient "
+                      "as interactions between all robots become sparse.", "line": 1519},
+        ],
+    },
 }
 
 

@@ -164,7 +164,12 @@ def _record(study: str, policy: str, cell: dict, rows: list[dict]) -> dict[str, 
             **describe(times), "mission_times": times,
             "coverage_times": cov, "coverage_reached": sum(_finite(c) for c in reached),
             "coverage_time_median": _median(cov), "last_task_median": _median(last),
-            "caps": sorted({c for c in map(_cap, rows) if c is not None})}
+            "caps": sorted({c for c in map(_cap, rows) if c is not None}),
+            "decision_ms_p95s": [r.get("timing", {}).get("decision_ms_p95") for r in ok
+                                 if r.get("timing", {}).get("decision_ms_p95") is not None],
+            "decision_ms_medians": [r.get("timing", {}).get("decision_ms_median") for r in ok
+                                    if r.get("timing", {}).get("decision_ms_median")
+                                    is not None]}
 
 
 def summarize(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -173,7 +178,8 @@ def summarize(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     Keys: study, policy, cell, n_robots, n_faults, episodes, errors, n (episodes
     without error), successes, success_rate, median, mean, std, q1, q3, iqr,
     min, max (mission time, s), mission_times, coverage_times, coverage_reached,
-    coverage_time_median, last_task_median, caps.
+    coverage_time_median, last_task_median, caps, decision_ms_p95s and
+    decision_ms_medians (each episode's decision-latency p95 / median, ms).
     """
     rows = [_normalize(r) for r in rows]
     recs = [_record(s, p, json.loads(c), g) for (s, p, c), g in _group(rows).items()]

@@ -47,6 +47,9 @@ class AgentView:
         self.kind = int(world.kinds[i])
         self.speed_factor = float(world.factor[i])
         self.home = _frozen(world.home)
+        # Every robot's start and end depot: part of the mission, known a priori (L1340).
+        self.starts = _frozen(world.starts)
+        self.depots = _frozen(world.ends)
         self.cell_size = float(world.cell_size)
         self.known_map = _frozen(world.known[i])
         self.kb_time = _frozen(world.kb_time[i])

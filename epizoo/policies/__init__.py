@@ -7,7 +7,14 @@
 See :mod:`epizoo.policies.base` for the interface and the team runner.
 """
 
-from epizoo.policies import baselines, del_planner, heuristic, learned  # noqa: F401  (register)
+from epizoo.policies import (  # noqa: F401  (register)
+    baselines,
+    del_planner,
+    heuristic,
+    learned,
+    mcts,
+    mtsp,
+)
 from epizoo.policies.base import (
     REGISTRY,
     Policy,

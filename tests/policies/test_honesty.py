@@ -31,7 +31,10 @@ def _same(a, b) -> bool:
 
 
 ROOT = Path(__file__).resolve().parents[2]
-PRESET = {"heuristic": "explore", "rendezvous": "explore", "learned": "laptop", "sb3": "laptop"}
+PRESET = {"heuristic": "explore", "rendezvous": "explore", "learned": "laptop", "sb3": "laptop",
+          "mtsp_backtrack": "mtsp", "mtsp_epistemic": "mtsp", "mcts": "mtsp"}
+OVERRIDES = {"mtsp_backtrack": {"n_faults": 2}, "mtsp_epistemic": {"n_faults": 2},
+             "mcts": {"n_faults": 2}}
 
 
 def _trained(name: str, out: Path) -> dict:
@@ -54,7 +57,8 @@ def _trained(name: str, out: Path) -> dict:
 @pytest.mark.parametrize("name", policies.names())
 def test_replayed_streams_give_the_recorded_actions(name, tmp_path):
     params = _trained(name, tmp_path) if name in ("learned", "sb3") else {}
-    env = policies.make_env(name, PRESET.get(name, "single_task"), n_robots=3, max_time=120.0)
+    env = policies.make_env(name, PRESET.get(name, "single_task"), n_robots=3, max_time=120.0,
+                            **OVERRIDES.get(name, {}))
     spec = env.spec
     streams: dict[str, list] = {a: [] for a in env.possible_agents}
 

@@ -1,0 +1,371 @@
+"""Ch. 5 replanners for the open mTSP: ``mtsp_backtrack`` (baseline) and ``mtsp_epistemic``.
+
+Both act in ``waypoint`` mode from the robot's own ``(obs, view)``; ``mcts``
+(:mod:`epizoo.policies.mcts`) extends ``mtsp_epistemic``. Every robot first
+computes the centralized plan (:func:`mtsp_team.mission_plan`) from what is
+known a priori — tasks, every robot's start and end depot, nominal speeds —
+so all robots hold the same routes. Then, each step, from its own knowledge:
+
+**Facts it uses** (shared inside a comm component by the env's merge):
+a task is done when its progress was seen or told; robot j is *known stopped*
+when its known speed factor is 0 (someone within range learned it from j,
+so j has been found); j is *at its depot* when its last known position is
+within ``home_radius`` of its end depot.
+
+**Alg. 5 re-auction**, whenever my component's facts change. Pool ``V_c``:
+the open tasks whose planned owner is known stopped, or (epistemic policies
+only; the baseline re-plans only a found stopped robot's tasks) is a slowed
+member of my component. Bidders: my
+component's members able to move, each with its planned open tasks (slowed
+members without theirs), from its current position at its known speed.
+Members hold the same facts and positions, so they compute the same split;
+each executes its own share, and keeps every task it ever won. A later split
+(new contact) again covers the whole pool among its members, so tasks can be
+duplicated but never dropped.
+A slowed robot outside my component keeps its tasks (it knows no split).
+
+**Checking** (the baseline's only recovery; the safety net of the others):
+robot j is checked by the robot, not known stopped, whose end depot is
+nearest to j's (ties: lower id). After finishing its tour, a checker waits at
+its depot until j's planned finish time divided by the slowest hypothesis
+speed (0.6) has passed; if j was not seen at its depot by then, it goes to
+j's end depot and backtracks along j's planned route to j's start; once the
+whole path is searched it gives up on j. A search that senses j moving marks
+j *checked* (it can finish on its own) and is not repeated.
+
+**Epistemic layer** (``mtsp_epistemic``, ``mcts``). Belief particles ``p_ij,b``
+move along j's believed path — from its last known position (at the time I
+learned it), through its planned open tasks, to its end depot — at ``h_b·v``
+for the hypotheses ``B`` (1, 0.8, 0.6; L1515), less half a step's drive per
+task passed (the waypoint controller's landing on each task). When my
+sensing disc covers a particle and j is not sensed, the particle is refuted
+(``perceive(¬track)``, (5.11)); news of j (any fresher knowledge) restores all
+of them. Once any particle of j is refuted (j is not where I believed), I
+*find* j myself: I intercept ((5.13)) its most likely live particle; when all
+are refuted (all belief states checked), I backtrack along j's believed path
+from its slowest particle back to where j was last known (L1466,
+Fig. 5.4(b)); a search that ends without finding j gives up.
+After the re-auction, ``mtsp_epistemic`` may *gossip*: it intercepts ((5.13))
+the disconnected teammate that is not believed faulted and whose interception
+is soonest, if meeting it and splitting my share of ``V_c`` with it (Alg. 5)
+is estimated to finish sooner than doing the share alone. ``mtsp_epistemic``
+orders its tasks by nearest neighbour + 2-opt; ``mcts`` searches the order
+(find, gossip, tasks) with UCT.
+
+The plans use the ``"bilevel"`` interaction objective (5.8), ``δ = 0.3``,
+for the epistemic policies and the makespan objective (5.2) for the baseline
+(L1516–L1520). A stopped robot (my own factor 0) holds still.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from epizoo.policies import mtsp_team as team
+from epizoo.policies.base import Policy, register
+from epizoo.policies.baselines import in_map
+
+
+class _MTSPPolicy(Policy):
+    action_mode = "waypoint"
+    variant = "makespan"
+    epistemic = False
+
+    @classmethod
+    def parameters(cls) -> dict[str, Any]:
+        return {"ga_population": 20, "ga_generations": 25, "delta": 0.3}
+
+    def __init__(self, agent: str, spec: Any, **params: Any) -> None:
+        super().__init__(agent, spec, **params)
+        if not (self.params["ga_population"] >= 2 and self.params["ga_generations"] >= 0
+                and 0 <= self.params["delta"] <= 1):
+            raise ValueError(f"ga_population={self.params['ga_population']!r} (>= 2), "
+                             f"ga_generations={self.params['ga_generations']!r} (>= 0), "
+                             f"delta={self.params['delta']!r} (in [0, 1]): out of range")
+        r = spec.robots
+        self.n = r.n_robots
+        kinds = spec.robot_kinds()
+        self.nominal = np.array([r.uav_speed if k == "uav" else r.ugv_speed for k in kinds])
+        self.hyp = np.asarray(spec.faults.hypotheses, dtype=float)
+        self.slowest = float(self.hyp[self.hyp > 0].min()) if (self.hyp > 0).any() else 1.0
+        self.r_s, self.r_c = r.sensing_radius, r.comm_radius
+        self.home_radius = spec.world.home_radius
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        self.plan0: list[list[int]] | None = None
+        self.route: list[int] = []
+        self.search: tuple[int, list[np.ndarray]] | None = None  # (robot, waypoints left)
+        self.given_up: set[int] = set()
+        self.at_depot: set[int] = set()
+        self.checked: set[int] = set()  # found moving while I checked on it
+        self.facts: tuple | None = None
+        self.won: list[int] = []  # my share of the last re-auction pool
+        self.gossip: int | None = None
+
+    # -- setup ---------------------------------------------------------------------------
+    def _setup(self, view: Any) -> None:
+        order = sorted(view.tasks, key=lambda t: (float(t.pos[0]), float(t.pos[1])))
+        self.tasks = np.array([t.pos for t in order], dtype=float).reshape(-1, 2)
+        self.slot = [t.slot for t in order]
+        self.starts, self.ends = np.array(view.starts), np.array(view.depots)
+        self.plan0 = team.mission_plan(self.starts, self.ends, self.tasks, self.nominal,
+                                       self.r_c, self.variant, self.params["delta"],
+                                       self.params["ga_population"],
+                                       self.params["ga_generations"])
+        self.finish0 = np.array([team.tour_time(self.starts[j], self.tasks, self.plan0[j],
+                                                self.ends[j], self.nominal[j])
+                                 for j in range(self.n)])
+        self.route = list(self.plan0[self.index])
+        h = len(self.hyp)
+        self.refuted = np.zeros((self.n, h), dtype=bool)
+        self.news = np.full(self.n, -1.0)  # kb_time of j when my particles were anchored
+
+    # -- acting --------------------------------------------------------------------------
+    def act(self, obs: dict[str, np.ndarray], view: Any) -> np.ndarray:
+        if view is None:
+            raise ValueError(f"{self.name} needs the robot's AgentView")
+        if self.plan0 is None:
+            self._setup(view)
+        me = self.index
+        if view.speed_factor <= 0:
+            return in_map(view.position, self.spec)  # stopped: nothing to do but be found
+        seen = {t.slot: t.progress for t in view.tasks}
+        self.done = np.array([seen[s] >= 1.0 for s in self.slot], dtype=bool)
+        for j in range(self.n):
+            if np.hypot(*(view.kb_pos[j] - self.ends[j])) <= self.home_radius:
+                self.at_depot.add(j)
+        stopped = {j for j in range(self.n) if j != me and view.kb_factor[j] <= 0}
+        if self.epistemic:
+            self._perceive(view, stopped)
+        self._replan(view, stopped)
+        target = self._target(view, stopped)
+        return in_map(target, self.spec)
+
+    def _open(self, route: list[int]) -> list[int]:
+        return [k for k in route if not self.done[k]]
+
+    # -- Alg. 5 ----------------------------------------------------------------------------
+    def _replan(self, view: Any, stopped: set[int]) -> None:
+        me = self.index
+        members = [me, *np.flatnonzero(view.linked).tolist()]
+        movers = [s for s in members if view.kb_factor[s] > 0 or s == me]
+        slowed = {s for s in movers if view.kb_factor[s] < 1.0} if self.epistemic else set()
+        owners = stopped | slowed
+        pool = [k for j in sorted(owners) for k in self._open(self.plan0[j])]
+        facts = (tuple(sorted(stopped)), tuple(sorted(movers)), tuple(pool))
+        if facts == self.facts:
+            self.route = self._open(self.route)
+            return
+        self.facts = facts
+        base = {s: ([] if s in slowed else self._open(self.plan0[s])) for s in movers}
+        if not pool:  # keep the planned order: teammates' particles follow it
+            self.route = self._open(self.plan0[me]) + self._open(self.won)
+            return
+        pos = np.array(view.kb_pos, dtype=float)
+        pos[me] = view.position
+        speed = self.nominal * np.maximum(np.array(view.kb_factor, dtype=float), 1e-6)
+        speed[me] = self.nominal[me] * view.speed_factor
+        tours = team.balanced_partition(movers, pos, speed, self.ends, self.tasks, base,
+                                        sorted(pool))
+        # What I won before stays mine (a teammate may count on it): shares only grow.
+        kept = [k for k in self._open(self.won) if k not in tours[me]]
+        self.won = [k for k in tours[me] if k in pool] + kept
+        self.route = self._order(view, tours[me] + kept)
+        self._after_partition(view, stopped)
+
+    def _after_partition(self, view: Any, stopped: set[int]) -> None:
+        """Hook: the epistemic policies consider gossip here."""
+
+    def _order(self, view: Any, route: list[int]) -> list[int]:
+        return team.order_route(np.array(view.position), self.ends[self.index], self.tasks,
+                                route)
+
+    # -- moving ----------------------------------------------------------------------------
+    def _target(self, view: Any, stopped: set[int]) -> np.ndarray:
+        me = self.index
+        if self.search is not None:
+            j, pts = self.search
+            if view.kb_time[j] >= view.time - 1e-9 or j in stopped:
+                self.search = None  # found (sensed) or someone found it
+                if j not in stopped:
+                    self.checked.add(j)  # it moves: it can finish on its own
+            elif pts is None:  # find a dynamic robot: intercept its most likely live particle
+                live = np.flatnonzero(~self.refuted[j] & (self.hyp > 0))
+                if len(live):
+                    return self.intercept(view, j, int(live[0]))
+                self._start_search(j, self.search_path(view, j))  # all checked: backtrack
+                return self.search[1][0]
+            else:
+                while pts and np.hypot(*(pts[0] - view.position)) <= 0.5 * self.r_s:
+                    pts.pop(0)
+                if pts:
+                    return pts[0]
+                self.given_up.add(j)
+                self.search = None
+        target = self._next_goal(view, stopped)
+        if target is not None:
+            return target
+        # Tour done: check the teammates I am responsible for, then stay at my depot.
+        for j in self._duties(view, stopped):
+            if j in self.at_depot or j in stopped or j in self.given_up or j in self.checked:
+                continue
+            if view.time < self.finish0[j] / self.slowest + self.spec.world.dt:
+                continue
+            path = team.path_points(self.starts[j], self.tasks, self.plan0[j], self.ends[j])
+            self._start_search(j, _resample(path[::-1], 0.5 * self.r_s))
+            return self.search[1][0] if self.search else self.ends[me]
+        return self.ends[me]
+
+    def _next_goal(self, view: Any, stopped: set[int]) -> np.ndarray | None:
+        route = self._open(self.route)
+        self.route = route
+        return self.tasks[route[0]] if route else None
+
+    def _start_search(self, j: int, waypoints: np.ndarray | None) -> None:
+        """Search for j through ``waypoints`` in order (``None``: chase its live particles
+        first); found when j is sensed."""
+        self.search = (j, None if waypoints is None else [np.array(p) for p in waypoints])
+
+    def _duties(self, view: Any, stopped: set[int]) -> list[int]:
+        me, out = self.index, []
+        able = [s for s in range(self.n) if s not in stopped]
+        for j in range(self.n):
+            if j == me:
+                continue
+            cands = [s for s in able if s != j]
+            if not cands:
+                continue
+            d = [np.hypot(*(self.ends[s] - self.ends[j])) for s in cands]
+            if cands[int(np.argmin(d))] == me:
+                out.append(j)
+        return out
+
+    # -- epistemic --------------------------------------------------------------------------
+    def _perceive(self, view: Any, stopped: set[int]) -> None:
+        """Refute particles my sensing disc covers where the teammate is not (5.11)."""
+        me, t = self.index, view.time
+        for j in range(self.n):
+            if j == me or j in stopped or j in self.at_depot:
+                continue
+            if view.kb_time[j] != self.news[j]:
+                self.news[j] = view.kb_time[j]
+                self.refuted[j] = False  # fresh news of j: every hypothesis possible again
+                if j in self.given_up:
+                    self.given_up.discard(j)
+            if view.kb_time[j] >= t - 1e-9:
+                continue  # j is sensed or linked now
+            p = self.particles(view, j)
+            cover = np.hypot(*(p - view.position).T) <= self.r_s
+            self.refuted[j] |= cover
+            if self.refuted[j].any() and j not in self.given_up and j not in self.checked:
+                self._on_lost(view, j)
+
+    def _on_lost(self, view: Any, j: int) -> None:
+        """j is not where I believed: find it now (unless already searching)."""
+        if self.search is None:
+            self._start_search(j, None)
+
+    def intercept(self, view: Any, j: int, b: int) -> np.ndarray:
+        """Where my reachable disc first meets particle ``p_ij,b`` ((5.13))."""
+        v = self.nominal[self.index] * view.speed_factor
+        age = max(view.time - view.kb_time[j], 0.0)
+        speed = self.hyp[b] * self.nominal[j]
+        _, where = team.intercept_time(np.array(view.position), v, self.believed_path(view, j),
+                                       speed * age, speed, self.r_c)
+        return where
+
+    def search_path(self, view: Any, j: int) -> np.ndarray:
+        """From j's slowest particle back along its believed path to where it was last known
+        (L1466, Fig. 5.4(b))."""
+        path = self.believed_path(view, j)
+        slow = self.slowest * self.nominal[j] * max(view.time - view.kb_time[j], 0.0)
+        step = 0.5 * self.r_s
+        return team.along(path, np.append(np.arange(slow, 0.0, -step), 0.0))
+
+    def believed_path(self, view: Any, j: int) -> np.ndarray:
+        """j's path from where I last knew it: its planned open tasks, then its depot."""
+        return team.path_points(view.kb_pos[j], self.tasks, self._open(self.plan0[j]),
+                                self.ends[j])
+
+    def particles(self, view: Any, j: int) -> np.ndarray:
+        """(|B|, 2) belief particles ``p_ij,b`` at hypotheses ``B`` (L1420).
+
+        Each is ``h_b·v·age`` metres along j's believed path, less half a step's drive
+        per task already passed (the waypoint controller lands on each task).
+        """
+        path = self.believed_path(view, j)
+        age = max(view.time - view.kb_time[j], 0.0)
+        d = self.hyp * self.nominal[j] * age
+        cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
+        passed = np.searchsorted(cum[1:-1], d, side="right")
+        d = np.maximum(d - passed * 0.5 * self.spec.world.dt * self.hyp * self.nominal[j], 0.0)
+        return team.along(path, d)
+
+
+@register
+class MTSPBacktrack(_MTSPPolicy):
+    """Baseline (L1516): makespan-optimal routes; find missing robots after the depot."""
+
+    name = "mtsp_backtrack"
+
+
+@register
+class MTSPEpistemic(_MTSPPolicy):
+    """Interaction-rewarded plan, belief particles, find, Alg. 5 and gossip, no search."""
+
+    name = "mtsp_epistemic"
+    variant = "bilevel"
+    epistemic = True
+
+    def _after_partition(self, view: Any, stopped: set[int]) -> None:
+        self.gossip = None
+        if not self.won or not stopped:
+            return
+        me = self.index
+        v = self.nominal[me] * view.speed_factor
+        alone = team.tour_time(view.position, self.tasks, self.route, self.ends[me], v)
+        best = None
+        for j in range(self.n):
+            if j == me or view.linked[j] or j in stopped or self.refuted[j].all():
+                continue
+            b = int(np.flatnonzero(~self.refuted[j])[0]) if (~self.refuted[j]).any() else 0
+            path = self.believed_path(view, j)
+            age = max(view.time - view.kb_time[j], 0.0)
+            t_r, where = team.intercept_time(view.position, v, path,
+                                             self.hyp[b] * self.nominal[j] * age,
+                                             self.hyp[b] * self.nominal[j], self.r_c)
+            if not np.isfinite(t_r):
+                continue
+            # After meeting at ``where``, split my share of the pool with j (Alg. 5).
+            pos = np.array([where, where])
+            base = {0: [k for k in self.route if k not in self.won], 1: self._open(self.plan0[j])}
+            split = team.balanced_partition([0, 1], pos, np.array([v, self.nominal[j]]),
+                                            self.ends[[me, j]], self.tasks, base, self.won)
+            shared = t_r + max(team.tour_time(where, self.tasks, split[0], self.ends[me], v),
+                               team.tour_time(where, self.tasks, split[1], self.ends[j],
+                                              self.nominal[j]))
+            if shared < alone and (best is None or t_r < best[0]):
+                best = (t_r, j)
+        if best is not None:
+            self.gossip = best[1]
+
+    def _next_goal(self, view: Any, stopped: set[int]) -> np.ndarray | None:
+        j = self.gossip
+        if j is not None:
+            if view.linked[j] or j in stopped or self.refuted[j].all():
+                self.gossip = None  # told (the re-auction runs with j now), or j is lost
+            else:
+                live = np.flatnonzero(~self.refuted[j])
+                return self.particles(view, j)[int(live[0]) if len(live) else 0]
+        return super()._next_goal(view, stopped)
+
+
+def _resample(path: np.ndarray, step: float) -> np.ndarray:
+    """Points every ``step`` metres along a polyline, both ends included."""
+    length = team.path_length(path)
+    if length <= 0:
+        return path[:1]
+    return team.along(path, np.append(np.arange(0.0, length, step), length))

@@ -1,0 +1,144 @@
+"""Ch. 5 replanners: team reasoning by hand, determinism, information flow and completion.
+
+(The honesty replay in ``test_honesty.py`` covers these policies too.) The
+completion grid here runs the two 30x30 settings; ``bench/completion.py mtsp``
+runs all four.
+"""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from epizoo import policies
+from epizoo.policies import mtsp_team as team
+from tests.epistemic.test_information_flow import _spread
+
+MTSP_POLICIES = ("mtsp_backtrack", "mtsp_epistemic", "mcts")
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_alg5_gives_each_task_to_the_bidder_whose_tour_it_lengthens_least():
+    tasks = np.array([[10.0, 0.0], [0.0, 10.0], [12.0, 0.0]])
+    pos = np.array([[0.0, 0.0], [0.0, 0.0]])
+    ends = np.array([[20.0, 0.0], [0.0, 0.0]])
+    # Robot 0 already has task 0 on its way to (20,0) (a 20 m tour); robot 1 has nothing.
+    tours = team.balanced_partition([0, 1], pos, np.array([1.0, 1.0]), ends, tasks,
+                                    {0: [0], 1: []}, [1, 2])
+    # Task 1 (0,10): robot 0 would need 10 + 14.1 + 10 = 34.1 s, robot 1 20 s -> robot 1.
+    # Task 2 (12,0): robot 0 20 s (on its way, after task 0); robot 1 10 + 15.6 + 12 = 37.6 s.
+    assert tours == {0: [0, 2], 1: [1]}
+
+
+def test_interception_5_13_by_hand():
+    # A particle parked 10 m away; my reach grows at 1 m/s; r_c = 5 m: meet at t = 5 s.
+    pts = np.array([[10.0, 0.0], [10.0, 0.0]])
+    t, where = team.intercept_time(np.zeros(2), 1.0, pts, 0.0, 0.0, 5.0, step=0.5)
+    assert t == 5.0 and where.tolist() == [10.0, 0.0]
+    # It drives away along x at 0.5 m/s: gap = 10 + 0.5 t - t <= 5 -> t = 10 s.
+    pts = np.array([[10.0, 0.0], [100.0, 0.0]])
+    t, where = team.intercept_time(np.zeros(2), 1.0, pts, 0.0, 0.5, 5.0, step=0.5)
+    assert t == 10.0 and where.tolist() == [15.0, 0.0]
+
+
+def test_along_and_the_plan_is_the_same_for_every_robot():
+    pts = np.array([[0.0, 0.0], [3.0, 4.0], [3.0, 10.0]])
+    assert team.along(pts, [0.0, 2.5, 5.0, 8.0, 99.0]).tolist() == [
+        [0, 0], [1.5, 2.0], [3, 4], [3, 7], [3, 10]]
+    env = policies.make_env("mtsp_epistemic", "mtsp", n_robots=3)
+    env.reset(seed=0)
+    team_ = policies.make_team("mtsp_epistemic", env)
+    for a, p in team_.items():
+        p.reset(0)
+        p.act(None, env.agent_view(a))
+    plans = [p.plan0 for p in team_.values()]
+    assert all(pl == plans[0] for pl in plans)
+    assert sorted(sum(plans[0], [])) == list(range(10))
+
+
+@pytest.mark.parametrize("name", MTSP_POLICIES)
+def test_same_seed_same_episode(name):
+    runs = []
+    for _ in range(2):
+        env = policies.make_env(name, "mtsp", n_robots=3, n_faults=1)
+        m = policies.run_episode(env, policies.make_team(name, env), seed=4)
+        runs.append((m["mission_time"], m["distance"], m["task_times"],
+                     env.world.positions.tobytes()))
+    assert runs[0] == runs[1]
+
+
+_SCRIPT = """
+import sys
+from epizoo import policies
+env = policies.make_env(sys.argv[1], "mtsp", n_robots=3, n_faults=2)
+m = policies.run_episode(env, policies.make_team(sys.argv[1], env), seed=6)
+print(m["mission_time"], m["distance"], env.world.positions.tobytes().hex())
+"""
+
+
+def test_same_seed_same_episode_across_processes():
+    outs = [subprocess.run([sys.executable, "-c", _SCRIPT, "mcts"], capture_output=True,
+                           text=True, cwd=ROOT, check=True).stdout for _ in range(2)]
+    assert outs[0] == outs[1] and outs[0].strip()
+
+
+@pytest.mark.parametrize("name", MTSP_POLICIES)
+def test_a_robot_acts_alike_until_news_of_a_teammates_difference_can_reach_it(name):
+    """Two episodes, same seed; in B robot j is stopped from the start (its own actions are
+    overridden). A robot no news of j has reached must choose the same waypoints in A and B."""
+    envs = [policies.make_env(name, "mtsp_90", n_robots=4, n_faults=0) for _ in range(2)]
+    teams = [policies.make_team(name, e) for e in envs]
+    obs = [e.reset(seed=1)[0] for e in envs]
+    for t in teams:
+        for k, p in enumerate(t.values()):
+            p.reset(100 + k)
+    wa, wb = envs[0].world, envs[1].world
+    agents = envs[0].possible_agents
+    j = 3
+    taint = np.zeros(4, dtype=bool)
+    taint[j] = True
+    compared, differed = 0, False
+    for _ in range(160):
+        acts = [{a: t[a].act(o[a], e.agent_view(a)) for a in agents}
+                for t, o, e in zip(teams, obs, envs, strict=True)]
+        acts[1][agents[j]] = wb.positions[j].astype(np.float32)  # j holds still in B
+        for i in np.flatnonzero(~taint):
+            assert np.array_equal(acts[0][agents[i]], acts[1][agents[i]]), (i, wa.time)
+            compared += 1
+        differed |= any(not np.array_equal(acts[0][agents[i]], acts[1][agents[i]])
+                        for i in np.flatnonzero(taint) if i != j)
+        if not envs[0].agents or not envs[1].agents:
+            break
+        obs = [e.step(a)[0] for e, a in zip(envs, acts, strict=True)]
+        # News of j spreads by sensing j or a task whose progress differs, and by merges.
+        # (mTSP tasks have no work: a visit completes them, so compare ``done`` too.)
+        done_differs = wa.tasks.done != wb.tasks.done
+        for w in (wa, wb):
+            d2 = ((w.positions[:, None] - w.tasks.pos[None, done_differs]) ** 2).sum(-1)
+            taint |= (d2 <= w.sensing_radius ** 2).any(axis=1)
+        taint = _spread(taint, wa, wb)
+    assert compared > 50
+    if taint.sum() > 1 and name != "mtsp_backtrack":
+        assert differed  # the epistemic policies do react to news of j (test is sensitive)
+
+
+def _grid(name, preset, seeds):
+    failures = []
+    for n in (2, 3, 4, 5):
+        for faults in (0, 1, 2):
+            if faults >= n:
+                continue  # every robot could stop: no one would be left to find them
+            for seed in seeds:
+                env = policies.make_env(name, preset, n_robots=n, n_faults=faults)
+                m = policies.run_episode(env, policies.make_team(name, env), seed=seed)
+                if not (m["success"] and m["mission_time"] < env.spec.world.max_time):
+                    failures.append((n, faults, seed, m["mission_time"], m["tasks_done"]))
+    return failures
+
+
+@pytest.mark.parametrize("name", ["mcts", "mtsp_epistemic"])
+@pytest.mark.parametrize("preset", ["mtsp_30a", "mtsp_30b"])
+def test_replanners_finish_every_mission_of_the_30m_settings(name, preset):
+    assert not _grid(name, preset, range(5))
