@@ -15,9 +15,10 @@ Targets (issue 4): p95 under 50 ms per decision at N = 8 on 2 cores; a
 ``--mtsp``: the Ch. 5 replanners (``mcts``, ``mtsp_epistemic``,
 ``mtsp_backtrack``) at 5 robots x 50 tasks (``mtsp_150``), 1 and 2 faults,
 seeds 0..S-1: decision latency (every step is a decision in waypoint mode)
-median, p95 and max, with the robot's first call — where it computes the
-centralized plan before moving — reported apart. Target (issue 11): ``mcts``
-p95 <= 1 s with its default budget.
+median, p95 and max, with every robot's first call reported apart (its
+median: the first robot computes the centralized plan, the others reuse the
+per-process memo, so the median is ~0 and the plan's time shows in no
+column). Target (issue 11): ``mcts`` p95 <= 1 s with its default budget.
 
     python bench/planners.py            # seeds 0-4
     python bench/planners.py --quick    # one seed (used by tests)
@@ -76,7 +77,7 @@ class _TimedGA:
 
 def mtsp_rows(seeds: range) -> None:
     print("\n| policy | faults | decisions | median ms | p95 ms | max ms (after the plan) | "
-          "first call (plan) s | success |")
+          "first-call median s | success |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|")
     p95 = {}
     for name in ("mcts", "mtsp_epistemic", "mtsp_backtrack"):
