@@ -15,6 +15,8 @@ from epizoo.policies import (  # noqa: F401  (register)
     learned,
     learned_converge,
     maskable,
+    mcts,
+    mtsp,
 )
 from epizoo.policies.base import (
     REGISTRY,

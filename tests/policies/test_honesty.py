@@ -33,10 +33,13 @@ def _same(a, b) -> bool:
 ROOT = Path(__file__).resolve().parents[2]
 PRESET = {"heuristic": "explore", "rendezvous": "explore", "learned": "laptop", "sb3": "laptop",
           "sb3_maskable": "laptop",
+          "mtsp_backtrack": "mtsp", "mtsp_epistemic": "mtsp", "mcts": "mtsp",
           **{n: "rendezvous" for n in ("aif_first", "aif_higher", "nearest_goal",
                                        "learned_converge")}}
 TRAINED = ("learned", "sb3", "sb3_maskable", "learned_converge")
 SHORT = {"epizoo/converge-v0": {"max_iterations": 60}}  # per env id; gossip: max_time=120
+OVERRIDES = {"mtsp_backtrack": {"n_faults": 2}, "mtsp_epistemic": {"n_faults": 2},
+             "mcts": {"n_faults": 2}}
 
 
 def _trained(name: str, out: Path) -> dict:
@@ -64,7 +67,7 @@ def test_replayed_streams_give_the_recorded_actions(name, tmp_path):
     # A trained model refuses another scenario (max_time is in its observation), so its
     # episode is capped by run_episode rather than by overriding the scenario.
     short = SHORT.get(policies.policy_class(name).env_id, {"max_time": 120.0})
-    scenario = {} if name in TRAINED else short
+    scenario = {} if name in TRAINED else {**short, **OVERRIDES.get(name, {})}
     env = policies.make_env(name, PRESET.get(name, "single_task"), n_robots=3, **scenario)
     spec = env.spec
     streams: dict[str, list] = {a: [] for a in env.possible_agents}
