@@ -344,13 +344,13 @@ RANGES: dict[str, str] = {
     "total_required_max": "[1, 1e4]", "task_radius": "(0, 1e4]", "work": "[0, 1e7]",
     "task_reward": "[-1e9, 1e9]",
     "n_faults": "[0, 64]", "fault_factors": "[0, 1)", "fault_window": "[0, 1]",
-    "hypotheses": "[0, 1]",
+    "hypotheses": "[0, 1]", "map_seed": "[0, 9.2e18]",
     "time_penalty": "[-1e9, 1e9]", "coverage_weight": "[-1e9, 1e9]",
     "task_weight": "[-1e9, 1e9]", "mission_bonus": "[-1e9, 1e9]",
 }
 PAIRS = ("n_obstacles", "obstacle_size", "home", "required_robots", "fault_window")
 """Tuple fields that are exactly (low, high) or (x, y); the other tuples are non-empty lists."""
-OPTIONAL = {"layout": str, "total_required_max": int}
+OPTIONAL = {"layout": str, "total_required_max": int, "map_seed": int}
 """Fields whose default is None, and the type of their value (each row, for ``layout``)."""
 MAX_CELLS = 1_000_000
 """Largest map, in cells (every robot holds its own copy)."""

@@ -291,10 +291,11 @@ def arg_problems(args: Args) -> list[str]:
         if device.type == "cuda" and not torch.cuda.is_available():
             out.append(f"--device {args.device!r}, but CUDA is not available here; "
                        "allowed: cpu")
-    from epizoo.config import make_scenario
+    from epizoo.registration import env_api
 
-    try:
-        make_scenario(args.scenario.preset, **args.scenario.overrides)
+    try:  # the presets of the env it trains on (gossip-v0 or converge-v0)
+        env_api(args.scenario.env_id).make_scenario(args.scenario.preset,
+                                                    **args.scenario.overrides)
     except (TypeError, ValueError) as e:
         out.append(f"--scenario {args.scenario.preset!r} with --override "
                    f"{args.scenario.overrides}: {e}")
