@@ -138,6 +138,10 @@ def describe(values: Iterable[float]) -> dict[str, float | None]:
             "iqr": q3 - q1, "min": float(x.min()), "max": float(x.max())}
 
 
+BELIEF_KEYS = ("belief_error_median", "belief_error_p90", "empathy_error_median",
+               "empathy_error_p90")
+
+
 def _median(values: list[float]) -> float | None:
     return float(np.median(values)) if values else None
 
@@ -157,6 +161,8 @@ def _record(study: str, policy: str, cell: dict, rows: list[dict]) -> dict[str, 
            if any(_finite(c) for c in reached) else [])
     last = [v for v in (last_task_time(r) for r in ok) if v is not None]
     succ = sum(bool(r["metrics"].get("success")) for r in ok)
+    belief = {k: _median([v for v in (r["metrics"].get(k) for r in ok) if _finite(v)])
+              for k in BELIEF_KEYS}
     return {"study": study, "policy": policy, "cell": cell,
             "n_robots": cell.get("n_robots"), "n_faults": cell.get("n_faults", 0),
             "episodes": len(rows), "errors": len(rows) - len(ok), "n": len(ok),
@@ -164,7 +170,7 @@ def _record(study: str, policy: str, cell: dict, rows: list[dict]) -> dict[str, 
             **describe(times), "mission_times": times,
             "coverage_times": cov, "coverage_reached": sum(_finite(c) for c in reached),
             "coverage_time_median": _median(cov), "last_task_median": _median(last),
-            "caps": sorted({c for c in map(_cap, rows) if c is not None})}
+            **belief, "caps": sorted({c for c in map(_cap, rows) if c is not None})}
 
 
 def summarize(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -173,7 +179,9 @@ def summarize(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     Keys: study, policy, cell, n_robots, n_faults, episodes, errors, n (episodes
     without error), successes, success_rate, median, mean, std, q1, q3, iqr,
     min, max (mission time, s), mission_times, coverage_times, coverage_reached,
-    coverage_time_median, last_task_median, caps.
+    coverage_time_median, last_task_median, caps, and the median over episodes of each
+    episode's belief_error_median / _p90 and empathy_error_median / _p90 (m; None when
+    the rows carry none, e.g. older results or nobody was ever disconnected).
     """
     rows = [_normalize(r) for r in rows]
     recs = [_record(s, p, json.loads(c), g) for (s, p, c), g in _group(rows).items()]
@@ -232,7 +240,7 @@ def _study_table(recs: list[dict], study: str) -> list[str]:
     extra = _other_keys(recs, study)
     head = ["method", "N", "faults", *extra, "n", "errors", "success %", "median (s)",
             "mean (s)", "std (s)", "IQR (s)", "q1–q3 (s)", "coverage median (s)",
-            "last task median (s)"]
+            "last task median (s)", "belief err med / p90 (m)", "empathy err med / p90 (m)"]
     body = []
     for r in (r for r in recs if r["study"] == study):
         sr = None if r["success_rate"] is None else 100 * r["success_rate"]
@@ -240,7 +248,9 @@ def _study_table(recs: list[dict], study: str) -> list[str]:
                      *(json.dumps(r["cell"].get(k)) for k in extra), str(r["n"]),
                      str(r["errors"]), _f(sr, 0), _f(r["median"]), _f(r["mean"]), _f(r["std"]),
                      _f(r["iqr"]), f"{_f(r['q1'])}–{_f(r['q3'])}",
-                     _f(r["coverage_time_median"]), _f(r["last_task_median"])])
+                     _f(r["coverage_time_median"]), _f(r["last_task_median"]),
+                     f"{_f(r.get('belief_error_median'))} / {_f(r.get('belief_error_p90'))}",
+                     f"{_f(r.get('empathy_error_median'))} / {_f(r.get('empathy_error_p90'))}"])
     return _table(head, body)
 
 

@@ -68,6 +68,10 @@ def run_job(job: Job) -> dict[str, Any]:
         lat = np.asarray(m.pop("decision_latency")) * 1e3
         view = np.asarray(m.pop("view_latency")) * 1e3
         m.pop("wall_time")
+        for k in ("belief_error", "empathy_error"):  # scalars per episode; samples stay out
+            m.pop(f"{k}_samples", None)
+            stats = m.pop(k, None) or {}
+            m[f"{k}_median"], m[f"{k}_p90"] = stats.get("median"), stats.get("p90")
         both = lat + view if len(lat) else lat
         timing = {"decision_ms_median": _stat(np.median, both),
                   "decision_ms_p95": _stat(lambda a: np.percentile(a, 95), both)}

@@ -63,6 +63,9 @@ class World:
     contacts: np.ndarray = field(init=False)  # (N,) new-link events
     time: float = 0.0
     steps: int = 0
+    coverage_time: float = float("nan")
+    """Simulated time of the first ``dt`` step at which team coverage reached the
+    scenario's ``coverage_target`` (``nan`` until then): exact even inside macro steps."""
     after_sensing: list = field(default_factory=list)
     """Callbacks ``f(world)`` run each step after own sensing, before the merge: the
     epistemic layer writes each robot's own announced plan into its KB row here."""
@@ -258,6 +261,9 @@ class World:
         gained = self._sensor.sense(self.positions)
         covered_free = int(np.count_nonzero(self.covered & self._free))
         self._coverage = 1.0 if self.free_cells == 0 else covered_free / self.free_cells
+        target = self.scenario.world.coverage_target
+        if self.coverage_time != self.coverage_time and self._coverage >= target - 1e-12:
+            self.coverage_time = float(self.time)  # nan != nan: not reached before
         see_task = sensing.within(self.positions, self.tasks.pos, r)
         self.task_known |= see_task
         prog = self.tasks.progress()

@@ -93,10 +93,34 @@ termination), `decision` (1.0 if this robot must choose its next action),
 `scenario` (preset name, `Scenario` or dict; default `"multi_task"`), any
 scenario field by keyword (see `epizoo.config`), `action_mode`, `max_cycles`,
 `render_mode` (`None`, `"rgb_array"`, `"human"`), `belief_order` (0 off, 1, 2),
-`observation_level` (`"belief"`, `"oracle"`, `"minimal"`), `macro_max_time` (s).
+`observation_level` (`"belief"`, `"oracle"`, `"minimal"`), `macro_max_time` (s),
+`belief_model` (`"rollout"` or `"plan"`; default `None`: `"rollout"` in `macro`
+mode, `"plan"` in `primitive` and `waypoint` modes), `rendezvous_time` (s, the
+rollout's meeting threshold τ of (3.7); default 120), `empathy_tracking`
+(`"meet"`, default, or `"always"`; see below).
+
+`belief_model="rollout"`: a disconnected teammate's particles (and my empathy
+and second-order particles) are read from the common-belief rollout of the
+team convention from the last global sync (`epizoo.epistemic.rollout`: Voronoi
+frontier assignment on the believed map, simulated sensing, meeting after τ,
+task bundles running at the sync), one particle per speed hypothesis. In
+`macro` mode, while the team is not all connected, `EXPLORE` then follows the
+convention the rollout simulates: with `empathy_tracking="always"` it heads
+for its own particle's goals (the predictions come true up to noise and task
+detours, at some cost in mission time); with `"meet"` it applies the same
+frontier rule on its own, better-informed map while its particle explores,
+and tracks the particle once it meets or goes home (so the team syncs where
+everyone expects).
+`"plan"`: particles follow the plan each robot last announced, then stay
+(for agents that follow no convention). Refutations travel through merges:
+robots in one comm component hold the same alive sets.
 
 ## Version history
 - v0: first release.
+- v0 (issue 10, no version bump: the API and spaces are unchanged): `belief_model`
+  and `rendezvous_time` arguments; macro mode defaults to the rollout model, and its
+  `EXPLORE` macro tracks the robot's rollout particle while disconnected; refutations
+  are shared within a comm component; `env.belief_errors()` for evaluation.
 """
 
 from __future__ import annotations
@@ -113,9 +137,9 @@ from epizoo.config import Scenario, make_scenario
 from epizoo.core.world import build_world
 from epizoo.envs import actions as act
 from epizoo.envs.belief_obs import OBSERVATION_LEVELS
-from epizoo.envs.macros import MacroController, macro_names
+from epizoo.envs.macros import TRACKING, MacroController, macro_names
 from epizoo.envs.observations import ObservationEncoder, task_slots
-from epizoo.epistemic.state import EpistemicState
+from epizoo.epistemic.state import BELIEF_MODELS, EpistemicState
 from epizoo.epistemic.view import AgentView
 
 ACTION_MODES = ("primitive", "waypoint", "macro")
@@ -136,13 +160,27 @@ class GossipEnv(ParallelEnv, EzPickle):
                  action_mode: str = "primitive", max_cycles: int | None = None,
                  render_mode: str | None = None, belief_order: int = 1,
                  observation_level: str = "belief", macro_max_time: float = 30.0,
-                 **overrides: Any) -> None:
+                 belief_model: str | None = None, rendezvous_time: float = 120.0,
+                 empathy_tracking: str = "meet", **overrides: Any) -> None:
         EzPickle.__init__(self, scenario, action_mode=action_mode, max_cycles=max_cycles,
                           render_mode=render_mode, belief_order=belief_order,
                           observation_level=observation_level, macro_max_time=macro_max_time,
-                          **overrides)
+                          belief_model=belief_model, rendezvous_time=rendezvous_time,
+                          empathy_tracking=empathy_tracking, **overrides)
         _check_args(action_mode, render_mode, max_cycles, belief_order, observation_level,
                     macro_max_time)
+        if belief_model is None:
+            belief_model = "rollout" if action_mode == "macro" else "plan"
+        if belief_model not in BELIEF_MODELS:
+            raise ValueError(f"belief_model={belief_model!r}; allowed: {BELIEF_MODELS} "
+                             "(or None: 'rollout' in macro mode, 'plan' otherwise)")
+        if not (isinstance(rendezvous_time, int | float) and rendezvous_time > 0):
+            raise ValueError(f"rendezvous_time={rendezvous_time!r}; allowed: seconds > 0")
+        if empathy_tracking not in TRACKING:
+            raise ValueError(f"empathy_tracking={empathy_tracking!r}; allowed: {TRACKING}")
+        self.belief_model = belief_model
+        self.rendezvous_time = float(rendezvous_time)
+        self.empathy_tracking = empathy_tracking
         self.spec: Scenario = make_scenario(scenario, **overrides)
         self.action_mode = action_mode
         self.max_cycles = max_cycles
@@ -231,6 +269,26 @@ class GossipEnv(ParallelEnv, EzPickle):
             raise ValueError("agent_view() needs the epistemic layer; allowed: belief_order 1, 2")
         return AgentView(self.world, self._epi, self._index[agent], self._slots)
 
+    def belief_errors(self) -> tuple[np.ndarray, np.ndarray]:
+        """Evaluation only — reads the TRUE state, never give it to a policy.
+
+        Returns ``(belief, empathy)`` distances (m) over the ordered pairs (i, j) of
+        robots in different comm components now: ``belief`` from robot i's most likely
+        live particle of j to j's true position; ``empathy`` from robot i to where it
+        believes j believes it is (its tracked empathy particle, at its own fault
+        hypothesis). Empty arrays when everyone is connected or beliefs are off.
+        """
+        w = self.world
+        if not self._epi.enabled:
+            return np.zeros(0), np.zeros(0)
+        p = self._epi.particles
+        hi, hj = np.nonzero(w.labels[:, None] != w.labels[None, :])
+        alive = p.alive()[hi, hj]  # (P, H)
+        b = np.where(alive.any(axis=1), alive.argmax(axis=1), 0)
+        belief = np.hypot(*(p.belief[hi, hj, b] - w.positions[hj]).T)
+        empathy = np.hypot(*(p.tracked_empathy(w)[hi, hj] - w.positions[hi]).T)
+        return belief, empathy
+
     def render(self):
         if self.render_mode is None:
             import gymnasium
@@ -255,12 +313,14 @@ class GossipEnv(ParallelEnv, EzPickle):
     # -- helpers --------------------------------------------------------------------
     def _new_episode(self, seed: int | None) -> None:
         self.world = build_world(self.spec, seed)
-        self._epi = EpistemicState(self.world, self.belief_order)
+        self._epi = EpistemicState(self.world, self.belief_order, self.belief_model,
+                                   self.rendezvous_time)
         self._slots = np.full((self.world.n_robots, self.world.tasks.n), -1)
         task_slots(self.world, self._slots)
         if self.action_mode == "macro":
             self._controller = MacroController(self.world, self._epi, self.spec.tasks.max_tasks,
-                                               self.macro_max_time)
+                                               self.macro_max_time, self.empathy_tracking)
+            self._epi.knowledge.status_source = self._controller.statuses
         else:
             self._controller = act.make_controller(self.action_mode, self.world)
         self._announced: list[int | None] = [None] * self.world.n_robots

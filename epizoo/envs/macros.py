@@ -8,7 +8,7 @@ is the plan it announces):
 
 | macro | goal | ends when |
 |---|---|---|
-| EXPLORE | best frontier cell of my own map inside my Voronoi cell of the common belief ((4.2)–(4.5), distance utility, penalty Δ = map diagonal outside it), re-chosen whenever the current goal's neighbourhood is sensed | my map has no frontier left |
+| EXPLORE | while the team is not all connected (`belief_model="rollout"`) and my particle in the common-belief rollout (at my own fault hypothesis) is to be *tracked* (L740–L745, L1453) — with `empathy_tracking="always"` whenever it still follows the convention, with `"meet"` (default) once it meets or goes home (unless my own map still has frontier the rollout claims for me): head for its goal when within `r_s` of it (always for `"always"`), else for where it is, refreshed every `TRACK_EVERY` s. Otherwise: best frontier cell of my own map inside my cell of the common belief (the rollout's claims, else the Voronoi (4.2); distance utility, penalty Δ = map diagonal outside it, (4.3)–(4.5)), re-chosen whenever the current goal's neighbourhood is sensed | my map has no frontier left |
 | HOME | home, then wait there | I arrive (within `home_radius`); started at home, it waits until an event or the time cap |
 | MEET | the common meeting place, the centroid of the common-belief particles (4.16) | I arrive (within one cell); started there, it waits |
 | GOSSIP(j) | j's most likely live belief particle, re-read every step (4.3 rules, L981) | j is in my comm component, or every particle of j is refuted |
@@ -27,10 +27,17 @@ import numpy as np
 from epizoo.core import planning
 from epizoo.core.world import World
 from epizoo.envs.actions import WaypointController, traversable
+from epizoo.epistemic.rollout import EXPLORING, IDLE, TASK
+from epizoo.epistemic.rollout import HOME as HOME_STATUS
 from epizoo.epistemic.state import EpistemicState
 
 CONTINUE, EXPLORE, HOME, MEET = 0, 1, 2, 3
 FIXED = ("CONTINUE", "EXPLORE", "HOME", "MEET")
+TRACKING = ("meet", "always")
+"""``empathy_tracking`` modes: ``"meet"`` tracks the rollout particle once it meets or goes
+home (while it explores, the robot applies the very rule it follows, on its own map);
+``"always"`` heads for the particle's goals the whole time it is disconnected."""
+TRACK_EVERY = 2.0  # s: how often a catch-up target is refreshed (each refresh replans)
 
 
 def macro_names(n_robots: int, max_tasks: int) -> list[str]:
@@ -42,7 +49,10 @@ class MacroController:
     """Runs every robot's current macro; decides who must choose next."""
 
     def __init__(self, world: World, epi: EpistemicState, max_tasks: int,
-                 macro_max_time: float) -> None:
+                 macro_max_time: float, tracking: str = "meet") -> None:
+        if tracking not in TRACKING:
+            raise ValueError(f"empathy_tracking={tracking!r}; allowed: {TRACKING}")
+        self.tracking_mode = tracking
         n = world.n_robots
         self.n, self.max_tasks, self.max_time = n, max_tasks, macro_max_time
         self.n_macros = len(FIXED) + n + max_tasks
@@ -52,6 +62,8 @@ class MacroController:
         self.started = np.zeros(n)
         self.deciding = np.ones(n, dtype=bool)
         self.waiting = np.zeros(n, dtype=bool)
+        self.tracking = np.zeros(n, dtype=bool)  # EXPLORE is tracking the rollout particle
+        self.tracked_at = np.full(n, -np.inf)  # when the tracking target was last set
         self._frontiers: dict[tuple[int, int], np.ndarray] = {}
         self.epi = epi
         H, W = world.occupancy.shape
@@ -61,6 +73,10 @@ class MacroController:
     def paths(self) -> list[np.ndarray | None]:
         """The paths the robots follow (their announced plans)."""
         return self.waypoint.paths
+
+    def statuses(self) -> tuple[np.ndarray, np.ndarray]:
+        """(macro (N,), goal (N, 2)) each robot runs now (0: deciding), for sync records."""
+        return np.where(self.deciding, CONTINUE, self.macro), self.goal.copy()
 
     # -- masks -------------------------------------------------------------------------
     def masks(self, world: World, slots: np.ndarray) -> np.ndarray:
@@ -97,6 +113,7 @@ class MacroController:
     def start(self, world: World, i: int, action: int, slots: np.ndarray) -> None:
         """Begin macro ``action`` for a deciding robot (validated against the mask)."""
         self.macro[i], self.started[i], self.deciding[i] = action, world.time, False
+        self.tracking[i] = False
         self.goal[i] = self._goal(world, i, slots)
         self.waiting[i] = self._arrived(world, i)  # HOME/MEET begun in place: wait there
 
@@ -115,12 +132,47 @@ class MacroController:
         return world.tasks.pos[k].copy()  # the robot knows it: it is in its own slot
 
     def _explore_goal(self, world: World, i: int) -> np.ndarray:
+        track = self._track_target(world, i)
+        self.tracking[i] = track is not None
+        if track is not None:
+            self.tracked_at[i] = world.time
+            return track[0]
         frontier = self._frontier(world, i)
         if len(frontier) == 0:
             return world.positions[i].copy()
         owner = self.epi.common_belief(world, i).partition(frontier, world.time)
         cost = np.hypot(*(frontier - world.positions[i]).T) + self.diag * (owner != i)  # (4.3)
         return frontier[int(np.argmin(cost))]  # (4.4)–(4.5)
+
+    def _track_target(self, world: World, i: int) -> tuple[np.ndarray, bool] | None:
+        """(target, on my particle's goal) tracking my empathy particle sends me to now,
+        or None when not tracking.
+
+        Only what robot i holds: its sync record's rollout and its own fault. While my
+        particle explores, the convention itself (the frontier rule on the rollout's
+        Voronoi) is what I follow, on my own, better-informed map; once it meets or goes
+        home I follow it there, so the team syncs where the others expect me.
+        """
+        if self.epi.belief_model != "rollout" or not world.labels.any():
+            return None  # all connected: the record is now, the convention is the frontier rule
+        roll = self.epi.rollout(world, i)
+        if not roll.active(i, world.time):
+            return None  # my particle is done (home): explore what my own map still lacks
+        p = self.epi.particles
+        f = float(p.hyp[p.own_hypothesis(world)[i]])
+        status = roll.status_of(i, world.time, f)
+        if status in (EXPLORING, TASK) and self.tracking_mode == "meet":
+            return None
+        if status in (HOME_STATUS, IDLE):  # my route is done: what of it I missed comes first
+            frontier = self._frontier(world, i)
+            if len(frontier) and (roll.partition(frontier, world.time) == i).any():
+                return None
+        me = roll.positions(world.time, f)[i]
+        if self.tracking_mode == "always":
+            return roll.goal_of(i, world.time, f), True
+        if np.hypot(*(me - world.positions[i])) <= world.sensing_radius:
+            return roll.goal_of(i, world.time, f), True
+        return me.copy(), False
 
     def _gossip_goal(self, i: int, j: int) -> np.ndarray:
         p = self.epi.particles
@@ -141,8 +193,18 @@ class MacroController:
         for i in np.flatnonzero(gossip & ~self.deciding):
             self.goal[i] = self._gossip_goal(i, int(self.macro[i]) - len(FIXED))
         for i in np.flatnonzero((self.macro == EXPLORE) & ~self.deciding):
-            if not self._unknown_near(world, i, self.goal[i]):  # sensed: next frontier
-                self.goal[i] = self._explore_goal(world, i)
+            track = self._track_target(world, i)
+            if track is not None:
+                target, on_goal = track
+                # My particle's goal changes only when it replans; a catch-up target
+                # moves every step, so it is refreshed only every TRACK_EVERY seconds.
+                stale = world.time - self.tracked_at[i] >= TRACK_EVERY - 1e-9
+                if not self.tracking[i] or on_goal or stale:
+                    if not np.array_equal(target, self.goal[i]):
+                        self.goal[i], self.tracked_at[i] = target, world.time
+                self.tracking[i] = True
+            elif self.tracking[i] or not self._unknown_near(world, i, self.goal[i]):
+                self.goal[i] = self._explore_goal(world, i)  # sensed: next frontier
         v = self.waypoint.velocities(world, [g.astype(float) for g in self.goal])
         v[self.deciding] = 0.0  # a robot waiting for a decision holds still
         return v

@@ -37,6 +37,9 @@ class SyncRecord:
     plan: np.ndarray  # (N,)
     arc: np.ndarray  # (N,)
     factor: np.ndarray  # (N,)
+    known: np.ndarray | None = None  # (H, W) the merged map (every robot's is the same then)
+    macro: np.ndarray | None = None  # (N,) macro each robot ran (macro mode), else None
+    goal: np.ndarray | None = None  # (N, 2) that macro's goal (the end of its plan)
 
 
 class Knowledge:
@@ -64,6 +67,9 @@ class Knowledge:
         self.snap_factor = np.ones((n, n, depth))
         self.told = np.repeat(world.task_known[:, None, :], n, axis=1).copy()
         self.syncs: dict[float, SyncRecord] = {}
+        self.status_source = None
+        """Set by the env in macro mode: ``f() -> (macro (N,), goal (N, 2))``, what each
+        robot is doing (its status, L915), shared at a global sync like its plan."""
         self._record_sync(world)
 
     # -- announcing -----------------------------------------------------------------
@@ -118,8 +124,10 @@ class Knowledge:
             return  # (the initial state is common knowledge: a sync at t = 0)
         t = float(world.time)
         if t not in self.syncs:  # rows are identical after a global merge: take row 0
+            macro, goal = (None, None) if self.status_source is None else self.status_source()
             self.syncs[t] = SyncRecord(t, world.kb_pos[0].copy(), self.kb_plan[0].copy(),
-                                       self.kb_arc[0].copy(), world.kb_factor[0].copy())
+                                       self.kb_arc[0].copy(), world.kb_factor[0].copy(),
+                                       world.known[0].copy(), macro, goal)
         held = {float(x) for x in world.sync_time}
         for old in [s for s in self.syncs if s not in held]:
             del self.syncs[old]

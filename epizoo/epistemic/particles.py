@@ -44,8 +44,12 @@ def rollout(plans: PlanBook, pos: np.ndarray, plan: np.ndarray, arc: np.ndarray,
 class Particles:
     """Every robot's particles for one world, advanced once per step (O(N²·|B|))."""
 
-    def __init__(self, world: World, knowledge: Knowledge) -> None:
+    def __init__(self, world: World, knowledge: Knowledge, rollout_of=None) -> None:
+        """``rollout_of(world)``, if given, returns the convention rollout of the current
+        sync record (:mod:`epizoo.epistemic.rollout`): disconnected teammates' particles are
+        then read from it (``belief_model="rollout"``), else from announced plans."""
         s = world.scenario
+        self.rollout_of = rollout_of
         self.hyp = np.asarray(s.faults.hypotheses, dtype=float)  # (H,)
         self.kb = knowledge
         n, h = world.n_robots, len(self.hyp)
@@ -63,6 +67,12 @@ class Particles:
         self.belief = rollout(kb.plans, world.kb_pos, kb.kb_plan, kb.kb_arc, age,
                               np.broadcast_to(speed, (n, n, len(self.hyp))))
         eye = np.arange(n)
+        apart = world.labels[:, None] != world.labels[None, :]  # (N, N) disconnected pairs
+        roll = None
+        if self.rollout_of is not None and apart.any():
+            roll = self.rollout_of(world).hypotheses(world.time, self.hyp)  # (N, H, 2)
+            hi, hj = np.nonzero(apart)
+            self.belief[hi, hj] = roll[hj]
         self.belief[eye, eye] = world.positions[:, None, :]  # a robot knows where it is
         fresh = world.kb_time != self._last_time
         self._last_time = world.kb_time.copy()
@@ -74,27 +84,50 @@ class Particles:
         unseen = ~world.sees & ~np.eye(n, dtype=bool)
         self.refuted |= covered & (unseen & ~fresh)[..., None]
         self.refuted |= inconsistent
+        self._share_refutations(world, inconsistent)
         self.refuted[eye, eye] = False
         new = self.refuted.sum(axis=(1, 2)) > before
         self.n_refuted += new
-        self._empathy(world)
+        self._empathy(world, roll, apart)
         if kb.second_order:
-            self._second_order(world)
+            self._second_order(world, roll, apart)
         return new
 
-    def _empathy(self, world: World) -> None:
+    def _share_refutations(self, world: World, inconsistent: np.ndarray) -> None:
+        """perceive(¬track) is knowledge like any other: it travels through the merge.
+
+        After the merge every member of a comm component holds the same record of
+        every outsider (the latest wins), so a refutation any member made of it holds
+        for all; of a member, only what the fault they were told of rules out stays.
+        """
+        for members in np.unique(world.labels):
+            m = np.flatnonzero(world.labels == members)
+            if len(m) < 2:
+                continue
+            union = self.refuted[m].any(axis=0)  # (N, H)
+            union[m] = inconsistent[m[0], m]
+            self.refuted[m] = union[None]
+
+    def _empathy(self, world: World, roll: np.ndarray | None, apart: np.ndarray) -> None:
         t, pos, plan, arc, _ = self.kb.empathy_source()
         n = world.n_robots
         speed = world.max_speed[:, None, None] * self.hyp[None, None, :]  # subject is i
         self.empathy = rollout(self.kb.plans, pos, plan, arc, world.time - t,
                                np.broadcast_to(speed, (n, n, len(self.hyp))))
+        if roll is not None:  # j holds the same record: it rolls me out as I do
+            hi, hj = np.nonzero(apart)
+            self.empathy[hi, hj] = roll[hi]
         self.empathy_age = world.time - t
 
-    def _second_order(self, world: World) -> None:
+    def _second_order(self, world: World, roll: np.ndarray | None, apart: np.ndarray) -> None:
         kb, n = self.kb, world.n_robots
         speed = np.broadcast_to(world.max_speed[None, None, :, None], (n, n, n, 1))
         self.second = rollout(kb.plans, kb.snap_pos, kb.snap_plan, kb.snap_arc,
                               world.time - kb.snap_time, speed)[..., 0, :]
+        if roll is not None:  # what a disconnected j believes of k: the nominal rollout
+            hi, hj = np.nonzero(apart)
+            self.second[hi, hj] = roll[None, :, 0]
+            self.second[hi, hj, hj] = self.belief[hi, hj, 0]
         self.second_age = world.time - kb.snap_time
 
     # -- derived -----------------------------------------------------------------------
@@ -114,17 +147,25 @@ class Particles:
 
 
 class CommonBelief:
-    """The team's shadow rollout from one global sync; shared by every robot holding it."""
+    """The team's shadow rollout from one global sync; shared by every robot holding it.
 
-    def __init__(self, record: SyncRecord, plans: PlanBook, world: World) -> None:
+    With a convention ``rollout`` (``belief_model="rollout"``) the particles are its
+    nominal particles; otherwise the announced plans rolled out at nominal speed.
+    """
+
+    def __init__(self, record: SyncRecord, plans: PlanBook, world: World,
+                 rollout=None) -> None:
         self.record = record
         self.plans = plans
+        self.rollout = rollout
         self.speed = world.max_speed.copy()  # public: from the scenario
         v = world.max_speed
         self.weights = v.min() / v  # (4.2) ψ_j: faster robots claim larger cells
 
     def positions(self, t: float) -> np.ndarray:
         """(N, 2) common-belief particles ``c_j(t)``, nominal speed."""
+        if self.rollout is not None:
+            return self.rollout.positions(t)
         r = self.record
         age = np.full(len(r.pos), t - r.time)
         return rollout(self.plans, r.pos, r.plan, r.arc, age, self.speed[:, None])[:, 0]
@@ -133,4 +174,6 @@ class CommonBelief:
         """(F,) robot index owning each frontier point (weighted Voronoi (4.2))."""
         if len(frontier) == 0:
             return np.zeros(0, dtype=np.int64)
+        if self.rollout is not None:
+            return self.rollout.partition(frontier, t)
         return planning.weighted_voronoi(frontier, self.positions(t), self.weights)

@@ -8,8 +8,10 @@ from epizoo.core.world import World
 from epizoo.epistemic.knowledge import Knowledge
 from epizoo.epistemic.particles import CommonBelief, Particles
 from epizoo.epistemic.plans import PlanBook
+from epizoo.epistemic.rollout import ConventionRollout
 
 _PRUNE_EVERY = 64  # steps between forgetting plans no knowledge base references
+BELIEF_MODELS = ("rollout", "plan")
 
 
 class EpistemicState:
@@ -18,18 +20,31 @@ class EpistemicState:
     All rows are per holder; ``AgentView`` hands robot i only its rows.
     """
 
-    def __init__(self, world: World, belief_order: int = 1) -> None:
+    def __init__(self, world: World, belief_order: int = 1, belief_model: str = "plan",
+                 rendezvous_time: float = 120.0) -> None:
+        """``belief_model``: ``"rollout"`` (disconnected teammates follow the team
+        convention rolled out from the last sync, :mod:`epizoo.epistemic.rollout`) or
+        ``"plan"`` (they keep following the plan last announced, then stay);
+        ``rendezvous_time``: the rollout's meeting threshold τ of (3.7), seconds."""
         if belief_order not in (0, 1, 2):
             raise ValueError(f"belief_order={belief_order!r}; allowed: 0 (off), 1, 2")
+        if belief_model not in BELIEF_MODELS:
+            raise ValueError(f"belief_model={belief_model!r}; allowed: {BELIEF_MODELS}")
+        if not rendezvous_time > 0:
+            raise ValueError(f"rendezvous_time={rendezvous_time!r}; allowed: seconds > 0")
         self.belief_order = belief_order
+        self.belief_model = belief_model
+        self.rendezvous_time = float(rendezvous_time)
         self.enabled = belief_order > 0
         self._refuted_none = np.zeros(world.n_robots, dtype=bool)
         self._common: dict[float, CommonBelief] = {}
+        self._rollouts: dict[float, ConventionRollout] = {}
         if not self.enabled:  # the bare simulator: no plans, particles or views
             return
         self.plans = PlanBook()
         self.knowledge = Knowledge(world, self.plans, second_order=belief_order == 2)
-        self.particles = Particles(world, self.knowledge)
+        source = (lambda w: self.rollout(w, 0)) if belief_model == "rollout" else None
+        self.particles = Particles(world, self.knowledge, source)
 
     def after_step(self, world: World) -> np.ndarray:
         """Update after ``world.step``; return (N,) bool: robot refuted a hypothesis now."""
@@ -41,7 +56,17 @@ class EpistemicState:
             self.plans.prune(self.knowledge.referenced_plans())
             held = set(self.knowledge.syncs)
             self._common = {t: c for t, c in self._common.items() if t in held}
+        self._rollouts = {t: r for t, r in self._rollouts.items() if t in self.knowledge.syncs}
         return new
+
+    def rollout(self, world: World, i: int) -> ConventionRollout:
+        """The convention rollout of robot i's sync record; one object per record, shared
+        by every robot holding it and advanced incrementally (never per observer)."""
+        t = float(world.sync_time[i])
+        if t not in self._rollouts:
+            self._rollouts[t] = ConventionRollout(self.knowledge.syncs[t], world.scenario,
+                                                  world.kinds, world.home, self.rendezvous_time)
+        return self._rollouts[t]
 
     def common_belief(self, world: World, i: int) -> CommonBelief:
         """Robot i's common belief: the rollout of the last global sync it knows of.
@@ -50,5 +75,6 @@ class EpistemicState:
         """
         t = float(world.sync_time[i])
         if t not in self._common:
-            self._common[t] = CommonBelief(self.knowledge.syncs[t], self.plans, world)
+            roll = self.rollout(world, i) if self.belief_model == "rollout" else None
+            self._common[t] = CommonBelief(self.knowledge.syncs[t], self.plans, world, roll)
         return self._common[t]

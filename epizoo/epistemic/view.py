@@ -68,8 +68,18 @@ class AgentView:
                       float(world.task_progress_seen[i, k]), _frozen(kb.told[i, :, k]))
             for k in np.argsort(slots[i]) if slots[i, k] >= 0)
         common = epi.common_belief(world, i)
+        self._common = common
         self.common_belief = _frozen(common.positions(world.time))  # (N, 2)
         self._weights = common.weights
+        # Rollout model: am I to track my particle in the common-belief rollout now (the
+        # team is not all connected and my particle still follows the convention), and
+        # should the common-belief particles have met by now (the (3.9) anchor check)?
+        roll = epi.rollout(world, i) if epi.belief_model == "rollout" else None
+        self.tracking = bool(roll is not None and world.labels.any()
+                             and roll.active(i, world.time))
+        self.common_should_have_met = bool(roll is not None and roll.met_by(world.time))
+        self.rollout_finished = bool(roll is not None and world.labels.any()
+                                     and roll.finished(world.time))
         # Hypotheses consistent with the fault each teammate last knew of (for del_model).
         self._told_alive = p.hyp[None, :] <= world.kb_factor[i][:, None] + 1e-9
 
@@ -83,6 +93,8 @@ class AgentView:
         pts = self.frontier() if points is None else np.asarray(points, dtype=float)
         if len(pts) == 0:
             return np.zeros(0, dtype=np.int64)
+        if self._common.rollout is not None:  # the rollout's claims (who swept what), (4.2)
+            return self._common.partition(pts, self.time)
         return planning.weighted_voronoi(pts, self.common_belief, self._weights)
 
     def del_model(self):

@@ -116,7 +116,9 @@ def make_env(name: str, scenario: str | Scenario | dict | None = None,
 
     cls = policy_class(name)
     env_args = {k: overrides.pop(k) for k in ("belief_order", "observation_level",
-                                              "macro_max_time", "max_cycles", "render_mode")
+                                              "macro_max_time", "max_cycles", "render_mode",
+                                              "belief_model", "rendezvous_time",
+                                              "empathy_tracking")
                 if k in overrides}
     spec = make_scenario(scenario, **overrides).replace(**cls.scenario_overrides)
     return GossipEnv(spec, action_mode=cls.action_mode, **env_args)
@@ -146,6 +148,18 @@ def run_episode(env: Any, policies: dict[str, Policy], seed: int,
     (refuted beliefs), ``decisions``, ``steps``, ``decision_latency``
     (seconds each deciding ``act`` call took), ``view_latency`` (seconds
     building that robot's ``AgentView`` took) and ``wall_time``.
+
+    Belief quality, computed here from the env's TRUE state (``env.belief_errors()``),
+    never by a policy, after every ``env.step``: ``belief_error`` and
+    ``empathy_error`` are dicts ``{"median", "p90", "n"}`` in metres over the
+    steps and the ordered pairs (i, j) of robots in different comm components —
+    ``belief_error`` the distance from i's most likely live particle of j to j's
+    true position, ``empathy_error`` the distance from i to where it believes j
+    believes it is (its tracked empathy particle); ``nan`` when nobody was ever
+    disconnected. ``belief_error_samples`` / ``empathy_error_samples`` hold every
+    distance (for pooling across episodes). ``coverage_time`` is the exact
+    simulated time the env recorded at the ``dt`` step coverage crossed the
+    target, also inside a macro step.
     """
     spec = env.spec
     cap = spec.world.max_time if max_time is None else min(max_time, spec.world.max_time)
@@ -169,6 +183,9 @@ def run_episode(env: Any, policies: dict[str, Policy], seed: int,
     coverage_time, decisions, steps, latency, view_latency = math.nan, 0, 0, [], []
     info = infos[agents[0]]
     done_before = 0
+    belief_err: list[np.ndarray] = []
+    empathy_err: list[np.ndarray] = []
+    probe = getattr(env, "belief_errors", None) if env.belief_order else None
     while env.agents and steps < max_steps and info["mission_time"] < cap - 1e-9:
         actions = {}
         for a in env.agents:
@@ -195,6 +212,15 @@ def run_episode(env: Any, policies: dict[str, Policy], seed: int,
         done_before = done_now
         if math.isnan(coverage_time) and info["coverage"] >= spec.world.coverage_target:
             coverage_time = info["mission_time"]
+        if probe is not None:
+            b, e = probe()
+            belief_err.append(b)
+            empathy_err.append(e)
+    world = getattr(env, "world", None)
+    if world is not None and hasattr(world, "coverage_time"):
+        coverage_time = world.coverage_time  # exact: recorded at the dt it happened
+    be = np.concatenate(belief_err) if belief_err else np.zeros(0)
+    ee = np.concatenate(empathy_err) if empathy_err else np.zeros(0)
     return {
         "success": bool(info["success"]),
         "mission_time": float(info["mission_time"]),
@@ -211,4 +237,14 @@ def run_episode(env: Any, policies: dict[str, Policy], seed: int,
         "decision_latency": latency,
         "view_latency": view_latency,
         "wall_time": time.perf_counter() - t_wall,
+        "belief_error": _summary(be),
+        "empathy_error": _summary(ee),
+        "belief_error_samples": be.tolist(),
+        "empathy_error_samples": ee.tolist(),
     }
+
+
+def _summary(x: np.ndarray) -> dict[str, float]:
+    if len(x) == 0:
+        return {"median": math.nan, "p90": math.nan, "n": 0}
+    return {"median": float(np.median(x)), "p90": float(np.percentile(x, 90)), "n": len(x)}

@@ -28,8 +28,9 @@ At each decision robot i, from its own ``view`` only:
    cascade; the time until a robot is told delays its start.
 3. **My sequence** is my gossip bundle, then my task bundle: the first valid
    ``GOSSIP(j)`` / ``TASK(k)`` of it is my action.
-4. **Otherwise:** ``EXPLORE`` while my own Voronoi cell of the common belief
-   has frontier (Voronoi coverage on the common belief, (4.2)–(4.5)); when it
+4. **Otherwise:** ``EXPLORE`` (tracking, below, while disconnected); else while my
+   own Voronoi cell of the common belief has frontier (Voronoi coverage on the
+   common belief, (4.2)–(4.5)); when it
    has none, go to the common meeting place (4.16) (``MEET``) and wait for
    the others; after ``patience`` seconds there with frontier still left,
    help explore anywhere (a teammate may be slowed by a fault). When my map
@@ -39,9 +40,14 @@ At each decision robot i, from its own ``view`` only:
 Every choice is a deterministic function of my knowledge and of what I
 decided while linked with others (the GA is seeded from shared data), so
 robots that are connected and decide together compute the same allocation.
-The robot follows its own macro's path, which it announces; that path is
-what its empathy particle follows in the others' beliefs, so tracking the
-empathy particle and following the announced plan are the same thing here.
+
+**Empathy tracking** (L740–L745, L1453; env ``belief_model="rollout"``, the
+macro-mode default): while the team is not all connected, step 4 is
+``EXPLORE``, which then tracks my own particle in the common-belief rollout of
+the team convention from the last sync (the very simulation the others use
+to predict me, at my own fault hypothesis); I deviate only for a task (steps
+1–3) and return to tracking afterwards. Once my rollout particle is home, or
+under ``belief_model="plan"``, step 4 is the frontier rule above.
 ``ideal`` is this planner with ``comm_radius = inf``.
 """
 
@@ -107,6 +113,11 @@ class DELPlanner(Policy):
         return self._default(view, mask)
 
     def _default(self, view: Any, mask: np.ndarray) -> int:
+        if getattr(view, "tracking", False) and mask[EXPLORE]:
+            # Disconnected: follow my place in the common-belief rollout, which is what
+            # the others predict of me (empathy tracking, L740-L745, L1453).
+            self.idle_since = None
+            return EXPLORE
         frontier = view.frontier()
         mine = len(frontier) and bool((view.partition(frontier) == self.index).any())
         if mine and mask[EXPLORE]:
