@@ -16,8 +16,9 @@ capped time (``max_time``) and is listed. Every number printed is measured.
     python bench/del_vs_greedy.py --cells multi_task/5 coverage/3 --policies del --seeds 2000-2004
     python bench/del_vs_greedy.py --belief --cells multi_task/5 coverage/3   # belief error only
 
-Cells are ``preset/N`` or ``preset/N/faults``. Episodes run in ``--workers``
-processes (default 1: the machine is shared).
+Cells are ``preset/N``, ``preset/N/faults``, optionally followed by scenario
+fields as ``/field=value`` (JSON value), e.g. ``multi_task/5/comm_radius=0``.
+Episodes run in ``--workers`` processes (default 1: the machine is shared).
 """
 
 from __future__ import annotations
@@ -40,12 +41,17 @@ POLICIES = ("del", "greedy_frontier", "ideal", "flock")
 
 def parse_cell(cell: str) -> tuple[str, dict]:
     parts = cell.split("/")
-    if len(parts) not in (2, 3):
-        raise ValueError(f"cell {cell!r}; allowed: preset/N or preset/N/faults")
-    over = {"n_robots": int(parts[1])}
-    if len(parts) == 3:
-        over["n_faults"] = int(parts[2])
-    return parts[0], over
+    extra = [p for p in parts[2:] if "=" in p]
+    plain = [p for p in parts if "=" not in p]
+    if len(plain) not in (2, 3):
+        raise ValueError(f"cell {cell!r}; allowed: preset/N[/faults][/field=value...]")
+    over: dict = {"n_robots": int(plain[1])}
+    if len(plain) == 3:
+        over["n_faults"] = int(plain[2])
+    for kv in extra:
+        k, v = kv.split("=", 1)
+        over[k] = json.loads(v)
+    return plain[0], over
 
 
 def parse_seeds(text: str) -> list[int]:

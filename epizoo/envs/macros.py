@@ -27,8 +27,7 @@ import numpy as np
 from epizoo.core import planning
 from epizoo.core.world import World
 from epizoo.envs.actions import WaypointController, traversable
-from epizoo.epistemic.rollout import EXPLORING, IDLE, TASK
-from epizoo.epistemic.rollout import HOME as HOME_STATUS
+from epizoo.epistemic.rollout import EXPLORING, MEETING, WAITING
 from epizoo.epistemic.state import EpistemicState
 
 CONTINUE, EXPLORE, HOME, MEET = 0, 1, 2, 3
@@ -148,10 +147,13 @@ class MacroController:
         """(target, on my particle's goal) tracking my empathy particle sends me to now,
         or None when not tracking.
 
-        Only what robot i holds: its sync record's rollout and its own fault. While my
-        particle explores, the convention itself (the frontier rule on the rollout's
-        Voronoi) is what I follow, on my own, better-informed map; once it meets or goes
-        home I follow it there, so the team syncs where the others expect me.
+        Only what robot i holds: its sync record's rollout and its own fault. In
+        ``"meet"`` mode, while my own map has frontier that is mine (the rollout's
+        claims), I apply the rule my particle follows on my own, better-informed map
+        (healthy, I also help with others' frontier while my particle explores); once
+        it meets or goes home, or I am faulted with nothing of mine left, I follow my
+        particle (to the meeting place, home), so the team syncs where the others
+        expect me.
         """
         if self.epi.belief_model != "rollout" or not world.labels.any():
             return None  # all connected: the record is now, the convention is the frontier rule
@@ -161,12 +163,14 @@ class MacroController:
         p = self.epi.particles
         f = float(p.hyp[p.own_hypothesis(world)[i]])
         status = roll.status_of(i, world.time, f)
-        if status in (EXPLORING, TASK) and self.tracking_mode == "meet":
-            return None
-        if status in (HOME_STATUS, IDLE):  # my route is done: what of it I missed comes first
+        if self.tracking_mode == "meet" and status not in (MEETING, WAITING):
+            # While my own map has frontier that is mine (the rollout's claims), I explore
+            # it by the rule my particle follows; with none left I follow my particle.
             frontier = self._frontier(world, i)
             if len(frontier) and (roll.partition(frontier, world.time) == i).any():
                 return None
+            if f == 1.0 and status == EXPLORING:
+                return None  # healthy and nothing of mine left: help by the rule (+Δ, (4.3))
         me = roll.positions(world.time, f)[i]
         if self.tracking_mode == "always":
             return roll.goal_of(i, world.time, f), True

@@ -19,6 +19,18 @@ The common belief (L720, L905) is the rollout, at nominal speed, of every
 robot from the last global sync record; robots that shared that sync
 compute it identically without talking. Its capability-weighted Voronoi
 (4.2) partitions a robot's frontier among the team.
+
+Two belief models (env ``belief_model``). ``"plan"``: everything above, from
+announced plans (a robot keeps following its plan, then stays). ``"rollout"``
+(the macro-mode default): for teammates in another comm component, belief,
+empathy and second-order particles are read from the convention rollout of
+the sync record (:mod:`epizoo.epistemic.rollout`), hypothesis b at ``f_b·v``;
+the common belief is its nominal particles and the partition its claims.
+Connected teammates are known exactly in both.
+
+Refutations are shared within a comm component after the merge (they are
+knowledge like any other), so connected robots hold the same alive sets of
+every outsider.
 """
 
 from __future__ import annotations

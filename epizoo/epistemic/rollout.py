@@ -30,9 +30,11 @@ The convention (one *nominal* particle per robot, at nominal speed):
   have met: the clock restarts and exploration resumes. With no believed
   frontier left the team goes home (the place everyone meets at the end).
 
-Speed hypotheses: robot j's particle under hypothesis b (speed ``f_b·v``)
-follows the nominal particle's trajectory time-dilated by ``f_b``: it is
-where the nominal particle was at ``t0 + f_b·(t − t0)``. A faulted robot
+Speed hypotheses: a robot's particle runs at the speed factor known at the
+sync (1 unless a fault was told); robot j's particle under hypothesis b
+(speed ``f_b·v``) follows that trajectory time-dilated by ``f_b / f_known``
+(at most 1): it is where the rolled-out particle was at
+``t0 + (f_b / f_known)·(t − t0)``. A faulted robot
 tracks that particle, the one of its own fault hypothesis (L730, L1453).
 """
 
@@ -53,6 +55,18 @@ HOME_WAIT = 30.0
 explores what its own map still lacks."""
 
 
+def claimed_partition(points: np.ndarray, claims: np.ndarray, sites: np.ndarray,
+                      weights: np.ndarray, cell_size: float) -> np.ndarray:
+    """(F,) owner of each point: its cell's claim where there is one, else the weighted
+    Voronoi (4.2) of ``sites``."""
+    labels = planning.weighted_voronoi(points, sites, weights)
+    if len(points) == 0:
+        return labels
+    rc = planning.cell_of(points, cell_size, claims.shape)
+    claim = claims[rc[:, 0], rc[:, 1]]
+    return np.where(claim >= 0, claim, labels).astype(np.intp)
+
+
 class ConventionRollout:
     """The team convention rolled out from one sync record; see the module docstring.
 
@@ -69,7 +83,10 @@ class ConventionRollout:
         self.home = np.asarray(home, dtype=float)
         self.kinds = np.asarray(kinds)
         self.n = len(self.kinds)
-        self.speed = np.where(self.kinds == _UAV, s.robots.uav_speed, s.robots.ugv_speed)
+        nominal = np.where(self.kinds == _UAV, s.robots.uav_speed, s.robots.ugv_speed)
+        # A fault known at the sync is part of the record: that robot rolls out slower.
+        self.known_factor = np.clip(np.asarray(record.factor, dtype=float), 1e-3, 1.0)
+        self.speed = nominal * self.known_factor
         self.weights = self.speed.min() / self.speed  # (4.2) ψ_j
         self.rendezvous_time = float(rendezvous_time)
         self.prior_free = s.world.prior == "free"
@@ -116,10 +133,13 @@ class ConventionRollout:
     def positions(self, t: float, factor: np.ndarray | float = 1.0) -> np.ndarray:
         """(N, 2) particles at time ``t`` under speed factors ``factor`` (scalar or (N,)).
 
-        Factor ``f`` reads the nominal trajectory at ``t0 + f·(t − t0)``.
+        Factor ``f`` (of nominal speed) reads robot j's rolled-out trajectory, which runs
+        at the factor known at the sync, at ``t0 + (f / known_j)·(t − t0)`` (no later
+        than ``t``).
         """
         self.advance_to(t)
         f = np.broadcast_to(np.asarray(factor, dtype=float), (self.n,))
+        f = np.minimum(f / self.known_factor, 1.0)
         k = np.clip(f * (t - self.t0) / self.dt, 0.0, self.steps)
         lo = np.floor(k).astype(np.int64)
         hi = np.minimum(lo + 1, self.steps)
@@ -133,15 +153,16 @@ class ConventionRollout:
 
     def goal_of(self, i: int, t: float, factor: float = 1.0) -> np.ndarray:
         """Where robot i's particle under speed factor ``factor`` is heading at ``t``."""
-        return self._goals[self._index(t, factor), i].copy()
+        return self._goals[self._index(t, factor, i), i].copy()
 
     def status_of(self, i: int, t: float, factor: float = 1.0) -> int:
         """Robot i's particle's status (``EXPLORING``…``IDLE``) at ``t`` under ``factor``."""
-        return int(self._status[self._index(t, factor), i])
+        return int(self._status[self._index(t, factor, i), i])
 
-    def _index(self, t: float, factor: float) -> int:
+    def _index(self, t: float, factor: float, i: int) -> int:
         self.advance_to(t)
-        return int(np.clip(np.floor(factor * (t - self.t0) / self.dt + 1e-9), 0, self.steps))
+        f = min(factor / self.known_factor[i], 1.0)
+        return int(np.clip(np.floor(f * (t - self.t0) / self.dt + 1e-9), 0, self.steps))
 
     def active(self, i: int, t: float) -> bool:
         """Whether robot i is to track its particle at ``t``: it still follows the convention,
@@ -159,17 +180,19 @@ class ConventionRollout:
         """(F,) robot responsible for each point: the one the rollout says sensed the
         unknown cells next to it by ``t`` (its route, so its job), else the weighted
         Voronoi (4.2) of the nominal particles at ``t``."""
-        pos = self.positions(t)
-        labels = planning.weighted_voronoi(points, pos, self.weights)
-        if len(points) == 0:
-            return labels
-        if self._claims is None:  # a cell's claim: who swept it or a neighbour (3x3)
+        return claimed_partition(points, self.claims(t), self.positions(t), self.weights,
+                                 self.cs)
+
+    def claims(self, t: float) -> np.ndarray:
+        """(H, W) int16: the robot whose particle swept each cell or a neighbour (3×3) by
+        ``t`` (-1: nobody; the cell was known at the sync or is still believed unknown)."""
+        self.advance_to(t)
+        if self._claims is None:
             from scipy import ndimage
 
-            self._claims = ndimage.grey_dilation(self.swept + 1, size=(3, 3)) - 1
-        rc = planning.cell_of(points, self.cs, self.map.shape)
-        claim = self._claims[rc[:, 0], rc[:, 1]]
-        return np.where(claim >= 0, claim, labels)
+            self._claims = (ndimage.grey_dilation(self.swept + 1, size=(3, 3)) - 1).astype(
+                np.int16)
+        return self._claims
 
     def met_by(self, t: float) -> bool:
         """Whether the common-belief particles should have met (all at the meeting place)

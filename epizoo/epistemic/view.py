@@ -15,6 +15,7 @@ import numpy as np
 
 from epizoo.core import planning
 from epizoo.core.world import World
+from epizoo.epistemic.rollout import claimed_partition
 from epizoo.epistemic.state import EpistemicState
 
 
@@ -68,7 +69,6 @@ class AgentView:
                       float(world.task_progress_seen[i, k]), _frozen(kb.told[i, :, k]))
             for k in np.argsort(slots[i]) if slots[i, k] >= 0)
         common = epi.common_belief(world, i)
-        self._common = common
         self.common_belief = _frozen(common.positions(world.time))  # (N, 2)
         self._weights = common.weights
         # Rollout model: am I to track my particle in the common-belief rollout now (the
@@ -78,8 +78,7 @@ class AgentView:
         self.tracking = bool(roll is not None and world.labels.any()
                              and roll.active(i, world.time))
         self.common_should_have_met = bool(roll is not None and roll.met_by(world.time))
-        self.rollout_finished = bool(roll is not None and world.labels.any()
-                                     and roll.finished(world.time))
+        self._claims = None if roll is None else _frozen(roll.claims(world.time))
         # Hypotheses consistent with the fault each teammate last knew of (for del_model).
         self._told_alive = p.hyp[None, :] <= world.kb_factor[i][:, None] + 1e-9
 
@@ -88,13 +87,15 @@ class AgentView:
         return planning.frontier_points(self.known_map, self.cell_size)
 
     def partition(self, points: np.ndarray | None = None) -> np.ndarray:
-        """(F,) owner of each frontier point: the capability-weighted Voronoi (4.2) of the
-        common-belief particles (``points`` default: my frontier)."""
+        """(F,) owner of each frontier point (``points`` default: my frontier): the
+        capability-weighted Voronoi (4.2) of the common-belief particles; under the
+        rollout model a point next to cells the rollout says robot k swept is k's."""
         pts = self.frontier() if points is None else np.asarray(points, dtype=float)
         if len(pts) == 0:
             return np.zeros(0, dtype=np.int64)
-        if self._common.rollout is not None:  # the rollout's claims (who swept what), (4.2)
-            return self._common.partition(pts, self.time)
+        if self._claims is not None:  # the rollout's claims (who swept what), then (4.2)
+            return claimed_partition(pts, self._claims, self.common_belief, self._weights,
+                                     self.cell_size)
         return planning.weighted_voronoi(pts, self.common_belief, self._weights)
 
     def del_model(self):
