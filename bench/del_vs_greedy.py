@@ -100,6 +100,23 @@ class _BeliefProbe:
         self.samples += err[off].tolist()
 
 
+def _row(c: str, by: dict, policies: list[str], seeds: list[int], belief_only: bool) -> str:
+    med = {q: float(np.median([by[q, s]["mission_time"] for s in seeds])) for q in policies}
+    row = f"| {c} | " + " | ".join(f"{med[q]:.1f}" for q in policies)
+    if not belief_only and {"del", "greedy_frontier"} <= set(policies):
+        faster = sum(by["del", s]["mission_time"] < by["greedy_frontier", s]["mission_time"]
+                     for s in seeds)
+        ratio_i = med["del"] / med["ideal"] if "ideal" in med else float("nan")
+        order = "ideal" in med and "flock" in med and med["ideal"] <= med["del"] < med["flock"]
+        row += (f" | {med['del'] / med['greedy_frontier']:.3f} | {faster}/{len(seeds)}"
+                f" | {ratio_i:.3f} | {'yes' if order else 'NO'}")
+    be = [x for s in seeds for x in by["del", s].get("belief_error_samples", [])]
+    ee = [x for s in seeds for x in by["del", s].get("empathy_error_samples", [])]
+    fails = [f"{q}:{s}" for q in policies for s in seeds if not by[q, s]["success"]]
+    return (row + f" | {_pct(be, 50):.2f} / {_pct(be, 90):.2f} | {_pct(ee, 50):.2f} / "
+            f"{_pct(ee, 90):.2f} | {' '.join(fails) or '-'} |")
+
+
 def _pct(x: list[float], q: float) -> float:
     return float(np.percentile(x, q)) if len(x) else float("nan")
 
@@ -115,39 +132,22 @@ def main(argv: list[str] | None = None) -> None:
     args = p.parse_args(argv)
     seeds = parse_seeds(args.seeds)
     policies = ["del"] if args.belief else args.policies
-    jobs = [(pol, c, s) for c in args.cells for pol in policies for s in seeds]
-    if args.workers > 1:
-        with ProcessPoolExecutor(args.workers) as pool:
-            results = list(pool.map(episode, jobs, chunksize=1))
-    else:
-        results = [episode(j) for j in jobs]
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}, numpy {np.__version__}; seeds {args.seeds}")
-    by = {(r["job"][0], r["job"][1], r["job"][2]): r for r in results}
     head = "| cell | " + " | ".join(f"{q} median s" for q in policies)
     if not args.belief:
         head += " | del/greedy | del faster | del/ideal | ideal<=del<flock"
     head += " | belief err med / p90 m | empathy err med / p90 m | timeouts |"
     print("\n" + head)
-    print("|" + "---|" * (head.count("|") - 1))
-    for c in args.cells:
-        med = {q: float(np.median([by[q, c, s]["mission_time"] for s in seeds]))
-               for q in policies}
-        row = f"| {c} | " + " | ".join(f"{med[q]:.1f}" for q in policies)
-        if not args.belief and {"del", "greedy_frontier"} <= set(policies):
-            faster = sum(by["del", c, s]["mission_time"] < by["greedy_frontier", c, s]
-                         ["mission_time"] for s in seeds)
-            ratio_i = med["del"] / med["ideal"] if "ideal" in med else float("nan")
-            order = ("ideal" in med and "flock" in med
-                     and med["ideal"] <= med["del"] < med["flock"])
-            row += (f" | {med['del'] / med['greedy_frontier']:.3f} | {faster}/{len(seeds)}"
-                    f" | {ratio_i:.3f} | {'yes' if order else 'NO'}")
-        be = [x for s in seeds for x in by["del", c, s].get("belief_error_samples", [])]
-        ee = [x for s in seeds for x in by["del", c, s].get("empathy_error_samples", [])]
-        fails = [f"{q}:{s}" for q in policies for s in seeds if not by[q, c, s]["success"]]
-        row += (f" | {_pct(be, 50):.2f} / {_pct(be, 90):.2f} | {_pct(ee, 50):.2f} / "
-                f"{_pct(ee, 90):.2f} | {' '.join(fails) or '-'} |")
-        print(row, flush=True)
+    print("|" + "---|" * (head.count("|") - 1), flush=True)
+    pool = ProcessPoolExecutor(args.workers) if args.workers > 1 else None
+    results = []
+    for c in args.cells:  # cell by cell, so a long run prints as it goes
+        jobs = [(pol, c, s) for pol in policies for s in seeds]
+        done = list(pool.map(episode, jobs, chunksize=1)) if pool else [episode(j) for j in jobs]
+        results += done
+        print(_row(c, {(r["job"][0], r["job"][2]): r for r in done}, policies, seeds,
+                   args.belief), flush=True)
     if args.json:
         with open(args.json, "w") as f:
             json.dump([{k: v for k, v in r.items() if not k.endswith("_samples")}
