@@ -176,6 +176,8 @@ class DELPlanner(Policy):
         for j in np.flatnonzero(linked):
             self.committed[int(j)] = [keys[t] for t in bundles[j]]
         required = [j for j in range(n) if bundles[j] and not knows[j, bundles[j]].all()]
+        if not self.spec.robots.comm_radius > 0:
+            required = []  # nobody can ever be told (r_c = 0): gossip would wait forever
         gossip = alloc.gossip_auction(informed.tolist(), required, pos, speed) if required else {}
         out = [len(FIXED) + g for g in gossip.get(me, [])]
         out += [self._task_macro(tasks[t]) for t in bundles[me]]
