@@ -8,6 +8,7 @@ from epizoo.core.world import World
 from epizoo.epistemic.knowledge import Knowledge
 from epizoo.epistemic.particles import CommonBelief, Particles
 from epizoo.epistemic.plans import PlanBook
+from epizoo.epistemic.queries import AnchorConsensus
 
 _PRUNE_EVERY = 64  # steps between forgetting plans no knowledge base references
 
@@ -25,6 +26,7 @@ class EpistemicState:
         self.enabled = belief_order > 0
         self._refuted_none = np.zeros(world.n_robots, dtype=bool)
         self._common: dict[float, CommonBelief] = {}
+        self._anchors: dict[float, AnchorConsensus] = {}
         if not self.enabled:  # the bare simulator: no plans, particles or views
             return
         self.plans = PlanBook()
@@ -41,6 +43,7 @@ class EpistemicState:
             self.plans.prune(self.knowledge.referenced_plans())
             held = set(self.knowledge.syncs)
             self._common = {t: c for t, c in self._common.items() if t in held}
+            self._anchors = {t: a for t, a in self._anchors.items() if t in held}
         return new
 
     def common_belief(self, world: World, i: int) -> CommonBelief:
@@ -52,3 +55,15 @@ class EpistemicState:
         if t not in self._common:
             self._common[t] = CommonBelief(self.knowledge.syncs[t], self.plans, world)
         return self._common[t]
+
+    def anchor(self, world: World, i: int) -> AnchorConsensus:
+        """Robot i's (3.9) anchor consensus on its common belief, shared like the belief.
+
+        Advanced lazily (``.at(t)``) on the sync record's own time grid, so every robot
+        holding the record gets the same anchor whenever it asks.
+        """
+        t = float(world.sync_time[i])
+        if t not in self._anchors:
+            self._anchors[t] = AnchorConsensus(self.common_belief(world, i), self.particles.hyp,
+                                               world.comm_radius, world.scenario.world.dt)
+        return self._anchors[t]

@@ -15,6 +15,9 @@ import numpy as np
 
 from epizoo.core import planning
 from epizoo.core.world import World
+from epizoo.epistemic.factored import FactoredBeliefs, Facts
+from epizoo.epistemic.logic import EpistemicModel
+from epizoo.epistemic.queries import common_particles, found, present
 from epizoo.epistemic.state import EpistemicState
 
 
@@ -67,8 +70,14 @@ class AgentView:
                       _frozen(world.tasks.requirement[k]),
                       float(world.task_progress_seen[i, k]), _frozen(kb.told[i, :, k]))
             for k in np.argsort(slots[i]) if slots[i, k] >= 0)
+        self.sensing_radius = float(world.sensing_radius)
         common = epi.common_belief(world, i)
-        self.common_belief = _frozen(common.positions(world.time))  # (N, 2)
+        consensus = epi.anchor(world, i)
+        self.anchor = consensus.at(world.time)  # (3.9): the hypothesis the team anchors on
+        self._anchor_model = consensus.model
+        # (H, N, 2) every hypothesis' common-belief particles; the anchored one is C_i.
+        self.common_particles = _frozen(common_particles(common, p.hyp, world.time))
+        self.common_belief = self.common_particles[self.anchor]  # (N, 2)
         self._weights = common.weights
         # Hypotheses consistent with the fault each teammate last knew of (for del_model).
         self._told_alive = p.hyp[None, :] <= world.kb_factor[i][:, None] + 1e-9
@@ -77,48 +86,127 @@ class AgentView:
         """(F, 2) frontier points of my own map, metres."""
         return planning.frontier_points(self.known_map, self.cell_size)
 
-    def partition(self, points: np.ndarray | None = None) -> np.ndarray:
+    def partition(self, points: np.ndarray | None = None,
+                  hypothesis: int | None = None) -> np.ndarray:
         """(F,) owner of each frontier point: the capability-weighted Voronoi (4.2) of the
-        common-belief particles (``points`` default: my frontier)."""
+        common-belief particles (``points`` default: my frontier; ``hypothesis`` default:
+        the anchor, i.e. :attr:`common_belief`)."""
         pts = self.frontier() if points is None else np.asarray(points, dtype=float)
         if len(pts) == 0:
             return np.zeros(0, dtype=np.int64)
-        return planning.weighted_voronoi(pts, self.common_belief, self._weights)
+        sites = self.common_belief if hypothesis is None else self.common_particles[hypothesis]
+        return planning.weighted_voronoi(pts, sites, self._weights)
 
-    def del_model(self):
-        """``FactoredBeliefs`` over robot statuses, in *my* picture of the world.
+    def del_model(self, found_within: float | None = None) -> FactoredBeliefs:
+        """My DEL model (:class:`FactoredBeliefs`): statuses and tasks, in *my* picture.
 
-        Row ``index`` is exact: my alive sets from my particles (an empty set,
-        every hypothesis refuted, falls back to "anything is possible"). The
-        others' rows are what I believe they hold: each knows its own status
-        (the one I believe it has) and, of the others, every hypothesis no
-        slower than the fault I last knew it to know of (I cannot see its
-        refutations), always including what I believe true. The actual world
-        is my believed one, so ``K``/``B`` queries about me answer from my
-        particles, and ``B_me B_j`` from my second-order picture of j.
+        Statuses (hypotheses, then :func:`~epizoo.epistemic.queries.lost`): my row is
+        exact, my alive sets from my particles; ``lost`` (tracking none of them) is
+        possible for me only once my sensing refuted every hypothesis of a robot. The
+        others' rows are what I believe they hold: each knows its own status (the one I
+        believe it has) and, of the others, every hypothesis no slower than the fault I last
+        knew it to know of (I cannot see its refutations), always including what I believe
+        true. The actual world is my believed one, so ``K``/``B`` queries about me answer
+        from my particles, and ``B_me B_j`` from my second-order picture of j.
+
+        Facts, for every task I know (my slots): ``present`` (I know it; j knows it when it
+        is linked with me or I believe it was told, :attr:`KnownTask.believed_known_by`)
+        and ``found(j)``: I believe j found it first when it lies in j's cell of the
+        (anchored) common-belief Voronoi and j's most likely live particle is within
+        ``found_within`` (default twice the sensing radius) of it — close enough to have
+        sensed it covering its cell (L983). j knows whether it did; for a linked j the
+        merged knowledge shows it did not claim the task, so I know it too.
         """
-        from epizoo.epistemic.factored import FactoredBeliefs
+        near = 2.0 * self.sensing_radius if found_within is None else float(found_within)
+        n = len(self.alive)
+        linked = self.linked.copy()
+        linked[self.index] = True
+        pos = np.array([t.pos for t in self.tasks]).reshape(-1, 2)
+        believed = np.array([self.believed_position(j) for j in range(n)])
+        found = found_first(self.index, pos, self.partition(pos), linked, believed, near)
+        knows = np.array([linked | t.believed_known_by for t in self.tasks]).reshape(-1, n).T
+        return beliefs_model(self.index, self.alive, self.own_hypothesis, self._told_alive,
+                             [t.slot for t in self.tasks], knows, found, linked)
 
-        me, n, h = self.index, len(self.alive), len(self.hypotheses)
-        mine = self.alive.copy()
-        mine[~mine.any(axis=1)] = True
-        believed = mine.argmax(axis=1)
-        believed[me] = self.own_hypothesis
-        mine[me] = np.eye(h, dtype=bool)[self.own_hypothesis]
-        alive = np.repeat(self._told_alive[None], n, axis=0)
-        alive[:, np.arange(n), believed] = True
-        alive[me] = mine
-        alive[np.arange(n), np.arange(n)] = np.eye(h, dtype=bool)[believed]
-        alive2 = np.repeat(alive[None], n, axis=0)  # (a, b, k, H)
-        eye = np.eye(h, dtype=bool)
-        for a in range(n):
-            bel_a = alive[a].argmax(axis=1)
-            alive2[a, a] = alive[a]
-            alive2[a, :, np.arange(n), :] |= eye[bel_a][:, None, :]
-            alive2[a, np.arange(n), np.arange(n)] = eye[bel_a]
-        return FactoredBeliefs(believed, alive, alive2)
+    def anchor_model(self) -> EpistemicModel:
+        """The (3.9) anchor model of my common belief (``queries.common_anchor`` reads it)."""
+        return self._anchor_model
 
     def believed_position(self, j: int) -> np.ndarray:
         """Where I believe robot j is: its most likely live particle (nominal if all refuted)."""
         alive = np.flatnonzero(self.alive[j])
         return self.beliefs[j, int(alive[0]) if len(alive) else 0]
+
+
+def found_first(me: int, task_pos: np.ndarray, owner: np.ndarray, linked: np.ndarray,
+                believed: np.ndarray, near: float) -> np.ndarray:
+    """(N, T) bool: I believe robot j found task t first (L983; see ``del_model``)."""
+    n = len(linked)
+    if len(task_pos) == 0:
+        return np.zeros((n, 0), dtype=bool)
+    d = np.hypot(*(believed[:, None, :] - task_pos[None, :, :]).transpose(2, 0, 1))  # (N, T)
+    mine = np.asarray(owner)[None, :] == np.arange(n)[:, None]
+    out = mine & (d <= near) & ~np.asarray(linked, dtype=bool)[:, None]
+    out[me] = False
+    return out
+
+
+def beliefs_model(me: int, alive: np.ndarray, own_hypothesis: int, told_alive: np.ndarray,
+                  slots: list[int], knows: np.ndarray, found_by: np.ndarray,
+                  linked: np.ndarray) -> FactoredBeliefs:
+    """Robot ``me``'s :class:`FactoredBeliefs` from its particle and task arrays.
+
+    ``alive`` (N, H) my unrefuted hypotheses, ``told_alive`` (N, H) hypotheses consistent
+    with the fault each robot last knew of, ``knows`` (N, T) I believe j knows task t,
+    ``found_by`` (N, T) I believe j found it first, ``linked`` (N,) my component (with me);
+    ``slots`` name the tasks. The construction is the one ``AgentView.del_model`` documents.
+    """
+    n, h = alive.shape[0], alive.shape[1] + 1  # + the "lost" status
+    r, eye = np.arange(n), np.eye(h, dtype=bool)
+    mine = np.zeros((n, h), dtype=bool)
+    mine[:, :-1] = alive
+    mine[:, -1] = ~alive.any(axis=1)  # every hypothesis refuted: it follows none of them
+    mine[me] = eye[own_hypothesis]
+    believed = mine.argmax(axis=1)
+    told = np.zeros((n, h), dtype=bool)
+    told[:, :-1] = told_alive
+    sets = np.repeat(told[None], n, axis=0)
+    sets[:, r, believed] = True
+    sets[me] = mine
+    sets[r, r] = eye[believed]
+    sets2 = np.repeat(sets[None], n, axis=0)  # (a, b, k, H): my belief of a's picture of b
+    for a in range(n):
+        bel_a = sets[a].argmax(axis=1)
+        sets2[a, a] = sets[a]
+        sets2[a, :, r, :] |= eye[bel_a][:, None, :]
+        sets2[a, r, r] = eye[bel_a]
+    return FactoredBeliefs(believed, sets, sets2, _task_facts(me, slots, knows, found_by, linked))
+
+
+def _task_facts(me: int, slots: list[int], knows: np.ndarray, found_by: np.ndarray,
+                linked: np.ndarray) -> Facts:
+    """present(t) and found(j, t) for every task; see ``AgentView.del_model``."""
+    n, t = len(linked), len(slots)
+    others = [j for j in range(n) if j != me]
+    names = [present(s).name for s in slots] + [found(j, s).name for j in others for s in slots]
+    both, true = np.array([True, True]), np.array([False, True])
+    f = len(names)
+    value = np.ones(f, dtype=bool)
+    possible = np.zeros((n, f, 2), dtype=bool)
+    believed = np.ones((n, f), dtype=bool)
+    knows = np.asarray(knows, dtype=bool).reshape(n, t)
+    possible[:, :t] = np.where(knows[..., None], true, both)  # present: known, or open
+    believed[:, :t] = knows  # one not told believes there is nothing there
+    for m, j in enumerate(others):
+        cols = slice(t + m * t, t + (m + 1) * t)
+        fj = np.asarray(found_by[j], dtype=bool)
+        value[cols] = believed[:, cols] = fj
+        mine = np.where(linked[j], np.eye(2, dtype=bool)[fj.astype(int)].T, both[:, None]).T
+        possible[:, cols] = mine  # what I hold; the others (as far as I know) alike
+        possible[j, cols] = np.eye(2, dtype=bool)[fj.astype(int)]  # j knows what it did
+    possible2 = np.repeat(possible[None], n, axis=0)
+    possible2 |= np.eye(2, dtype=bool)[believed.astype(int)][:, None]  # condition 5
+    r = np.arange(n)
+    possible2[r, r] = possible
+    believed2 = np.repeat(believed[None], n, axis=0)
+    return Facts(tuple(names), value, possible, believed, possible2, believed2)

@@ -10,8 +10,9 @@ At each decision robot i, from its own ``view`` only:
 
 1. **Tasks.** Known unfinished tasks, in a team-wide order (by position, so
    robots that share knowledge number them alike). A task inside the
-   common-belief Voronoi cell (4.2) of a disconnected, unrefuted teammate j
-   is assumed taken by j, who should have found it first (L983); contact
+   common-belief Voronoi cell (4.2) of a disconnected, unrefuted teammate j,
+   whose most likely particle is within twice the sensing radius of it, is
+   assumed taken by j, who should have found it first (L983); contact
    verifies it, since the shared knowledge then shows it still open.
 2. **Allocation.** Robots whose every belief is refuted are excluded (L981).
    Positions are the shared knowledge base for my component and my most
@@ -36,6 +37,15 @@ At each decision robot i, from its own ``view`` only:
    has no frontier: a task I know of that still looks unfinished is visited
    (it may be done, or waiting for one more robot); else ``HOME``.
 
+The epistemic questions above are formulas model-checked on my DEL model
+(``view.del_model()``, :mod:`epizoo.epistemic.queries`), not array reads:
+"j must be told the task" is B_i ¬K_j present(τ); "j is excluded" is
+⋀_b K_i ¬track(j, b) (L981); "assumed taken" is B_i found(j, τ) for a j not
+excluded (L983); and the common belief my Voronoi cells come from is the
+hypothesis b with CB anchor(b) in the (3.9) anchor model
+(``view.anchor_model()``), which switches to the next hypothesis when the
+common-belief particles should have met and the team did not.
+
 Every choice is a deterministic function of my knowledge and of what I
 decided while linked with others (the GA is seeded from shared data), so
 robots that are connected and decide together compute the same allocation.
@@ -54,6 +64,7 @@ import numpy as np
 
 from epizoo.config import KINDS
 from epizoo.envs.macros import CONTINUE, EXPLORE, FIXED, HOME, MEET
+from epizoo.epistemic import queries
 from epizoo.policies import allocation as alloc
 from epizoo.policies.base import Policy, register
 
@@ -108,7 +119,9 @@ class DELPlanner(Policy):
 
     def _default(self, view: Any, mask: np.ndarray) -> int:
         frontier = view.frontier()
-        mine = len(frontier) and bool((view.partition(frontier) == self.index).any())
+        anchor = queries.common_anchor(view.anchor_model(), len(self.hyp))  # (3.9)
+        cells = view.partition(frontier, hypothesis=anchor)
+        mine = len(frontier) and bool((cells == self.index).any())
         if mine and mask[EXPLORE]:
             self.idle_since = None
             return EXPLORE
@@ -133,12 +146,14 @@ class DELPlanner(Policy):
     # -- planning ------------------------------------------------------------------------
     def sequence(self, view: Any) -> list[int]:
         """My macro sequence: gossip bundle, then task bundle (empty when no task is mine)."""
-        tasks = self._open_tasks(view)
+        if all(t.progress >= 1.0 for t in view.tasks):
+            return []
+        model = view.del_model()
+        tasks = self._open_tasks(view, model)
         if not tasks:
             return []
-        me, n = self.index, self.n
-        alive = view.alive.any(axis=1)
-        alive[me] = True
+        me, n, h = self.index, self.n, len(self.hyp)
+        alive = np.array([not queries.excluded(model, me, j, h) for j in range(n)])  # L981
         linked = view.linked.copy()
         linked[me] = True
         pos = np.array([view.kb_pos[j] if linked[j] else view.believed_position(j)
@@ -147,8 +162,8 @@ class DELPlanner(Policy):
                                          self._believed_factor(view, j) for j in range(n)])
         speed = np.maximum(speed, 1e-3)
         task_pos = np.array([t.pos for t in tasks])
-        knows = np.array([[linked[j] or bool(t.believed_known_by[j]) for t in tasks]
-                          for j in range(n)])  # (N, T)
+        knows = np.array([[not queries.must_tell(model, me, j, t.slot) for t in tasks]
+                          for j in range(n)])  # (N, T): not B_me ¬K_j present(t)
         informed = np.flatnonzero(linked)
         # Estimated wait until someone in my component could tell robot j (Alg. 3 cost).
         reach = np.hypot(*(pos[None, :, :] - pos[informed][:, None, :]).transpose(2, 0, 1))
@@ -190,22 +205,11 @@ class DELPlanner(Policy):
         clean = all(alive[j] or not out[j] for j in range(self.n))
         return out if kept and clean else bundles
 
-    def _open_tasks(self, view: Any) -> list[Any]:
-        tasks = [t for t in view.tasks if t.progress < 1.0]
-        tasks.sort(key=_key)
-        if not tasks:
-            return []
-        owner = view.partition(np.array([t.pos for t in tasks]))
-        free = view.alive.any(axis=1)
-        near = 2.0 * self.spec.robots.sensing_radius
-        keep = []
-        for t, j in zip(tasks, owner, strict=True):
-            # j "found it first": its cell, and my belief puts j where it would have seen it.
-            taken = (j != self.index and not view.linked[j] and free[j]
-                     and np.hypot(*(view.believed_position(j) - t.pos)) <= near)
-            if not taken:
-                keep.append(t)
-        return keep
+    def _open_tasks(self, view: Any, model: Any) -> list[Any]:
+        """Unfinished tasks in team order, less those assumed taken (L983, a DEL query)."""
+        tasks = sorted((t for t in view.tasks if t.progress < 1.0), key=_key)
+        h = len(self.hyp)
+        return [t for t in tasks if queries.assumed_taken_by(model, self.index, t.slot, h) is None]
 
     def _believed_factor(self, view: Any, j: int) -> float:
         live = np.flatnonzero(view.alive[j])

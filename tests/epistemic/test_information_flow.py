@@ -34,6 +34,9 @@ def _views_equal(va, vb) -> bool:
                                                      and np.array_equal(x, y))
                        for x, y in zip(a, b, strict=True)):
                 return False
+        elif name == "_anchor_model":  # the (3.9) anchor model: same worlds, same designated
+            if (a.valuation, a.designated) != (b.valuation, b.designated):
+                return False
         elif name != "_weights" and a != b:
             return False
     return True
