@@ -1,0 +1,148 @@
+"""The ``del`` planner decides its epistemic questions by querying its DEL model.
+
+Each test hand-builds one robot's view (three ``multi_task`` robots, me = robot 0, the
+others out of touch), changes one input of the DEL model so that the model's answer to
+one query flips, and checks that the planner's decision flips with it: whether j must be
+told (B_i ¬K_j present), the L981 exclusion (⋀_b K_i ¬track(j, b)), the L983 "assumed
+taken" rule (B_i found(j, τ)) and the (3.9) anchor (CB anchor(b)).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from epizoo import policies
+from epizoo.core import planning
+from epizoo.envs.macros import EXPLORE, FIXED, MEET
+from epizoo.epistemic import queries
+from epizoo.epistemic.logic import Not, product_update, public_announcement
+from epizoo.epistemic.view import KnownTask, beliefs_model, found_first
+
+N, ME = 3, 0
+SPEC = policies.make_env("del", "multi_task", n_robots=N).spec
+HYP = np.asarray(SPEC.faults.hypotheses, dtype=float)
+GOSSIP = len(FIXED)  # GOSSIP(j) = GOSSIP + j
+TASK = len(FIXED) + N  # TASK(slot) = TASK + slot
+
+
+@dataclass
+class HandView:
+    """The parts of an ``AgentView`` the del planner reads, set by hand."""
+
+    tasks: list[KnownTask]
+    believed: np.ndarray  # (N, 2) each robot's most likely particle (mine: my position)
+    alive: np.ndarray = field(default_factory=lambda: np.ones((N, len(HYP)), dtype=bool))
+    sites: np.ndarray | None = None  # (H, N, 2) common-belief particles per hypothesis
+    frontier_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    found_by: np.ndarray | None = None  # overrides the geometric L983 input when given
+    anchor_refuted: int = 0  # how many anchors the team has announced refuted (3.9)
+    index: int = ME
+    time: float = 100.0
+
+    def __post_init__(self) -> None:
+        self.linked = np.zeros(N, dtype=bool)  # nobody is in my component
+        self.kb_pos = self.believed.copy()
+        self.kb_factor = np.ones(N)
+        self.position = self.believed[ME]
+        self.hypotheses = HYP
+        self.own_hypothesis = 0
+        self.sensing_radius = SPEC.robots.sensing_radius
+        if self.sites is None:
+            self.sites = np.repeat(self.believed[None], len(HYP), axis=0)
+
+    def believed_position(self, j: int) -> np.ndarray:
+        return self.believed[j]
+
+    def frontier(self) -> np.ndarray:
+        return self.frontier_points
+
+    def partition(self, points=None, hypothesis=None) -> np.ndarray:
+        pts = self.frontier_points if points is None else np.asarray(points, dtype=float)
+        b = self.anchor_refuted if hypothesis is None else hypothesis
+        return planning.weighted_voronoi(pts, self.sites[b], np.ones(N))
+
+    def del_model(self):
+        linked = self.linked.copy()
+        linked[ME] = True
+        pos = np.array([t.pos for t in self.tasks]).reshape(-1, 2)
+        found = self.found_by if self.found_by is not None else found_first(
+            ME, pos, self.partition(pos), linked, self.believed, 2 * self.sensing_radius)
+        knows = np.array([linked | t.believed_known_by for t in self.tasks]).reshape(-1, N).T
+        told_alive = HYP[None, :] <= self.kb_factor[:, None] + 1e-9
+        return beliefs_model(ME, self.alive, 0, told_alive, [t.slot for t in self.tasks],
+                             knows, found, linked)
+
+    def anchor_model(self):
+        m = queries.anchor_model(N, len(HYP))
+        for b in range(self.anchor_refuted):
+            m = product_update(m, public_announcement(Not(queries.anchor_atom(b)), N))
+        return m
+
+
+def _task(known_by, slot: int = 0, pos=(30.0, 10.0)) -> KnownTask:
+    return KnownTask(slot, np.array(pos), np.array([2, 0]), 0.0, np.array(known_by, dtype=bool))
+
+
+def _decide(view: HandView) -> int:
+    planner = policies.make("del", f"robot_{ME}", SPEC)
+    planner.reset(0)
+    mask = np.ones(len(FIXED) + N + SPEC.tasks.max_tasks, dtype=np.int8)
+    mask[0] = 0  # I must choose (CONTINUE is not valid)
+    return planner.act({"action_mask": mask}, view)
+
+
+BELIEVED = np.array([[10.0, 10.0], [33.0, 10.0], [80.0, 80.0]])
+# Common-belief sites putting the task in my cell, so nobody "found it first".
+MY_CELL = np.repeat(np.array([[28.0, 10.0], [60.0, 60.0], [80.0, 80.0]])[None], len(HYP), 0)
+
+
+def test_must_tell_flips_gossip():
+    untold = HandView([_task([True, False, False])], BELIEVED, sites=MY_CELL)
+    told = HandView([_task([True, True, False])], BELIEVED, sites=MY_CELL)
+    assert queries.must_tell(untold.del_model(), ME, 1, 0)
+    assert not queries.must_tell(told.del_model(), ME, 1, 0)
+    assert _decide(untold) == GOSSIP + 1  # robot 1 shares the task with me and must hear of it
+    assert _decide(told) == TASK + 0  # it knows: I just go
+
+
+def test_l981_exclusion_flips_the_allocation():
+    refuted = np.ones((N, len(HYP)), dtype=bool)
+    refuted[1] = False  # every hypothesis of robot 1 refuted by my sensing
+    tracked = HandView([_task([True, True, False])], BELIEVED, sites=MY_CELL)
+    lost = HandView([_task([True, True, False])], BELIEVED, alive=refuted, sites=MY_CELL)
+    assert not queries.excluded(tracked.del_model(), ME, 1, len(HYP))
+    assert queries.excluded(lost.del_model(), ME, 1, len(HYP))
+    assert _decide(tracked) == TASK + 0  # robot 1 (told) does it with me
+    assert _decide(lost) == GOSSIP + 2  # robot 1 is out: robot 2 takes its place, untold
+
+
+def test_l983_assumed_taken_flips_whether_i_go():
+    nobody = np.zeros((N, 1), dtype=bool)
+    by_one = nobody.copy()
+    by_one[1, 0] = True
+    near_me = np.array([[12.0, 12.0]])  # some frontier of my own to explore otherwise
+    free = HandView([_task([True, True, False])], BELIEVED, sites=MY_CELL, found_by=nobody,
+                    frontier_points=near_me)
+    taken = HandView([_task([True, True, False])], BELIEVED, sites=MY_CELL, found_by=by_one,
+                     frontier_points=near_me)
+    assert queries.assumed_taken_by(free.del_model(), ME, 0, len(HYP)) is None
+    assert queries.assumed_taken_by(taken.del_model(), ME, 0, len(HYP)) == 1
+    assert _decide(free) == TASK + 0
+    assert _decide(taken) == EXPLORE  # assumed taken by robot 1: I keep covering my cell
+    # The geometric input agrees: the task in robot 1's cell, its particle near it.
+    geometric = HandView([_task([True, True, False])], BELIEVED)
+    assert queries.assumed_taken_by(geometric.del_model(), ME, 0, len(HYP)) == 1
+
+
+def test_anchor_switch_flips_my_voronoi_cell():
+    sites = np.stack([BELIEVED, np.array([[10.0, 10.0], [15.0, 45.0], [80.0, 80.0]])]
+                     + [BELIEVED] * (len(HYP) - 2))
+    frontier = np.array([[15.0, 40.0]])  # mine under anchor 0, robot 1's under anchor 1
+    nominal = HandView([], BELIEVED, sites=sites, frontier_points=frontier)
+    switched = HandView([], BELIEVED, sites=sites, frontier_points=frontier, anchor_refuted=1)
+    assert queries.common_anchor(nominal.anchor_model(), len(HYP)) == 0
+    assert queries.common_anchor(switched.anchor_model(), len(HYP)) == 1
+    assert _decide(nominal) == EXPLORE  # my cell has frontier
+    assert _decide(switched) == MEET  # it is robot 1's now: I head for the meeting place
