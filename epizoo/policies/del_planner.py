@@ -104,6 +104,8 @@ class DELPlanner(Policy):
         # Bundles (task positions, in order) decided while I was linked with each robot:
         # what a now-disconnected robot was told, whose order Alg. 2 must keep.
         self.committed: dict[int, list[tuple[float, float]]] = {}
+        # The bundles (task positions per robot) of my last allocation, None before any.
+        self.last_allocation: list[list[tuple[float, float]]] | None = None
 
     # -- acting ------------------------------------------------------------------------
     def act(self, obs: dict[str, np.ndarray], view: Any) -> int:
@@ -177,6 +179,7 @@ class DELPlanner(Policy):
                 for j in range(n) if not linked[j] and alive[j]}
         told = {j: b for j, b in told.items() if b}
         bundles = self._allocate(problem, alive, view, told)
+        self.last_allocation = [[keys[t] for t in b] for b in bundles]  # (tests, diagnostics)
         for j in np.flatnonzero(linked):
             self.committed[int(j)] = [keys[t] for t in bundles[j]]
         required = [j for j in range(n) if bundles[j] and not knows[j, bundles[j]].all()]
