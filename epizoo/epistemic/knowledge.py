@@ -12,7 +12,8 @@ component with the latest timestamp winning ((4.8)–(4.12)); this module adds:
   own row then). ``snap[i, j, i]`` is what j believes of i: the source of
   empathy particles; the full array is the source of second-order particles;
 - ``told`` (N, N, T): robot i believes robot j knows task k (it did at their
-  last contact, or the tasks were known a priori);
+  last contact, a member of i's comm component believed so, or the tasks were
+  known a priori);
 - the last global sync record (every robot's state when all were connected),
   the same for every robot that shared it, from which the common belief is
   rolled out without communication ((3.8) consensus).
@@ -102,6 +103,12 @@ class Knowledge:
             self.snap_arc[hi, hj, 0] = self.kb_arc[hi, hi]
             self.snap_factor[hi, hj, 0] = world.kb_factor[hi, hi]
         self.told[hi, hj] = world.task_known[hi]
+        # What any member believes a teammate knows travels with the merge like the rest of
+        # its knowledge (a known task stays known, so the union is exact).
+        for lab in np.unique(world.labels):
+            members = world.labels == lab
+            if members.sum() > 1:
+                self.told[members] = self.told[members].any(axis=0)
         self._record_sync(world)
 
     def empathy_source(self) -> tuple[np.ndarray, ...]:
