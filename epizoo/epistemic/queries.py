@@ -139,13 +139,16 @@ def common_anchor(model: EpistemicModel, n_hyp: int) -> int:
 def common_particles(common: CommonBelief, hyp: np.ndarray, t: float) -> np.ndarray:
     """(H, N, 2): the common belief's particles of every hypothesis at time ``t``.
 
-    The sync record rolled out at ``f_b · v`` for each hypothesis b (b = 0 is
-    ``common.positions``); a different common-belief model replaces this function.
+    Row 0 (nominal) is ``common.positions(t)``, whatever model the common belief uses; the
+    slower hypotheses b roll the sync record's plans out at ``f_b · v``. A common-belief
+    model with particles of its own per hypothesis replaces this function.
     """
     r = common.record
     age = np.full(len(r.pos), t - r.time)
     speed = common.speed[:, None] * np.asarray(hyp, dtype=float)[None, :]
-    return rollout(common.plans, r.pos, r.plan, r.arc, age, speed).transpose(1, 0, 2)
+    out = rollout(common.plans, r.pos, r.plan, r.arc, age, speed).transpose(1, 0, 2)
+    out[0] = common.positions(t)
+    return out
 
 
 def should_have_met(points: np.ndarray, radius: float) -> bool:
@@ -196,8 +199,7 @@ class AnchorConsensus:
         self._met_since: float | None = None
 
     def _geometric_met(self, t: float, b: int) -> bool:
-        pts = common_particles(self.common, self.hyp[b:b + 1], t)[0]
-        return should_have_met(pts, self.radius)
+        return should_have_met(common_particles(self.common, self.hyp, t)[b], self.radius)
 
     def at(self, t: float) -> int:
         """The anchor at time ``t`` (advancing the grid up to it; earlier t: the current one)."""
