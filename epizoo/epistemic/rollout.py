@@ -111,6 +111,10 @@ class ConventionRollout:
         self.idle_since = np.full(self.n, np.nan)  # when the particle came home for good
         self.needs_goal = np.ones(self.n, dtype=bool)
         self.anchor = self.t0  # time of the last meeting (real or simulated)
+        # First simulated meeting (inf: none yet). m10 merge: met_by(t) must answer for a
+        # t earlier than where the rollout has advanced (the (3.9) anchor walks its grid,
+        # and reads slower hypotheses at dilated times), so it compares with this.
+        self.first_met = float("inf")
         self.meet = None
         self._frontier: np.ndarray | None = None
         self._record = record  # statuses are read at the first step (building stays cheap)
@@ -198,7 +202,7 @@ class ConventionRollout:
         """Whether the common-belief particles should have met (all at the meeting place)
         at least once since the sync, by ``t`` (what the anchor switch (3.9) checks)."""
         self.advance_to(t)
-        return self.anchor > self.t0
+        return self.first_met <= t + 1e-9
 
     # -- statuses ------------------------------------------------------------------------
     def _start_statuses(self, record) -> None:
@@ -269,6 +273,7 @@ class ConventionRollout:
         busy = np.isin(self.status, (EXPLORING, TASK, MEETING))
         if self.meet is not None and not busy.any():
             self.meet, self.anchor = None, t  # they met: the clock (3.7) restarts
+            self.first_met = min(self.first_met, t)
             self.status[:] = EXPLORING
             self.needs_goal[:] = True
             self.idle_since[:] = np.nan

@@ -8,6 +8,7 @@ from epizoo.core.world import World
 from epizoo.epistemic.knowledge import Knowledge
 from epizoo.epistemic.particles import CommonBelief, Particles
 from epizoo.epistemic.plans import PlanBook
+from epizoo.epistemic.queries import AnchorConsensus
 from epizoo.epistemic.rollout import ConventionRollout
 
 _PRUNE_EVERY = 64  # steps between forgetting plans no knowledge base references
@@ -39,6 +40,7 @@ class EpistemicState:
         self._refuted_none = np.zeros(world.n_robots, dtype=bool)
         self._common: dict[float, CommonBelief] = {}
         self._rollouts: dict[float, ConventionRollout] = {}
+        self._anchors: dict[float, AnchorConsensus] = {}
         if not self.enabled:  # the bare simulator: no plans, particles or views
             return
         self.plans = PlanBook()
@@ -56,6 +58,7 @@ class EpistemicState:
             self.plans.prune(self.knowledge.referenced_plans())
             held = set(self.knowledge.syncs)
             self._common = {t: c for t, c in self._common.items() if t in held}
+            self._anchors = {t: a for t, a in self._anchors.items() if t in held}
         self._rollouts = {t: r for t, r in self._rollouts.items() if t in self.knowledge.syncs}
         return new
 
@@ -78,3 +81,43 @@ class EpistemicState:
             roll = self.rollout(world, i) if self.belief_model == "rollout" else None
             self._common[t] = CommonBelief(self.knowledge.syncs[t], self.plans, world, roll)
         return self._common[t]
+
+    def anchor(self, world: World, i: int) -> AnchorConsensus:
+        """Robot i's (3.9) anchor consensus on its common belief, shared like the belief.
+
+        Advanced lazily (``.at(t)``) on the sync record's own time grid, so every robot
+        holding the record gets the same anchor whenever it asks.
+        """
+        t = float(world.sync_time[i])
+        if t not in self._anchors:
+            # Merge of rollout + delq: the consensus's τ is this state's rendezvous_time; under
+            # the rollout model "should have met" is the convention rollout's own meeting
+            # (RolloutMeeting, picklable), under the plan model the geometric default.
+            met = (RolloutMeeting(self.rollout(world, i), self.particles.hyp)
+                   if self.belief_model == "rollout" else None)
+            self._anchors[t] = AnchorConsensus(self.common_belief(world, i), self.particles.hyp,
+                                               world.comm_radius, world.scenario.world.dt,
+                                               rendezvous_time=self.rendezvous_time, met=met)
+        return self._anchors[t]
+
+
+class RolloutMeeting:
+    """``met(t, b)`` of :class:`AnchorConsensus` under the rollout model: the convention
+    rollout's particles, read under hypothesis b, have met (the rollout's simulated (3.7)
+    meeting) by time ``t``.
+
+    Under speed factor ``f_b`` robot j's particle reads the rollout at
+    ``t0 + min(f_b / known_j, 1)·(t − t0)`` (:meth:`ConventionRollout.positions`); the team
+    has met under b once even the latest-read particle has reached the meeting, so the
+    rollout is asked at the smallest such time (exact for the nominal hypothesis b = 0).
+    A class, not a lambda, so an env holding it still copies and pickles.
+    """
+
+    def __init__(self, roll: ConventionRollout, hyp: np.ndarray) -> None:
+        self.roll = roll
+        self.hyp = np.asarray(hyp, dtype=float)
+
+    def __call__(self, t: float, b: int) -> bool:
+        r = self.roll
+        scale = float(np.minimum(self.hyp[b] / r.known_factor, 1.0).min())
+        return r.met_by(r.t0 + scale * (t - r.t0))
