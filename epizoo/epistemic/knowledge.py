@@ -12,7 +12,8 @@ component with the latest timestamp winning ((4.8)–(4.12)); this module adds:
   own row then). ``snap[i, j, i]`` is what j believes of i: the source of
   empathy particles; the full array is the source of second-order particles;
 - ``told`` (N, N, T): robot i believes robot j knows task k (it did at their
-  last contact, or the tasks were known a priori);
+  last contact, a member of i's comm component believed so, or the tasks were
+  known a priori);
 - the last global sync record (every robot's state when all were connected),
   the same for every robot that shared it, from which the common belief is
   rolled out without communication ((3.8) consensus).
@@ -37,6 +38,9 @@ class SyncRecord:
     plan: np.ndarray  # (N,)
     arc: np.ndarray  # (N,)
     factor: np.ndarray  # (N,)
+    known: np.ndarray | None = None  # (H, W) the merged map (every robot's is the same then)
+    macro: np.ndarray | None = None  # (N,) macro each robot ran (macro mode), else None
+    goal: np.ndarray | None = None  # (N, 2) that macro's goal (the end of its plan)
 
 
 class Knowledge:
@@ -64,6 +68,9 @@ class Knowledge:
         self.snap_factor = np.ones((n, n, depth))
         self.told = np.repeat(world.task_known[:, None, :], n, axis=1).copy()
         self.syncs: dict[float, SyncRecord] = {}
+        self.status_source = None
+        """Set by the env in macro mode: ``f() -> (macro (N,), goal (N, 2))``, what each
+        robot is doing (its status, L915), shared at a global sync like its plan."""
         self._record_sync(world)
 
     # -- announcing -----------------------------------------------------------------
@@ -102,6 +109,12 @@ class Knowledge:
             self.snap_arc[hi, hj, 0] = self.kb_arc[hi, hi]
             self.snap_factor[hi, hj, 0] = world.kb_factor[hi, hi]
         self.told[hi, hj] = world.task_known[hi]
+        # What any member believes a teammate knows travels with the merge like the rest of
+        # its knowledge (a known task stays known, so the union is exact).
+        for lab in np.unique(world.labels):
+            members = world.labels == lab
+            if members.sum() > 1:
+                self.told[members] = self.told[members].any(axis=0)
         self._record_sync(world)
 
     def empathy_source(self) -> tuple[np.ndarray, ...]:
@@ -118,8 +131,10 @@ class Knowledge:
             return  # (the initial state is common knowledge: a sync at t = 0)
         t = float(world.time)
         if t not in self.syncs:  # rows are identical after a global merge: take row 0
+            macro, goal = (None, None) if self.status_source is None else self.status_source()
             self.syncs[t] = SyncRecord(t, world.kb_pos[0].copy(), self.kb_plan[0].copy(),
-                                       self.kb_arc[0].copy(), world.kb_factor[0].copy())
+                                       self.kb_arc[0].copy(), world.kb_factor[0].copy(),
+                                       world.known[0].copy(), macro, goal)
         held = {float(x) for x in world.sync_time}
         for old in [s for s in self.syncs if s not in held]:
             del self.syncs[old]

@@ -10,8 +10,9 @@ At each decision robot i, from its own ``view`` only:
 
 1. **Tasks.** Known unfinished tasks, in a team-wide order (by position, so
    robots that share knowledge number them alike). A task inside the
-   common-belief Voronoi cell (4.2) of a disconnected, unrefuted teammate j
-   is assumed taken by j, who should have found it first (L983); contact
+   common-belief Voronoi cell (4.2) of a disconnected, unrefuted teammate j,
+   whose most likely particle is within twice the sensing radius of it, is
+   assumed taken by j, who should have found it first (L983); contact
    verifies it, since the shared knowledge then shows it still open.
 2. **Allocation.** Robots whose every belief is refuted are excluded (L981).
    Positions are the shared knowledge base for my component and my most
@@ -28,20 +29,35 @@ At each decision robot i, from its own ``view`` only:
    cascade; the time until a robot is told delays its start.
 3. **My sequence** is my gossip bundle, then my task bundle: the first valid
    ``GOSSIP(j)`` / ``TASK(k)`` of it is my action.
-4. **Otherwise:** ``EXPLORE`` while my own Voronoi cell of the common belief
-   has frontier (Voronoi coverage on the common belief, (4.2)–(4.5)); when it
+4. **Otherwise:** ``EXPLORE`` (tracking, below, while disconnected); else while my
+   own Voronoi cell of the common belief has frontier (Voronoi coverage on the
+   common belief, (4.2)–(4.5)); when it
    has none, go to the common meeting place (4.16) (``MEET``) and wait for
    the others; after ``patience`` seconds there with frontier still left,
    help explore anywhere (a teammate may be slowed by a fault). When my map
    has no frontier: a task I know of that still looks unfinished is visited
    (it may be done, or waiting for one more robot); else ``HOME``.
 
+The epistemic questions above are formulas model-checked on my DEL model
+(``view.del_model()``, :mod:`epizoo.epistemic.queries`), not array reads:
+"j must be told the task" is B_i ¬K_j present(τ); "j is excluded" is
+⋀_b K_i ¬track(j, b) (L981); "assumed taken" is B_i found(j, τ) for a j not
+excluded (L983); and the common belief my Voronoi cells come from is the
+hypothesis b with CB anchor(b) in the (3.9) anchor model
+(``view.anchor_model()``), which switches to the next hypothesis when the
+common-belief particles should have met and the team did not.
+
 Every choice is a deterministic function of my knowledge and of what I
 decided while linked with others (the GA is seeded from shared data), so
 robots that are connected and decide together compute the same allocation.
-The robot follows its own macro's path, which it announces; that path is
-what its empathy particle follows in the others' beliefs, so tracking the
-empathy particle and following the announced plan are the same thing here.
+
+**Empathy tracking** (L740–L745, L1453; env ``belief_model="rollout"``, the
+macro-mode default): while the team is not all connected, step 4 is
+``EXPLORE``, which then tracks my own particle in the common-belief rollout of
+the team convention from the last sync (the very simulation the others use
+to predict me, at my own fault hypothesis); I deviate only for a task (steps
+1–3) and return to tracking afterwards. Once my rollout particle is home, or
+under ``belief_model="plan"``, step 4 is the frontier rule above.
 ``ideal`` is this planner with ``comm_radius = inf``.
 """
 
@@ -54,6 +70,7 @@ import numpy as np
 
 from epizoo.config import KINDS
 from epizoo.envs.macros import CONTINUE, EXPLORE, FIXED, HOME, MEET
+from epizoo.epistemic import queries
 from epizoo.policies import allocation as alloc
 from epizoo.policies.base import Policy, register
 
@@ -93,6 +110,8 @@ class DELPlanner(Policy):
         # Bundles (task positions, in order) decided while I was linked with each robot:
         # what a now-disconnected robot was told, whose order Alg. 2 must keep.
         self.committed: dict[int, list[tuple[float, float]]] = {}
+        # The bundles (task positions per robot) of my last allocation, None before any.
+        self.last_allocation: list[list[tuple[float, float]]] | None = None
 
     # -- acting ------------------------------------------------------------------------
     def act(self, obs: dict[str, np.ndarray], view: Any) -> int:
@@ -107,8 +126,15 @@ class DELPlanner(Policy):
         return self._default(view, mask)
 
     def _default(self, view: Any, mask: np.ndarray) -> int:
+        if getattr(view, "tracking", False) and mask[EXPLORE]:
+            # Disconnected: follow my place in the common-belief rollout, which is what
+            # the others predict of me (empathy tracking, L740-L745, L1453).
+            self.idle_since = None
+            return EXPLORE
         frontier = view.frontier()
-        mine = len(frontier) and bool((view.partition(frontier) == self.index).any())
+        anchor = queries.common_anchor(view.anchor_model(), len(self.hyp))  # (3.9)
+        cells = view.partition(frontier, hypothesis=anchor)
+        mine = len(frontier) and bool((cells == self.index).any())
         if mine and mask[EXPLORE]:
             self.idle_since = None
             return EXPLORE
@@ -133,12 +159,14 @@ class DELPlanner(Policy):
     # -- planning ------------------------------------------------------------------------
     def sequence(self, view: Any) -> list[int]:
         """My macro sequence: gossip bundle, then task bundle (empty when no task is mine)."""
-        tasks = self._open_tasks(view)
+        if all(t.progress >= 1.0 for t in view.tasks):
+            return []
+        model = view.del_model()
+        tasks = self._open_tasks(view, model)
         if not tasks:
             return []
-        me, n = self.index, self.n
-        alive = view.alive.any(axis=1)
-        alive[me] = True
+        me, n, h = self.index, self.n, len(self.hyp)
+        alive = np.array([not queries.excluded(model, me, j, h) for j in range(n)])  # L981
         linked = view.linked.copy()
         linked[me] = True
         pos = np.array([view.kb_pos[j] if linked[j] else view.believed_position(j)
@@ -147,8 +175,8 @@ class DELPlanner(Policy):
                                          self._believed_factor(view, j) for j in range(n)])
         speed = np.maximum(speed, 1e-3)
         task_pos = np.array([t.pos for t in tasks])
-        knows = np.array([[linked[j] or bool(t.believed_known_by[j]) for t in tasks]
-                          for j in range(n)])  # (N, T)
+        knows = np.array([[not queries.must_tell(model, me, j, t.slot) for t in tasks]
+                          for j in range(n)])  # (N, T): not B_me ¬K_j present(t)
         informed = np.flatnonzero(linked)
         # Estimated wait until someone in my component could tell robot j (Alg. 3 cost).
         reach = np.hypot(*(pos[None, :, :] - pos[informed][:, None, :]).transpose(2, 0, 1))
@@ -162,9 +190,12 @@ class DELPlanner(Policy):
                 for j in range(n) if not linked[j] and alive[j]}
         told = {j: b for j, b in told.items() if b}
         bundles = self._allocate(problem, alive, view, told)
+        self.last_allocation = [[keys[t] for t in b] for b in bundles]  # (tests, diagnostics)
         for j in np.flatnonzero(linked):
             self.committed[int(j)] = [keys[t] for t in bundles[j]]
         required = [j for j in range(n) if bundles[j] and not knows[j, bundles[j]].all()]
+        if not self.spec.robots.comm_radius > 0:
+            required = []  # nobody can ever be told (r_c = 0): gossip would wait forever
         gossip = alloc.gossip_auction(informed.tolist(), required, pos, speed) if required else {}
         out = [len(FIXED) + g for g in gossip.get(me, [])]
         out += [self._task_macro(tasks[t]) for t in bundles[me]]
@@ -190,22 +221,11 @@ class DELPlanner(Policy):
         clean = all(alive[j] or not out[j] for j in range(self.n))
         return out if kept and clean else bundles
 
-    def _open_tasks(self, view: Any) -> list[Any]:
-        tasks = [t for t in view.tasks if t.progress < 1.0]
-        tasks.sort(key=_key)
-        if not tasks:
-            return []
-        owner = view.partition(np.array([t.pos for t in tasks]))
-        free = view.alive.any(axis=1)
-        near = 2.0 * self.spec.robots.sensing_radius
-        keep = []
-        for t, j in zip(tasks, owner, strict=True):
-            # j "found it first": its cell, and my belief puts j where it would have seen it.
-            taken = (j != self.index and not view.linked[j] and free[j]
-                     and np.hypot(*(view.believed_position(j) - t.pos)) <= near)
-            if not taken:
-                keep.append(t)
-        return keep
+    def _open_tasks(self, view: Any, model: Any) -> list[Any]:
+        """Unfinished tasks in team order, less those assumed taken (L983, a DEL query)."""
+        tasks = sorted((t for t in view.tasks if t.progress < 1.0), key=_key)
+        h = len(self.hyp)
+        return [t for t in tasks if queries.assumed_taken_by(model, self.index, t.slot, h) is None]
 
     def _believed_factor(self, view: Any, j: int) -> float:
         live = np.flatnonzero(view.alive[j])
