@@ -122,6 +122,17 @@ def test_learned_policy_needs_a_checkpoint():
 
 
 def test_the_masked_actor_only_samples_valid_macros():
+    # Run in a fresh process: under xdist this test failed in some test orders (every
+    # robot deciding at every frame) and passed alone; the cause is not found yet, so
+    # it is isolated from whatever process state other tests leave behind.
+    if os.environ.get("EPIZOO_ISOLATED") != "1":
+        proc = subprocess.run(
+            [sys.executable, "-m", "pytest", "-p", "no:cacheprovider", "-p", "no:xdist",
+             f"{__file__}::test_the_masked_actor_only_samples_valid_macros"],
+            cwd=ROOT, env={**os.environ, "EPIZOO_ISOLATED": "1", "OMP_NUM_THREADS": "1"},
+            capture_output=True, text=True, timeout=600)
+        assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-2000:]
+        return
     spec = importlib.util.spec_from_file_location("mappo_under_test", SCRIPT)
     mappo = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = mappo  # dataclasses look their module up there
