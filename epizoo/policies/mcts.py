@@ -144,6 +144,16 @@ class MCTSReplanner(MTSPEpistemic):
                 value[node[:k]] += reward
         return best[1]
 
+    def _intercept(self, view: Any, x: int, b: int, pos: np.ndarray, v: float,
+                   t: float) -> tuple[float, np.ndarray, float]:
+        """Seconds for me (at ``pos``, speed ``v``, ``t`` s into the plan) to come within
+        r_c of x's hypothesis-b particle, where that happens, and that particle's speed."""
+        speed = self.hyp[b] * self.nominal[x]
+        age = max(view.time - view.kb_time[x], 0.0)
+        t_r, where = team.intercept_time(pos, v, self.believed_path(view, x),
+                                         speed * (age + t), speed, self.r_c)
+        return t_r, where, speed
+
     def simulate(self, view: Any, order: list[Item]) -> float:
         """Alg. 6: the estimated makespan of executing ``order`` (module docstring)."""
         me = self.index
@@ -159,11 +169,7 @@ class MCTSReplanner(MTSPEpistemic):
             elif kind == "find":
                 live = np.flatnonzero(~self.refuted[x] & (self.hyp > 0))
                 if len(live):  # dynamic: intercept its most likely live particle
-                    b = int(live[0])
-                    speed = self.hyp[b] * self.nominal[x]
-                    age = max(view.time - view.kb_time[x], 0.0)
-                    t_r, where = team.intercept_time(pos, v, self.believed_path(view, x),
-                                                     speed * (age + t), speed, self.r_c)
+                    t_r, where, _ = self._intercept(view, x, int(live[0]), pos, v, t)
                     if not math.isfinite(t_r):
                         return float("inf")
                     t += t_r
@@ -175,10 +181,7 @@ class MCTSReplanner(MTSPEpistemic):
             else:  # gossip: intercept, then split the rest of my pool share with x
                 live = np.flatnonzero(~self.refuted[x])
                 b = int(live[0]) if len(live) else 0
-                age = max(view.time - view.kb_time[x], 0.0)
-                speed = self.hyp[b] * self.nominal[x]
-                t_r, where = team.intercept_time(pos, v, self.believed_path(view, x),
-                                                 speed * (age + t), speed, self.r_c)
+                t_r, where, speed = self._intercept(view, x, b, pos, v, t)
                 if not math.isfinite(t_r):
                     return float("inf")
                 t += t_r
