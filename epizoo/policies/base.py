@@ -164,6 +164,22 @@ def episode_seeds(seed: int, n: int) -> list[int]:
     return [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(seed).spawn(n)]
 
 
+def prepare_team(env: Any, policies: dict[str, Policy], seed: int) -> list[str]:
+    """Check that every agent of ``env`` has a policy in the env's action mode, reset
+    each with its own stream of ``seed``; return the agents in order."""
+    agents = list(env.possible_agents)
+    missing = sorted(set(agents) - set(policies))
+    if missing:
+        raise ValueError(f"no policy for agent(s) {missing}")
+    for a in agents:
+        if policies[a].action_mode != env.action_mode:
+            raise ValueError(f"policy for {a} acts in {policies[a].action_mode!r}; "
+                             f"env action_mode is {env.action_mode!r}")
+    for a, s in zip(agents, episode_seeds(seed, len(agents)), strict=True):
+        policies[a].reset(s)
+    return agents
+
+
 def run_episode(env: Any, policies: dict[str, Policy], seed: int,
                 max_time: float | None = None, recorder: Any = None,
                 on_step: Any = None) -> dict[str, Any]:
@@ -204,16 +220,7 @@ def run_episode(env: Any, policies: dict[str, Policy], seed: int,
     cap = spec.world.max_time if max_time is None else min(max_time, spec.world.max_time)
     if not cap > 0:
         raise ValueError(f"max_time={max_time!r}; allowed: seconds > 0")
-    agents = list(env.possible_agents)
-    missing = sorted(set(agents) - set(policies))
-    if missing:
-        raise ValueError(f"no policy for agent(s) {missing}")
-    for a in agents:
-        if policies[a].action_mode != env.action_mode:
-            raise ValueError(f"policy for {a} acts in {policies[a].action_mode!r}; "
-                             f"env action_mode is {env.action_mode!r}")
-    for a, s in zip(agents, episode_seeds(seed, len(agents)), strict=True):
-        policies[a].reset(s)
+    agents = prepare_team(env, policies, seed)
     t_wall = time.perf_counter()
     obs, infos = env.reset(seed=seed)
     # Every loop has a hard cap: a macro step advances at least dt.

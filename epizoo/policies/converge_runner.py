@@ -18,7 +18,7 @@ def run_converge_episode(env: Any, policies: dict[str, Any], seed: int,
     (team metres), ``decisions``, ``steps``, ``decision_latency`` (s per
     ``act``), ``view_latency`` (0.0 per decision: the env has no views), ``wall_time``.
     """
-    from epizoo.policies.base import episode_seeds
+    from epizoo.policies.base import prepare_team
 
     spec = env.spec
     cap = spec.arena.max_iterations * spec.arena.dt
@@ -26,16 +26,7 @@ def run_converge_episode(env: Any, policies: dict[str, Any], seed: int,
         if not max_time > 0:
             raise ValueError(f"max_time={max_time!r}; allowed: seconds > 0")
         cap = min(cap, max_time)
-    agents = list(env.possible_agents)
-    missing = sorted(set(agents) - set(policies))
-    if missing:
-        raise ValueError(f"no policy for agent(s) {missing}")
-    for a in agents:
-        if policies[a].action_mode != env.action_mode:
-            raise ValueError(f"policy for {a} acts in {policies[a].action_mode!r}; "
-                             f"env action_mode is {env.action_mode!r}")
-    for a, s in zip(agents, episode_seeds(seed, len(agents)), strict=True):
-        policies[a].reset(s)
+    agents = prepare_team(env, policies, seed)
     t_wall = time.perf_counter()
     obs, infos = env.reset(seed=seed)
     info, steps, latency = infos[agents[0]], 0, []
