@@ -57,9 +57,12 @@ class Particles:
     """Every robot's particles for one world, advanced once per step (O(N²·|B|))."""
 
     def __init__(self, world: World, knowledge: Knowledge, rollout_of=None) -> None:
-        """``rollout_of(world)``, if given, returns the convention rollout of the current
-        sync record (:mod:`epizoo.epistemic.rollout`): disconnected teammates' particles are
-        then read from it (``belief_model="rollout"``), else from announced plans."""
+        """``rollout_of(world, i)``, if given, returns the convention rollout of robot i's
+        own sync record (:mod:`epizoo.epistemic.rollout`): i's particles of disconnected
+        teammates are then read from it (``belief_model="rollout"``), else from announced
+        plans. Each observer reads its own record, never another robot's: today every
+        robot holds the same one (a global sync reaches all at once), but reading robot
+        0's for everyone would leak the moment records could differ."""
         s = world.scenario
         self.rollout_of = rollout_of
         self.hyp = np.asarray(s.faults.hypotheses, dtype=float)  # (H,)
@@ -82,9 +85,9 @@ class Particles:
         apart = world.labels[:, None] != world.labels[None, :]  # (N, N) disconnected pairs
         roll = None
         if self.rollout_of is not None and apart.any():
-            roll = self.rollout_of(world).hypotheses(world.time, self.hyp)  # (N, H, 2)
+            roll = self._observer_rollouts(world, apart)  # (N, N, H, 2)
             hi, hj = np.nonzero(apart)
-            self.belief[hi, hj] = roll[hj]
+            self.belief[hi, hj] = roll[hi, hj]
         self.belief[eye, eye] = world.positions[:, None, :]  # a robot knows where it is
         fresh = world.kb_time != self._last_time
         self._last_time = world.kb_time.copy()
@@ -104,6 +107,21 @@ class Particles:
         if kb.second_order:
             self._second_order(world, roll, apart)
         return new
+
+    def _observer_rollouts(self, world: World, apart: np.ndarray) -> np.ndarray:
+        """(N, N, H, 2): row i is the rollout of i's own sync record at every hypothesis
+        (rows of robots with no disconnected teammate are left zero: never read).
+
+        One rollout per distinct record, shared by the robots holding it."""
+        n = world.n_robots
+        out = np.zeros((n, n, len(self.hyp), 2))
+        by_record: dict[float, np.ndarray] = {}
+        for i in np.flatnonzero(apart.any(axis=1)):
+            t = float(world.sync_time[i])
+            if t not in by_record:
+                by_record[t] = self.rollout_of(world, int(i)).hypotheses(world.time, self.hyp)
+            out[i] = by_record[t]
+        return out
 
     def _share_refutations(self, world: World, inconsistent: np.ndarray) -> None:
         """perceive(¬track) is knowledge like any other: it travels through the merge.
@@ -126,9 +144,11 @@ class Particles:
         speed = world.max_speed[:, None, None] * self.hyp[None, None, :]  # subject is i
         self.empathy = rollout(self.kb.plans, pos, plan, arc, world.time - t,
                                np.broadcast_to(speed, (n, n, len(self.hyp))))
-        if roll is not None:  # j holds the same record: it rolls me out as I do
+        if roll is not None:
+            # What j believes of me, from my own record: j held at least the sync I know of
+            # (it took part), and a later one it may hold is something I cannot know.
             hi, hj = np.nonzero(apart)
-            self.empathy[hi, hj] = roll[hi]
+            self.empathy[hi, hj] = roll[hi, hi]
         self.empathy_age = world.time - t
 
     def _second_order(self, world: World, roll: np.ndarray | None, apart: np.ndarray) -> None:
@@ -136,9 +156,9 @@ class Particles:
         speed = np.broadcast_to(world.max_speed[None, None, :, None], (n, n, n, 1))
         self.second = rollout(kb.plans, kb.snap_pos, kb.snap_plan, kb.snap_arc,
                               world.time - kb.snap_time, speed)[..., 0, :]
-        if roll is not None:  # what a disconnected j believes of k: the nominal rollout
+        if roll is not None:  # what a disconnected j believes of k: my record's nominal rollout
             hi, hj = np.nonzero(apart)
-            self.second[hi, hj] = roll[None, :, 0]
+            self.second[hi, hj] = roll[hi, :, 0]
             self.second[hi, hj, hj] = self.belief[hi, hj, 0]
         self.second_age = world.time - kb.snap_time
 

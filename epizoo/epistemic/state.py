@@ -46,12 +46,8 @@ class EpistemicState:
         self.plans = PlanBook()
         self.knowledge = Knowledge(world, self.plans, second_order=belief_order == 2)
         # A bound method, not a lambda, so an env holding it still copies and pickles.
-        source = self._first_rollout if belief_model == "rollout" else None
+        source = self.rollout if belief_model == "rollout" else None
         self.particles = Particles(world, self.knowledge, source)
-
-    def _first_rollout(self, world: World) -> ConventionRollout:
-        """Robot 0's convention rollout (the particle source under ``"rollout"``)."""
-        return self.rollout(world, 0)
 
     def after_step(self, world: World) -> np.ndarray:
         """Update after ``world.step``; return (N,) bool: robot refuted a hypothesis now."""

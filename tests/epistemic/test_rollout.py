@@ -88,10 +88,10 @@ def test_rollout_explores_the_believed_map_and_meets_after_the_threshold():
 def test_disconnected_particles_are_read_from_the_rollout():
     env, *_ = _disconnected_del_env()
     w, p = env.world, env._epi.particles
-    roll = env._epi.rollout(w, 0).hypotheses(w.time, p.hyp)
     apart = np.argwhere(w.labels[:, None] != w.labels[None, :])
     assert len(apart)
-    for i, j in apart:
+    for i, j in apart:  # observer i reads the rollout of its own sync record
+        roll = env._epi.rollout(w, int(i)).hypotheses(w.time, p.hyp)
         assert np.array_equal(p.belief[i, j], roll[j])
         assert np.array_equal(p.empathy[i, j], roll[i])
     view = env.agent_view("robot_0")
@@ -180,3 +180,20 @@ def test_run_episode_reports_belief_error_and_exact_coverage_time():
     target = env.spec.world.coverage_target
     k = next(k for k, (_, c) in enumerate(steps) if c >= target - 1e-12)
     assert (steps[k - 1][0] if k else 0.0) < ct <= steps[k][0]  # inside the step it crossed
+
+
+def test_each_observer_asks_for_its_own_records_rollout():
+    env, team, obs, infos = _disconnected_del_env()
+    p, w = env._epi.particles, env.world
+    asked = []
+
+    def spy(world, i):
+        asked.append(i)
+        return env._epi.rollout(world, i)
+
+    p.rollout_of = spy
+    p.update(w)
+    holders = [int(i) for i in np.flatnonzero((w.labels[:, None] != w.labels[None, :]).any(1))]
+    # One rollout per distinct record, asked for by the first observer holding it.
+    records = {float(w.sync_time[i]): i for i in reversed(holders)}
+    assert sorted(asked) == sorted(records.values())
