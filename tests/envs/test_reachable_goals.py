@@ -67,7 +67,7 @@ def test_the_explore_macro_drives_to_a_reachable_frontier(env):
     assert np.hypot(*v[0]) > 0  # it drives; before, it stood still
 
 
-@pytest.mark.parametrize("policy", ["greedy_frontier", "del"])
+@pytest.mark.parametrize("policy", ["greedy_frontier", "del", "flock"])
 def test_a_single_explorer_no_longer_freezes(policy):
     # Seed 0 of `explore` with one robot: before the fix the robot stood still ~875 of 900 s
     # and the map stayed 18 % covered; now it covers the map and returns home.
