@@ -39,11 +39,19 @@ def test_one_worker_two_workers_and_ray_give_identical_rows(tmp_path):
     assert all(r["metrics"]["steps"] > 0 for r in a.values())
 
 
+def _default_sigint() -> None:
+    # A suite started in the background of a non-interactive shell (`make test &`)
+    # inherits SIGINT ignored, and Python then never raises KeyboardInterrupt: give the
+    # child the disposition a user's terminal gives it.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _run_cli(study_file: Path, out: Path) -> subprocess.Popen:
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     return subprocess.Popen([sys.executable, "-m", "eval", "run", str(study_file), "--out",
                              str(out), "--workers", "2", "--no-progress"], cwd=ROOT, env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_default_sigint)
 
 
 def _wait_rows(path: Path, n: int, proc: subprocess.Popen, timeout: float = 120) -> None:
