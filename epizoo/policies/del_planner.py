@@ -19,8 +19,9 @@ At each decision robot i, from its own ``view`` only:
    likely live belief particle for the others (bids on their behalf, (4.15)).
    Within a component the knowledge base is merged, so these bids on behalf
    of others come from the best-informed member's data. A disconnected robot
-   keeps the bundle decided the last time I was linked with it (what it was
-   told): SSI appends to it and Alg. 2 leaves its order alone. A homogeneous
+   keeps the task its last known plan leads to (what it was doing, or was
+   told, when last heard of: shared knowledge, so every member of my
+   component reads the same): SSI appends to it and Alg. 2 leaves it first. A homogeneous
    team bundles with SSI (Alg. 1) and reorders by makespan (Alg. 2); a
    heterogeneous one runs the GA of (4.17)–(4.19) warm-started
    from that solution and by Alg. 4. The gossip auction (Alg. 3) assigns who
@@ -107,9 +108,6 @@ class DELPlanner(Policy):
     def reset(self, seed: int | None = None) -> None:
         super().reset(seed)
         self.idle_since: float | None = None  # when my Voronoi cell ran out of frontier
-        # Bundles (task positions, in order) decided while I was linked with each robot:
-        # what a now-disconnected robot was told, whose order Alg. 2 must keep.
-        self.committed: dict[int, list[tuple[float, float]]] = {}
         # The bundles (task positions per robot) of my last allocation, None before any.
         self.last_allocation: list[list[tuple[float, float]]] | None = None
 
@@ -186,13 +184,10 @@ class DELPlanner(Policy):
             pos, task_pos, speed, self.kinds, np.array([t.requirement for t in tasks]),
             work=np.full(len(tasks), self._work()), ready=ready)
         keys = [_key(t) for t in tasks]
-        told = {j: [keys.index(k) for k in self.committed.get(j, []) if k in keys]
-                for j in range(n) if not linked[j] and alive[j]}
-        told = {j: b for j, b in told.items() if b}
+        told = {j: [k] for j in range(n) if not linked[j] and alive[j]
+                for k in [self._heading_for(view, j, task_pos)] if k is not None}
         bundles = self._allocate(problem, alive, view, told)
         self.last_allocation = [[keys[t] for t in b] for b in bundles]  # (tests, diagnostics)
-        for j in np.flatnonzero(linked):
-            self.committed[int(j)] = [keys[t] for t in bundles[j]]
         required = [j for j in range(n) if bundles[j] and not knows[j, bundles[j]].all()]
         if not self.spec.robots.comm_radius > 0:
             required = []  # nobody can ever be told (r_c = 0): gossip would wait forever
@@ -226,6 +221,21 @@ class DELPlanner(Policy):
         tasks = sorted((t for t in view.tasks if t.progress < 1.0), key=_key)
         h = len(self.hyp)
         return [t for t in tasks if queries.assumed_taken_by(model, self.index, t.slot, h) is None]
+
+    def _heading_for(self, view: Any, j: int, task_pos: np.ndarray) -> int | None:
+        """The task (index into ``task_pos``) robot j's last known plan leads to, if any.
+
+        That plan is knowledge like any other: merged within a comm component (the
+        latest record of j wins), so every member reads the same answer. It is the task
+        j was doing, or had decided to do, when last heard of; j keeps it (what it was
+        told, or chose with the teammates it was linked with).
+        """
+        plan = view.kb_plans[j]
+        if plan is None or len(task_pos) == 0:
+            return None
+        gap = np.hypot(*(task_pos - plan[-1]).T)
+        k = int(np.argmin(gap))
+        return k if gap[k] <= self.spec.tasks.task_radius else None
 
     def _believed_factor(self, view: Any, j: int) -> float:
         live = np.flatnonzero(view.alive[j])

@@ -6,13 +6,10 @@ shared data). Two tests over real missions:
 
 * the allocation is a function of the epistemic inputs: whenever the members' alive sets,
   told bits and bundles told to disconnected robots agree, their allocations agree;
-* the acceptance test of issue 10 — the allocations agree, full stop. It does not hold
-  yet: refutations are now merged within a component (issue 10 item 4, on the merged
-  branch), but members still differ in the bundles they remember telling robots that are
-  now out of touch (``DELPlanner.committed`` is each planner's own memory, not shared
-  knowledge; the KB holds no told bundles to derive it from). It is marked as an expected
-  failure, strictly, so it turns into an error the moment that is fixed and the mark is
-  stale.
+* the acceptance test of issue 10 — the allocations agree, full stop. It holds since
+  refutations are merged within a component and a disconnected robot's kept task is
+  read from its last known plan (merged knowledge), not from each planner's own memory
+  of what it once decided for it (which differed between members).
 """
 
 from __future__ import annotations
@@ -30,7 +27,7 @@ SEEDS = (1000, 1001)
 
 @functools.cache  # both tests read the same missions
 def _groups(preset: str, n: int, faults: int, seed: int) -> list[list[tuple]]:
-    """Per step and comm component, (allocation, alive, told, committed) of each deciding
+    """Per step and comm component, (allocation, alive, told, plans) of each deciding
     member that allocated, for components where at least two did."""
     env = policies.make_env("del", preset, n_robots=n, n_faults=faults)
     team = policies.make_team("del", env)
@@ -43,7 +40,7 @@ def _groups(preset: str, n: int, faults: int, seed: int) -> list[list[tuple]]:
             return
         told = {tuple(t.pos.tolist()): tuple(t.believed_known_by.tolist()) for t in view.tasks}
         batch.append((int(env.world.labels[view.index]), p.last_allocation, view.alive.copy(),
-                      told, dict(p.committed)))
+                      told, tuple(None if q is None else q.tobytes() for q in view.kb_plans)))
         p.last_allocation = None  # the next decision must allocate afresh to be compared
 
     def after_step(_env):
@@ -75,8 +72,6 @@ def test_same_inputs_give_the_same_allocation(preset, n, faults):
     assert together > 0  # robots did decide together with the same inputs
 
 
-@pytest.mark.xfail(strict=True, reason="needs shared told bundles (DELPlanner.committed is "
-                   "per-planner memory, not in the KB); refutations are merged now")
 def test_connected_robots_deciding_together_allocate_identically():
     groups = [g for cell in CELLS for seed in SEEDS for g in _groups(*cell, seed)]
     assert groups

@@ -45,6 +45,7 @@ class HandView:
         self.linked = np.zeros(N, dtype=bool)  # nobody is in my component
         self.kb_pos = self.believed.copy()
         self.kb_factor = np.ones(N)
+        self.kb_plans = (None,) * N  # no announced plans: no teammate is heading for a task
         self.position = self.believed[ME]
         self.hypotheses = HYP
         self.own_hypothesis = 0
@@ -146,3 +147,17 @@ def test_anchor_switch_flips_my_voronoi_cell():
     assert queries.common_anchor(switched.anchor_model(), len(HYP)) == 1
     assert _decide(nominal) == EXPLORE  # my cell has frontier
     assert _decide(switched) == MEET  # it is robot 1's now: I head for the meeting place
+
+
+def test_a_teammate_whose_known_plan_leads_to_a_task_keeps_it():
+    # The task needs two robots; robots 0 (me) and 1 are nearest. Robot 2, far away and
+    # out of touch, was last known heading for it (its announced plan ends there): that
+    # is shared knowledge, so robot 2 keeps it, and robot 1 joins it instead of me.
+    near_me = np.array([[12.0, 12.0]])
+    free = HandView([_task([True, True, True])], BELIEVED, sites=MY_CELL,
+                    frontier_points=near_me)
+    heading = HandView([_task([True, True, True])], BELIEVED, sites=MY_CELL,
+                       frontier_points=near_me)
+    heading.kb_plans = (None, None, np.array([[80.0, 80.0], [30.0, 10.0]]))
+    assert _decide(free) == TASK + 0
+    assert _decide(heading) == EXPLORE
