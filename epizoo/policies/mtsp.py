@@ -33,6 +33,13 @@ j's end depot and backtracks along j's planned route to j's start; once the
 whole path is searched it gives up on j. A search that senses j moving marks
 j *checked* (it can finish on its own) and is not repeated.
 
+**Last resort** (``mtsp_epistemic``, ``mcts``): a teammate's actual route can differ
+from the planned one (``mcts`` reorders its own tasks), so a search along the
+believed path can pass it by more than ``r_s``. When its tour is done, a checker that
+gave up on j sweeps once, lane by lane (``1.5·r_s`` apart), the bounding box of j's
+start, planned tasks and end depot: a robot stopped there is sensed. (The baseline
+keeps only its backtracking, as L1516 defines it.)
+
 **Epistemic layer** (``mtsp_epistemic``, ``mcts``). Belief particles ``p_ij,b``
 move along j's believed path — from its last known position (at the time I
 learned it), through its planned open tasks, to its end depot — at ``h_b·v``
@@ -72,6 +79,7 @@ class _MTSPPolicy(Policy):
     action_mode = "waypoint"
     variant = "makespan"
     epistemic = False
+    last_resort_sweep = False  # sweep j's area once the searches gave up (module docstring)
 
     @classmethod
     def parameters(cls) -> dict[str, Any]:
@@ -101,6 +109,7 @@ class _MTSPPolicy(Policy):
         self.given_up: set[int] = set()
         self.at_depot: set[int] = set()
         self.checked: set[int] = set()  # found moving while I checked on it
+        self.swept: set[int] = set()  # teammates whose area I swept (the last resort)
         self.facts: tuple | None = None
         self.won: list[int] = []  # my share of the last re-auction pool
         self.gossip: int | None = None
@@ -210,7 +219,13 @@ class _MTSPPolicy(Policy):
             return target
         # Tour done: check the teammates I am responsible for, then stay at my depot.
         for j in self._duties(view, stopped):
-            if j in self.at_depot or j in stopped or j in self.given_up or j in self.checked:
+            if j in self.at_depot or j in stopped or j in self.checked:
+                continue
+            if j in self.given_up:
+                if self.last_resort_sweep and j not in self.swept:
+                    self.swept.add(j)
+                    self._start_search(j, self.sweep_path(view, j))
+                    return self.search[1][0]
                 continue
             if view.time < self.finish0[j] / self.slowest + self.spec.world.dt:
                 continue
@@ -285,6 +300,26 @@ class _MTSPPolicy(Policy):
         step = 0.5 * self.r_s
         return team.along(path, np.append(np.arange(slow, 0.0, -step), 0.0))
 
+    def sweep_path(self, view: Any, j: int) -> np.ndarray:
+        """Lanes ``1.5·r_s`` apart over the bounding box of j's start, planned tasks and
+        end depot (inside the map), beginning at the corner nearest to me."""
+        pts = np.vstack([self.starts[j], self.ends[j], self.tasks[self.plan0[j]]])
+        H, W = self.spec.grid_shape()
+        size = np.array([W, H], dtype=float) * self.spec.world.cell_size
+        lo = np.clip(pts.min(axis=0), 0.0, size)
+        hi = np.clip(pts.max(axis=0), 0.0, size)
+        gap = 1.5 * self.r_s
+        ys = np.append(np.arange(lo[1], hi[1], gap), hi[1])
+        lanes = []
+        for k, y in enumerate(ys):
+            xs = (lo[0], hi[0]) if k % 2 == 0 else (hi[0], lo[0])
+            lanes += [(xs[0], y), (xs[1], y)]
+        path = np.array(lanes, dtype=float)
+        ends = (path[0], path[-1])
+        if np.hypot(*(ends[1] - view.position)) < np.hypot(*(ends[0] - view.position)):
+            path = path[::-1]
+        return _resample(path, 0.5 * self.r_s)
+
     def believed_path(self, view: Any, j: int) -> np.ndarray:
         """j's path from where I last knew it: its planned open tasks, then its depot."""
         return team.path_points(view.kb_pos[j], self.tasks, self._open(self.plan0[j]),
@@ -319,6 +354,7 @@ class MTSPEpistemic(_MTSPPolicy):
     name = "mtsp_epistemic"
     variant = "bilevel"
     epistemic = True
+    last_resort_sweep = True
 
     def _after_partition(self, view: Any, stopped: set[int]) -> None:
         self.gossip = None

@@ -142,3 +142,31 @@ def _grid(name, preset, seeds):
 @pytest.mark.parametrize("preset", ["mtsp_30a", "mtsp_30b"])
 def test_replanners_finish_every_mission_of_the_30m_settings(name, preset):
     assert not _grid(name, preset, range(5))
+
+
+def test_the_last_resort_sweep_passes_within_sensing_range_of_every_point_of_the_area():
+    env = policies.make_env("mcts", "mtsp_90", n_robots=3, n_faults=1)
+    obs, _ = env.reset(seed=0)
+    p = policies.make_team("mcts", env)["robot_1"]
+    p.reset(0)
+    view = env.agent_view("robot_1")
+    p.act(obs["robot_1"], view)  # plans the team's tours
+    path = p.sweep_path(view, 2)
+    pts = np.vstack([p.starts[2], p.ends[2], p.tasks[p.plan0[2]]])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    gx, gy = np.meshgrid(np.linspace(lo[0], hi[0], 40), np.linspace(lo[1], hi[1], 40))
+    grid = np.stack([gx.ravel(), gy.ravel()], axis=1)
+    gap = np.hypot(*(grid[:, None] - path[None]).transpose(2, 0, 1)).min(axis=1)
+    assert gap.max() <= p.r_s  # a robot stopped anywhere there is sensed
+
+
+def test_a_stopped_robot_the_backtracking_missed_is_found_by_the_sweep():
+    # mtsp_90, 3 robots, robots 0 and 2 stopped early (seed 4). Robot 1 found 0, but its
+    # backtracking along 2's planned route passed 7 m from where 2 stood (mcts reorders its
+    # own tasks), so it gave up on 2 and waited at its depot until the 600 s cap. The sweep
+    # finds 2, whose remaining tasks are then re-auctioned to robot 1.
+    env = policies.make_env("mcts", "mtsp_90", n_robots=3, n_faults=2)
+    team_ = policies.make_team("mcts", env)
+    m = policies.run_episode(env, team_, seed=4)
+    assert m["success"] and 2 in team_["robot_1"].swept
+    assert env.world.factor[[0, 2]].tolist() == [0.0, 0.0]  # the case described above
