@@ -28,17 +28,26 @@ A slowed robot outside my component keeps its tasks (it knows no split).
 robot j is checked by the robot, not known stopped, whose end depot is
 nearest to j's (ties: lower id). After finishing its tour, a checker waits at
 its depot until j's planned finish time divided by the slowest hypothesis
-speed (0.6) has passed; if j was not seen at its depot by then, it goes to
-j's end depot and backtracks along j's planned route to j's start; once the
-whole path is searched it gives up on j. A search that senses j moving marks
-j *checked* (it can finish on its own) and is not repeated.
+speed (0.6) has passed (when j is also its checker, the higher id of the two
+waits longer, for j's round trip between their depots, so they do not search
+for each other at once; while two or more faults may be unknown, the next
+robots by depot distance follow, a period apart each, since j's checker may be
+stopped too); if j was
+not seen at its depot by then, it goes to j's end depot and backtracks along
+j's planned route to j's start; once the whole path is searched it gives up
+on j. A search that senses j moving marks j *checked* (it can finish on its
+own) and is not repeated.
 
 **Last resort** (``mtsp_epistemic``, ``mcts``): a teammate's actual route can differ
 from the planned one (``mcts`` reorders its own tasks), so a search along the
 believed path can pass it by more than ``r_s``. When its tour is done, a checker that
-gave up on j sweeps once, lane by lane (``1.5·r_s`` apart), the bounding box of j's
-start, planned tasks and end depot: a robot stopped there is sensed. (The baseline
-keeps only its backtracking, as L1516 defines it.)
+gave up on j sweeps once — j's end depot, then lane by lane (``1.5·r_s`` apart) the
+bounding box of j's start, planned tasks and end depot: a robot stopped there is
+sensed — one period (j's planned finish at the slowest hypothesis) after it would
+start backtracking on j: the sweep is long, and a robot away from home delays the
+end of the mission, so it is kept for when j being stopped is all that is left,
+and for while a fault is still unknown to me.
+(The baseline keeps only its backtracking, as L1516 defines it.)
 
 **Epistemic layer** (``mtsp_epistemic``, ``mcts``). Belief particles ``p_ij,b``
 move along j's believed path — from its last known position (at the time I
@@ -51,7 +60,10 @@ of them. Once any particle of j is refuted (j is not where I believed), I
 *find* j myself: I intercept ((5.13)) its most likely live particle; when all
 are refuted (all belief states checked), I backtrack along j's believed path
 from its slowest particle back to where j was last known (L1466,
-Fig. 5.4(b)); a search that ends without finding j gives up.
+Fig. 5.4(b)); a search that ends without finding j gives up. Once every task
+is known done, nothing is left to re-auction: no such search starts, a running
+one is dropped, and finding is left to the depot checks (chasing teammates
+that merely deviated from their believed paths kept teams from coming home).
 After the re-auction, ``mtsp_epistemic`` may *gossip*: it intercepts ((5.13))
 the disconnected teammate that is not believed faulted and whose interception
 is soonest, if meeting it and splitting my share of ``V_c`` with it (Alg. 5)
@@ -106,6 +118,7 @@ class _MTSPPolicy(Policy):
         self.plan0: list[list[int]] | None = None
         self.route: list[int] = []
         self.search: tuple[int, list[np.ndarray]] | None = None  # (robot, waypoints left)
+        self.search_lost = False  # the search began because j was lost (_on_lost)
         self.given_up: set[int] = set()
         self.at_depot: set[int] = set()
         self.checked: set[int] = set()  # found moving while I checked on it
@@ -195,6 +208,11 @@ class _MTSPPolicy(Policy):
     # -- moving ----------------------------------------------------------------------------
     def _target(self, view: Any, stopped: set[int]) -> np.ndarray:
         me = self.index
+        if self.search is not None and self.search_lost and self.done.all():
+            # Every task is done: nothing is left to re-auction, so finding a lost robot
+            # is now the depot checks' job (a chase of teammates that merely deviated
+            # from their believed paths would keep the team from ever coming home).
+            self.search = None
         if self.search is not None:
             j, pts = self.search
             if view.kb_time[j] >= view.time - 1e-9 or j in stopped:
@@ -206,6 +224,7 @@ class _MTSPPolicy(Policy):
                 if len(live):
                     return self.intercept(view, j, int(live[0]))
                 self._start_search(j, self.search_path(view, j))  # all checked: backtrack
+                self.search_lost = True
                 return self.search[1][0]
             else:
                 while pts and np.hypot(*(pts[0] - view.position)) <= 0.5 * self.r_s:
@@ -218,16 +237,21 @@ class _MTSPPolicy(Policy):
         if target is not None:
             return target
         # Tour done: check the teammates I am responsible for, then stay at my depot.
-        for j in self._duties(view, stopped):
+        unknown = self._unknown_faults(view)
+        for j in self._check_order(stopped):
             if j in self.at_depot or j in stopped or j in self.checked:
                 continue
+            if view.time < self._check_after(j, stopped, unknown):
+                continue
             if j in self.given_up:
-                if self.last_resort_sweep and j not in self.swept:
+                # The sweep is long and keeps me from home (where the mission ends): only
+                # once a further period has passed, when j being stopped is all that is left.
+                late = self._check_after(j, stopped, unknown) + self.finish0[j] / self.slowest
+                if (self.last_resort_sweep and j not in self.swept and view.time >= late
+                        and self._unknown_faults(view) > 0):
                     self.swept.add(j)
                     self._start_search(j, self.sweep_path(view, j))
                     return self.search[1][0]
-                continue
-            if view.time < self.finish0[j] / self.slowest + self.spec.world.dt:
                 continue
             path = team.path_points(self.starts[j], self.tasks, self.plan0[j], self.ends[j])
             self._start_search(j, _resample(path[::-1], 0.5 * self.r_s))
@@ -243,20 +267,47 @@ class _MTSPPolicy(Policy):
         """Search for j through ``waypoints`` in order (``None``: chase its live particles
         first); found when j is sensed."""
         self.search = (j, None if waypoints is None else [np.array(p) for p in waypoints])
+        self.search_lost = False  # a depot check or sweep; _on_lost marks its own
 
-    def _duties(self, view: Any, stopped: set[int]) -> list[int]:
-        me, out = self.index, []
-        able = [s for s in range(self.n) if s not in stopped]
-        for j in range(self.n):
-            if j == me:
-                continue
-            cands = [s for s in able if s != j]
-            if not cands:
-                continue
-            d = [np.hypot(*(self.ends[s] - self.ends[j])) for s in cands]
-            if cands[int(np.argmin(d))] == me:
-                out.append(j)
-        return out
+    def _check_after(self, j: int, stopped: set[int], unknown: int) -> float:
+        """When I start checking on j (inf: not my job).
+
+        Once j's planned finish at the slowest moving hypothesis (the period ``P_j``)
+        has passed, if I am j's checker (rank 0). If j is also my checker (our depots
+        are each other's nearest), the higher id of us waits longer, for j's round trip
+        between our depots: a j that moves comes to check on me first (its search
+        starts at my depot, where I wait and it senses me), so the two do not search
+        for each other at once. The robot of rank r among j's checkers starts r periods
+        later, and only while more than r faults are still ``unknown`` to me
+        (:meth:`_unknown_faults`): then j's first checkers may be stopped too.
+        """
+        me = self.index
+        period = self.finish0[j] / self.slowest
+        rank = self._checkers(j, stopped).index(me)
+        if rank > 0 and rank >= unknown:
+            return float("inf")
+        t = period + self.spec.world.dt + rank * period
+        if rank == 0 and self._checkers(me, stopped)[:1] == [j] and me > j:
+            t += 2.0 * float(np.hypot(*(self.ends[me] - self.ends[j]))) / self.nominal[j]
+        return t
+
+    def _unknown_faults(self, view: Any) -> int:
+        """Faults (the scenario's count, public) I do not know of: every robot whose known
+        speed factor is below 1 (stopped or slowed, me included) is one I know."""
+        known = int((np.asarray(view.kb_factor) < 1.0).sum())
+        return max(self.spec.faults.n_faults - known, 0)
+
+    def _check_order(self, stopped: set[int]) -> list[int]:
+        """Teammates I may check on, those I am the first checker of first."""
+        me = self.index
+        others = [j for j in range(self.n) if j != me and j not in stopped]
+        return sorted(others, key=lambda j: (self._checkers(j, stopped).index(me), j))
+
+    def _checkers(self, j: int, stopped: set[int]) -> list[int]:
+        """Who checks on j, in turn: the robots not known stopped, by the distance of
+        their end depot to j's (ties: lower id)."""
+        cands = [s for s in range(self.n) if s not in stopped and s != j]
+        return sorted(cands, key=lambda s: (float(np.hypot(*(self.ends[s] - self.ends[j]))), s))
 
     # -- epistemic --------------------------------------------------------------------------
     def _perceive(self, view: Any, stopped: set[int]) -> None:
@@ -279,9 +330,11 @@ class _MTSPPolicy(Policy):
                 self._on_lost(view, j)
 
     def _on_lost(self, view: Any, j: int) -> None:
-        """j is not where I believed: find it now (unless already searching)."""
-        if self.search is None:
+        """j is not where I believed: find it now (unless already searching, or every task
+        is done: then only the depot checks look for it)."""
+        if self.search is None and not self.done.all():
             self._start_search(j, None)
+            self.search_lost = True
 
     def intercept(self, view: Any, j: int, b: int) -> np.ndarray:
         """Where my reachable disc first meets particle ``p_ij,b`` ((5.13))."""
@@ -301,8 +354,8 @@ class _MTSPPolicy(Policy):
         return team.along(path, np.append(np.arange(slow, 0.0, -step), 0.0))
 
     def sweep_path(self, view: Any, j: int) -> np.ndarray:
-        """Lanes ``1.5·r_s`` apart over the bounding box of j's start, planned tasks and
-        end depot (inside the map), beginning at the corner nearest to me."""
+        """j's end depot, then lanes ``1.5·r_s`` apart over the bounding box of j's start,
+        planned tasks and end depot (inside the map), from the corner nearest that depot."""
         pts = np.vstack([self.starts[j], self.ends[j], self.tasks[self.plan0[j]]])
         H, W = self.spec.grid_shape()
         size = np.array([W, H], dtype=float) * self.spec.world.cell_size
@@ -316,9 +369,10 @@ class _MTSPPolicy(Policy):
             lanes += [(xs[0], y), (xs[1], y)]
         path = np.array(lanes, dtype=float)
         ends = (path[0], path[-1])
-        if np.hypot(*(ends[1] - view.position)) < np.hypot(*(ends[0] - view.position)):
+        if np.hypot(*(ends[1] - self.ends[j])) < np.hypot(*(ends[0] - self.ends[j])):
             path = path[::-1]
-        return _resample(path, 0.5 * self.r_s)
+        # j's end depot first: a j that is home (or waiting there for me) is sensed at once.
+        return _resample(np.vstack([self.ends[j], path]), 0.5 * self.r_s)
 
     def believed_path(self, view: Any, j: int) -> np.ndarray:
         """j's path from where I last knew it: its planned open tasks, then its depot."""
