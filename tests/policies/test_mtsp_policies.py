@@ -170,3 +170,26 @@ def test_a_stopped_robot_the_backtracking_missed_is_found_by_the_sweep():
     m = policies.run_episode(env, team_, seed=4)
     assert m["success"] and 2 in team_["robot_1"].swept
     assert env.world.factor[[0, 2]].tolist() == [0.0, 0.0]  # the case described above
+
+
+def test_a_second_checker_steps_in_only_while_two_faults_may_be_unknown():
+    # mtsp_150, 3 robots, 2 faults, seed 4: robots 0 and 2 are each other's first checker
+    # (their depots are nearest each other), so if both stop nobody else looks for them
+    # unless robot 1, second in line for each, steps in a period later.
+    env = policies.make_env("mtsp_epistemic", "mtsp_150", n_robots=3, n_faults=2)
+    obs, _ = env.reset(seed=4)
+    team_ = policies.make_team("mtsp_epistemic", env)
+    for a, p in team_.items():
+        p.reset(0)
+        p.act(obs[a], env.agent_view(a))
+    p0, p1 = team_["robot_0"], team_["robot_1"]
+    assert p1._checkers(0, set()) == [2, 1] and p1._checkers(2, set()) == [0, 1]
+    period = p1.finish0[0] / p1.slowest
+    assert p1._check_after(0, set(), unknown=2) == pytest.approx(2 * period + env.spec.world.dt)
+    assert p1._check_after(0, set(), unknown=1) == float("inf")  # one fault: 2 is healthy
+    # Mutual first checkers: the higher id (2) waits for 0's round trip between depots.
+    d = float(np.hypot(*(p0.ends[0] - p0.ends[2])))
+    assert team_["robot_2"]._check_after(0, set(), 2) == pytest.approx(
+        period + env.spec.world.dt + 2 * d / p0.nominal[0])
+    assert p0._check_after(2, set(), 2) == pytest.approx(p0.finish0[2] / p0.slowest
+                                                         + env.spec.world.dt)
