@@ -98,7 +98,7 @@ class MCTSReplanner(MTSPEpistemic):
     def _search_order(self, view: Any) -> None:
         stopped = {j for j in range(self.n) if j != self.index and view.kb_factor[j] <= 0}
         items: list[Item] = [("task", k) for k in self._open(self.route)]
-        self.lost -= self.checked  # found moving: nothing left to find
+        self.lost -= set(self.checked)  # found moving: nothing left to find
         items += [("find", j) for j in sorted(self.lost)
                   if j not in stopped and j not in self.given_up]
         if self.won and stopped:

@@ -36,7 +36,8 @@ stopped too); if j was
 not seen at its depot by then, it goes to j's end depot and backtracks along
 j's planned route to j's start; once the whole path is searched it gives up
 on j. A search that senses j moving marks j *checked* (it can finish on its
-own) and is not repeated.
+own): no chase starts for it, and its check is repeated only if it is still
+not seen home a period later (it may have stopped since).
 
 **Last resort** (``mtsp_epistemic``, ``mcts``): a teammate's actual route can differ
 from the planned one (``mcts`` reorders its own tasks), so a search along the
@@ -121,7 +122,7 @@ class _MTSPPolicy(Policy):
         self.search_lost = False  # the search began because j was lost (_on_lost)
         self.given_up: set[int] = set()
         self.at_depot: set[int] = set()
-        self.checked: set[int] = set()  # found moving while I checked on it
+        self.checked: dict[int, float] = {}  # found moving while I checked on it: when
         self.swept: set[int] = set()  # teammates whose area I swept (the last resort)
         self.facts: tuple | None = None
         self.won: list[int] = []  # my share of the last re-auction pool
@@ -218,7 +219,7 @@ class _MTSPPolicy(Policy):
             if view.kb_time[j] >= view.time - 1e-9 or j in stopped:
                 self.search = None  # found (sensed) or someone found it
                 if j not in stopped:
-                    self.checked.add(j)  # it moves: it can finish on its own
+                    self.checked[j] = view.time  # it moves: it can finish on its own
             elif pts is None:  # find a dynamic robot: intercept its most likely live particle
                 live = np.flatnonzero(~self.refuted[j] & (self.hyp > 0))
                 if len(live):
@@ -239,8 +240,10 @@ class _MTSPPolicy(Policy):
         # Tour done: check the teammates I am responsible for, then stay at my depot.
         unknown = self._unknown_faults(view)
         for j in self._check_order(stopped):
-            if j in self.at_depot or j in stopped or j in self.checked:
+            if j in self.at_depot or j in stopped:
                 continue
+            if j in self.checked and view.time < self.checked[j] + self.finish0[j] / self.slowest:
+                continue  # seen moving lately; a period later, not home yet, it may have stopped
             if view.time < self._check_after(j, stopped, unknown):
                 continue
             if j in self.given_up:

@@ -193,3 +193,16 @@ def test_a_second_checker_steps_in_only_while_two_faults_may_be_unknown():
         period + env.spec.world.dt + 2 * d / p0.nominal[0])
     assert p0._check_after(2, set(), 2) == pytest.approx(p0.finish0[2] / p0.slowest
                                                          + env.spec.world.dt)
+
+
+def test_a_teammate_seen_moving_is_checked_again_if_it_never_comes_home():
+    # 90x90 m, 2 robots, seed 200 (the study's map 1003): robot 0 sensed robot 1 moving
+    # while searching for it and marked it checked; robot 1 stopped later. The mark was
+    # permanent, so robot 0 waited at its depot until the 600 s cap; now it checks again
+    # once robot 1 is still not home a period later.
+    env = policies.make_env("mcts", "mtsp", n_robots=2, n_faults=1, width=90.0, height=90.0,
+                            cell_size=2.0, n_tasks=30, max_tasks=30, max_time=600.0,
+                            map_seed=1003)
+    m = policies.run_episode(env, policies.make_team("mcts", env), seed=200)
+    assert env.world.factor.tolist() == [1.0, 0.0]  # the case described above
+    assert m["success"] and m["mission_time"] < 300.0
