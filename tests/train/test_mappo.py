@@ -122,33 +122,30 @@ def test_learned_policy_needs_a_checkpoint():
 
 
 def test_the_masked_actor_only_samples_valid_macros():
-    # Run in a fresh process: under xdist this test failed in some test orders (every
-    # robot deciding at every frame) and passed alone; the cause is not found yet, so
-    # it is isolated from whatever process state other tests leave behind.
-    if os.environ.get("EPIZOO_ISOLATED") != "1":
-        proc = subprocess.run(
-            [sys.executable, "-m", "pytest", "-p", "no:cacheprovider", "-p", "no:xdist",
-             f"{__file__}::test_the_masked_actor_only_samples_valid_macros"],
-            cwd=ROOT, env={**os.environ, "EPIZOO_ISOLATED": "1", "OMP_NUM_THREADS": "1"},
-            capture_output=True, text=True, timeout=600)
-        assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-2000:]
-        return
+    # Seeded before the models are built: unseeded, the actor's initial weights differed
+    # from run to run, and some draws picked HOME for everyone at every decision (robots
+    # at home then all wait out macro_max_time together and decide at every frame). That
+    # was the "fails in some test orders" flake. Sampled, as a collector samples.
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
     spec = importlib.util.spec_from_file_location("mappo_under_test", SCRIPT)
     mappo = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = mappo  # dataclasses look their module up there
     spec.loader.exec_module(mappo)
+    torch.manual_seed(0)
     args = mappo.Args(hidden=16, layers=1)
     env = mappo.env_fn(args)()
     meta = mappo.policy_meta(env, args)
     actor, _, _ = mappo.build_models(meta, args, env.full_action_spec["robot", "action"])
     torch.manual_seed(0)
     env.set_seed(0)
-    with torch.no_grad():
+    with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
         td = env.rollout(60, actor, break_when_any_done=False)
     action, mask = td["robot", "action"], td["robot", "action_mask"]
     assert mask.gather(-1, action.unsqueeze(-1)).all()
     deciding = td["robot", "info", "decision"] > 0
     assert (~deciding).any() and (action[~deciding] == 0).all()  # mid-macro: CONTINUE only
+    assert len(set(action[deciding].tolist())) > 2  # it samples among the valid macros
     assert torch.isfinite(td["robot", "action_log_prob"]).all()
 
 
