@@ -32,9 +32,8 @@ speed (0.6) has passed (when j is also its checker, the higher id of the two
 waits longer, for j's round trip between their depots, so they do not search
 for each other at once; while two or more faults may be unknown, the next
 robots by depot distance follow, a period apart each, since j's checker may be
-stopped too); if j was
-not seen at its depot by then, it goes to j's end depot and backtracks along
-j's planned route to j's start; once the whole path is searched it gives up
+stopped too); if j was not seen at its depot by then, it goes to j's end depot
+and backtracks along j's planned route to j's start; once the whole path is searched it gives up
 on j. A search that senses j moving marks j *checked* (it can finish on its
 own): no chase starts for it, and its check is repeated only if it is still
 not seen home a period later (it may have stopped since).
@@ -244,14 +243,15 @@ class _MTSPPolicy(Policy):
                 continue
             if j in self.checked and view.time < self.checked[j] + self.finish0[j] / self.slowest:
                 continue  # seen moving lately; a period later, not home yet, it may have stopped
-            if view.time < self._check_after(j, stopped, unknown):
+            start = self._check_after(j, stopped, unknown)
+            if view.time < start:
                 continue
             if j in self.given_up:
                 # The sweep is long and keeps me from home (where the mission ends): only
                 # once a further period has passed, when j being stopped is all that is left.
-                late = self._check_after(j, stopped, unknown) + self.finish0[j] / self.slowest
+                late = start + self.finish0[j] / self.slowest
                 if (self.last_resort_sweep and j not in self.swept and view.time >= late
-                        and self._unknown_faults(view) > 0):
+                        and unknown > 0):
                     self.swept.add(j)
                     self._start_search(j, self.sweep_path(view, j))
                     return self.search[1][0]
