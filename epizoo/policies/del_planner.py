@@ -184,8 +184,11 @@ class DELPlanner(Policy):
             pos, task_pos, speed, self.kinds, np.array([t.requirement for t in tasks]),
             work=np.full(len(tasks), self._work()), ready=ready)
         keys = [_key(t) for t in tasks]
-        told = {j: [k] for j in range(n) if not linked[j] and alive[j]
-                for k in [self._heading_for(view, j, task_pos)] if k is not None}
+        told = {}  # disconnected robots keep the task their known plan leads to
+        for j in np.flatnonzero(~linked & alive):
+            k = self._heading_for(view, int(j), task_pos)
+            if k is not None:
+                told[int(j)] = [k]
         bundles = self._allocate(problem, alive, view, told)
         self.last_allocation = [[keys[t] for t in b] for b in bundles]  # (tests, diagnostics)
         required = [j for j in range(n) if bundles[j] and not knows[j, bundles[j]].all()]
