@@ -14,6 +14,8 @@ are printed as markdown tables with the machine. Every number is measured.
     python bench/completion.py grid
     python bench/completion.py order
     python bench/completion.py grid --policy del --presets hetero --sizes 2 3
+    python bench/completion.py grid --presets coverage/1 coverage/2 --sizes 2 3   # issue 10
+    python bench/completion.py grid --presets multi_task/comm0 --sizes 5          # r_c = 0
     python bench/completion.py mtsp --policy mcts    # issue 11: the four mTSP settings,
                                                      # N 2-5, 0-2 faults (< N), seeds 0-4
 """
@@ -32,6 +34,10 @@ import numpy as np  # noqa: E402
 
 GRID = {"coverage": {}, "single_task": {}, "multi_task": {},
         "hetero/0": {"n_faults": 0}, "hetero/1": {"n_faults": 1}, "hetero/2": {"n_faults": 2}}
+# Issue 10's harder cells, run with --presets (not in the default grid): faulted
+# coverage (disconnected robots must meet again) and no communication at all.
+EXTRA = {"coverage/1": {"n_faults": 1}, "coverage/2": {"n_faults": 2},
+         "multi_task/comm0": {"comm_radius": 0.0}}
 
 
 def episode(job: tuple[str, str, dict, int]) -> dict:
@@ -57,10 +63,17 @@ MTSP_GRID = {f"{p}/{f}": {"n_faults": f} for p in ("mtsp_30a", "mtsp_30b", "mtsp
 
 
 def grid(args) -> None:
-    table = MTSP_GRID if args.what == "mtsp" else GRID
-    presets = args.presets or (["explore"] if args.policy == "heuristic" else list(table))
+    table = MTSP_GRID if args.what == "mtsp" else {**GRID, **EXTRA}
+    presets = args.presets or (["explore"] if args.policy == "heuristic"
+                               else list(MTSP_GRID if args.what == "mtsp" else GRID))
+    from epizoo.config import PRESETS
+
+    unknown = [p for p in presets if p.split("/")[0] not in PRESETS]
+    if unknown:
+        raise SystemExit(f"unknown presets {unknown}; allowed: {sorted(table)} or any preset name")
     jobs = [(args.policy, p, {**table.get(p, {}), **_fit(p, n), "n_robots": n}, s)
-            for p in presets for n in args.sizes for s in range(args.seeds)
+            for p in presets for n in args.sizes
+            for s in range(args.seed_start, args.seed_start + args.seeds)
             # mTSP faults may stop robots: with every robot stopped no one could find them.
             if args.what != "mtsp" or table[p]["n_faults"] < n]
     results = run_jobs(jobs, args.workers)
@@ -94,7 +107,7 @@ def _why(r: dict) -> str:
 def order(args) -> None:
     names = ("ideal", "del", "flock", "greedy_frontier")
     jobs = [(name, "multi_task", {"n_robots": 5}, s) for name in names
-            for s in range(args.seeds)]
+            for s in range(args.seed_start, args.seed_start + args.seeds)]
     results = run_jobs(jobs, args.workers)
     med = {}
     print("| policy | median mission s | mean | IQR | success |")
@@ -117,14 +130,17 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--policy", default="del")
     p.add_argument("--presets", nargs="*")
     p.add_argument("--sizes", type=int, nargs="*", default=None)
-    p.add_argument("--seeds", type=int, default=None)
+    p.add_argument("--seeds", type=int, default=None, help="episodes per cell")
+    p.add_argument("--seed-start", type=int, default=0,
+                   help="first episode seed (fresh seeds for an acceptance run)")
     p.add_argument("--workers", type=int, default=os.cpu_count())
     args = p.parse_args(argv)
     if args.seeds is None:
         args.seeds = 10 if args.what == "order" else 5
     if args.sizes is None:
         args.sizes = [2, 3, 4, 5] if args.what == "mtsp" else [2, 3, 5, 8]
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores")
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
+          f"seeds {args.seed_start}-{args.seed_start + args.seeds - 1}")
     order(args) if args.what == "order" else grid(args)
 
 

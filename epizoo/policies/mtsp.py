@@ -36,7 +36,13 @@ stopped too); if j was not seen at its depot by then, it goes to j's end depot
 and backtracks along j's planned route to j's start; once the whole path is searched it gives up
 on j. A search that senses j moving marks j *checked* (it can finish on its
 own): no chase starts for it, and its check is repeated only if it is still
-not seen home a period later (it may have stopped since).
+not seen home a period later (it may have stopped since). The epistemic
+policies reason more: a checker starts once j's particle of the mildest fault
+hypothesis (0.8) would be home (from j's freshest news, plus a step per task
+for the landings), since then only the slower hypotheses are left; it never
+checks a teammate known slowed (each robot faults at most once: it moves and
+comes home), nor anyone once it knows of as many faults as the scenario has
+(its count is public: the others are healthy, only late with extra tasks).
 
 **Last resort** (``mtsp_epistemic``, ``mcts``): a teammate's actual route can differ
 from the planned one (``mcts`` reorders its own tasks), so a search along the
@@ -46,7 +52,9 @@ bounding box of j's start, planned tasks and end depot: a robot stopped there is
 sensed — one period (j's planned finish at the slowest hypothesis) after it would
 start backtracking on j: the sweep is long, and a robot away from home delays the
 end of the mission, so it is kept for when j being stopped is all that is left,
-and for while a fault is still unknown to me.
+and for while a fault is still unknown to me. A j that left its area (to find a
+teammate) and stopped outside it is not there: a period after the area sweep,
+the whole map is swept once.
 (The baseline keeps only its backtracking, as L1516 defines it.)
 
 **Epistemic layer** (``mtsp_epistemic``, ``mcts``). Belief particles ``p_ij,b``
@@ -56,7 +64,11 @@ for the hypotheses ``B`` (1, 0.8, 0.6; L1515), less half a step's drive per
 task passed (the waypoint controller's landing on each task). When my
 sensing disc covers a particle and j is not sensed, the particle is refuted
 (``perceive(¬track)``, (5.11)); news of j (any fresher knowledge) restores all
-of them. Once any particle of j is refuted (j is not where I believed), I
+of them. A particle is refuted only inside my disc by a margin (r_s less
+one step's drive at its speed: a healthy robot runs 1–3 m off its particles, cutting
+corners at tasks and landing on them), so a healthy j just out of sensing
+range is not refuted. Once j's *nominal* particle is refuted (j is not where a
+healthy j would be; a slower particle refuted only says j is not that slow), I
 *find* j myself: I intercept ((5.13)) its most likely live particle; when all
 are refuted (all belief states checked), I backtrack along j's believed path
 from its slowest particle back to where j was last known (L1466,
@@ -110,6 +122,7 @@ class _MTSPPolicy(Policy):
         self.nominal = np.array([r.uav_speed if k == "uav" else r.ugv_speed for k in kinds])
         self.hyp = np.asarray(spec.faults.hypotheses, dtype=float)
         self.slowest = float(self.hyp[self.hyp > 0].min()) if (self.hyp > 0).any() else 1.0
+        self.nominal_hyp = int(np.argmax(self.hyp))  # the healthy-speed hypothesis (h = 1)
         self.r_s, self.r_c = r.sensing_radius, r.comm_radius
         self.home_radius = spec.world.home_radius
 
@@ -122,7 +135,7 @@ class _MTSPPolicy(Policy):
         self.given_up: set[int] = set()
         self.at_depot: set[int] = set()
         self.checked: dict[int, float] = {}  # found moving while I checked on it: when
-        self.swept: set[int] = set()  # teammates whose area I swept (the last resort)
+        self.swept: dict[int, int] = {}  # sweeps I made for j (the last resort): 1 area, 2 map
         self.facts: tuple | None = None
         self.won: list[int] = []  # my share of the last re-auction pool
         self.gossip: int | None = None
@@ -241,19 +254,29 @@ class _MTSPPolicy(Policy):
         for j in self._check_order(stopped):
             if j in self.at_depot or j in stopped:
                 continue
+            if self.epistemic and unknown == 0:
+                # I know of every fault the scenario has (its count is public), so every
+                # other teammate is healthy and comes home on its own; it is only late
+                # because it took on a faulted robot's tasks.
+                break
+            if self.epistemic and 0 < view.kb_factor[j] < 1:
+                continue  # known slowed: its one fault struck, it moves and comes home
             if j in self.checked and view.time < self.checked[j] + self.finish0[j] / self.slowest:
                 continue  # seen moving lately; a period later, not home yet, it may have stopped
-            start = self._check_after(j, stopped, unknown)
+            start = self._check_after(view, j, stopped, unknown)
             if view.time < start:
                 continue
             if j in self.given_up:
                 # The sweep is long and keeps me from home (where the mission ends): only
                 # once a further period has passed, when j being stopped is all that is left.
-                late = start + self.finish0[j] / self.slowest
-                if (self.last_resort_sweep and j not in self.swept and view.time >= late
+                # A j that left its own area (to find a teammate) and stopped there is not
+                # in it: a period after that sweep, the whole map is swept once.
+                sweeps = self.swept.get(j, 0)
+                late = start + (1 + sweeps) * self.finish0[j] / self.slowest
+                if (self.last_resort_sweep and sweeps < 2 and view.time >= late
                         and unknown > 0):
-                    self.swept.add(j)
-                    self._start_search(j, self.sweep_path(view, j))
+                    self.swept[j] = sweeps + 1
+                    self._start_search(j, self.sweep_path(view, j, whole_map=sweeps == 1))
                     return self.search[1][0]
                 continue
             path = team.path_points(self.starts[j], self.tasks, self.plan0[j], self.ends[j])
@@ -272,7 +295,7 @@ class _MTSPPolicy(Policy):
         self.search = (j, None if waypoints is None else [np.array(p) for p in waypoints])
         self.search_lost = False  # a depot check or sweep; _on_lost marks its own
 
-    def _check_after(self, j: int, stopped: set[int], unknown: int) -> float:
+    def _check_after(self, view: Any, j: int, stopped: set[int], unknown: int) -> float:
         """When I start checking on j (inf: not my job).
 
         Once j's planned finish at the slowest moving hypothesis (the period ``P_j``)
@@ -289,7 +312,24 @@ class _MTSPPolicy(Policy):
         rank = self._checkers(j, stopped).index(me)
         if rank > 0 and rank >= unknown:
             return float("inf")
-        t = period + self.spec.world.dt + rank * period
+        # The baseline waits out the slowest hypothesis (L1516). An epistemic checker
+        # starts once j's particle of the mildest fault hypothesis (0.8) is at j's depot
+        # and j was not seen there: only the slower hypotheses are left, and backtracking
+        # j's route meets a slowed j as well as a stopped one. (A healthy j lands on each
+        # task, about a step each, so the drive alone would call it late.)
+        # Fresher news of j moves that time on: from where j was last known, along its
+        # believed path, at the mild hypothesis (or j's known slower speed).
+        if self.epistemic:
+            mild = float(self.hyp[self.hyp > 0][1]) if (self.hyp > 0).sum() > 1 else self.slowest
+            dt = self.spec.world.dt
+            first = self.finish0[j] / mild + len(self.plan0[j]) * dt
+            f = float(view.kb_factor[j])
+            v = self.nominal[j] * (min(mild, f) if f > 0 else mild)
+            left = team.path_length(self.believed_path(view, j)) / v
+            first = max(first, view.kb_time[j] + left + len(self._open(self.plan0[j])) * dt)
+        else:
+            first = period
+        t = first + self.spec.world.dt + rank * period
         if rank == 0 and self._checkers(me, stopped)[:1] == [j] and me > j:
             t += 2.0 * float(np.hypot(*(self.ends[me] - self.ends[j]))) / self.nominal[j]
         return t
@@ -327,9 +367,21 @@ class _MTSPPolicy(Policy):
             if view.kb_time[j] >= t - 1e-9:
                 continue  # j is sensed or linked now
             p = self.particles(view, j)
-            cover = np.hypot(*(p - view.position).T) <= self.r_s
+            # A particle is refuted only well inside my disc: within r_s less one step's
+            # drive at its speed. The particles run 1-3 m off a healthy robot (corners cut
+            # at tasks, landings), so at the disc's edge a healthy j was "refuted" where
+            # it was just out of sensing range.
+            slack = np.minimum(self.hyp * self.nominal[j] * self.spec.world.dt, 0.5 * self.r_s)
+            cover = np.hypot(*(p - view.position).T) <= self.r_s - slack
             self.refuted[j] |= cover
-            if self.refuted[j].any() and j not in self.given_up and j not in self.checked:
+            # Only the nominal hypothesis refuted says j is faulted: j is not where a
+            # healthy j would be. A slower particle refuted says j is ahead of it (j is
+            # *not* that slow); chasing on that sent healthy robots off their tours, which
+            # put them off their own particles in turn, and the false alarms cascaded.
+            # Knowing of every fault the scenario has, j is healthy: a refuted particle
+            # is then the particles' error, not news.
+            if (self.refuted[j][self.nominal_hyp] and j not in self.given_up
+                    and j not in self.checked and self._unknown_faults(view) > 0):
                 self._on_lost(view, j)
 
     def _on_lost(self, view: Any, j: int) -> None:
@@ -356,14 +408,15 @@ class _MTSPPolicy(Policy):
         step = 0.5 * self.r_s
         return team.along(path, np.append(np.arange(slow, 0.0, -step), 0.0))
 
-    def sweep_path(self, view: Any, j: int) -> np.ndarray:
+    def sweep_path(self, view: Any, j: int, whole_map: bool = False) -> np.ndarray:
         """j's end depot, then lanes ``1.5·r_s`` apart over the bounding box of j's start,
-        planned tasks and end depot (inside the map), from the corner nearest that depot."""
+        planned tasks and end depot (inside the map; ``whole_map``: the map), from the
+        corner nearest that depot."""
         pts = np.vstack([self.starts[j], self.ends[j], self.tasks[self.plan0[j]]])
         H, W = self.spec.grid_shape()
         size = np.array([W, H], dtype=float) * self.spec.world.cell_size
-        lo = np.clip(pts.min(axis=0), 0.0, size)
-        hi = np.clip(pts.max(axis=0), 0.0, size)
+        lo = np.zeros(2) if whole_map else np.clip(pts.min(axis=0), 0.0, size)
+        hi = size.copy() if whole_map else np.clip(pts.max(axis=0), 0.0, size)
         gap = 1.5 * self.r_s
         ys = np.append(np.arange(lo[1], hi[1], gap), hi[1])
         lanes = []

@@ -88,7 +88,9 @@ def test_same_seed_same_episode_across_processes():
 def test_a_robot_acts_alike_until_news_of_a_teammates_difference_can_reach_it(name):
     """Two episodes, same seed; in B robot j is stopped from the start (its own actions are
     overridden). A robot no news of j has reached must choose the same waypoints in A and B."""
-    envs = [policies.make_env(name, "mtsp_90", n_robots=4, n_faults=0) for _ in range(2)]
+    # One fault in the scenario: with none, an epistemic robot knows every teammate is
+    # healthy (the count is public) and would not react to j at all.
+    envs = [policies.make_env(name, "mtsp_90", n_robots=4, n_faults=1) for _ in range(2)]
     teams = [policies.make_team(name, e) for e in envs]
     obs = [e.reset(seed=1)[0] for e in envs]
     for t in teams:
@@ -161,38 +163,84 @@ def test_the_last_resort_sweep_passes_within_sensing_range_of_every_point_of_the
 
 
 def test_a_stopped_robot_the_backtracking_missed_is_found_by_the_sweep():
-    # mtsp_90, 3 robots, robots 0 and 2 stopped early (seed 4). Robot 1 found 0, but its
-    # backtracking along 2's planned route passed 7 m from where 2 stood (mcts reorders its
-    # own tasks), so it gave up on 2 and waited at its depot until the 600 s cap. The sweep
-    # finds 2, whose remaining tasks are then re-auctioned to robot 1.
+    # mtsp_90, 3 robots, robots 0 and 2 stopped early (seed 4); 2 stopped off its own area,
+    # where it had gone to find robot 1. Robot 1 found 0, but its backtracking along 2's
+    # planned route, then its sweep of 2's area, missed 2, and it waited at its depot until
+    # the 600 s cap. The whole-map sweep finds 2, whose remaining tasks are then
+    # re-auctioned to robot 1.
     env = policies.make_env("mcts", "mtsp_90", n_robots=3, n_faults=2)
     team_ = policies.make_team("mcts", env)
     m = policies.run_episode(env, team_, seed=4)
-    assert m["success"] and 2 in team_["robot_1"].swept
+    assert m["success"] and team_["robot_1"].swept.get(2) == 2
     assert env.world.factor[[0, 2]].tolist() == [0.0, 0.0]  # the case described above
+
+
+def _planned_team(name, preset, n, n_faults, seed):
+    env = policies.make_env(name, preset, n_robots=n, n_faults=n_faults)
+    obs, _ = env.reset(seed=seed)
+    team_ = policies.make_team(name, env)
+    for a, p in team_.items():
+        p.reset(0)
+        p.act(obs[a], env.agent_view(a))
+    return env, team_
 
 
 def test_a_second_checker_steps_in_only_while_two_faults_may_be_unknown():
     # mtsp_150, 3 robots, 2 faults, seed 4: robots 0 and 2 are each other's first checker
     # (their depots are nearest each other), so if both stop nobody else looks for them
-    # unless robot 1, second in line for each, steps in a period later.
-    env = policies.make_env("mtsp_epistemic", "mtsp_150", n_robots=3, n_faults=2)
-    obs, _ = env.reset(seed=4)
-    team_ = policies.make_team("mtsp_epistemic", env)
-    for a, p in team_.items():
-        p.reset(0)
-        p.act(obs[a], env.agent_view(a))
+    # unless robot 1, second in line for each, steps in a period later. (The baseline:
+    # its checks start a period after j's planned finish, L1516.)
+    env, team_ = _planned_team("mtsp_backtrack", "mtsp_150", 3, 2, seed=4)
     p0, p1 = team_["robot_0"], team_["robot_1"]
+    v0, v1, v2 = (env.agent_view(a) for a in ("robot_0", "robot_1", "robot_2"))
     assert p1._checkers(0, set()) == [2, 1] and p1._checkers(2, set()) == [0, 1]
     period = p1.finish0[0] / p1.slowest
-    assert p1._check_after(0, set(), unknown=2) == pytest.approx(2 * period + env.spec.world.dt)
-    assert p1._check_after(0, set(), unknown=1) == float("inf")  # one fault: 2 is healthy
+    dt = env.spec.world.dt
+    assert p1._check_after(v1, 0, set(), unknown=2) == pytest.approx(2 * period + dt)
+    assert p1._check_after(v1, 0, set(), unknown=1) == float("inf")  # one fault: 2 is healthy
     # Mutual first checkers: the higher id (2) waits for 0's round trip between depots.
     d = float(np.hypot(*(p0.ends[0] - p0.ends[2])))
-    assert team_["robot_2"]._check_after(0, set(), 2) == pytest.approx(
-        period + env.spec.world.dt + 2 * d / p0.nominal[0])
-    assert p0._check_after(2, set(), 2) == pytest.approx(p0.finish0[2] / p0.slowest
-                                                         + env.spec.world.dt)
+    assert team_["robot_2"]._check_after(v2, 0, set(), 2) == pytest.approx(
+        period + dt + 2 * d / p0.nominal[0])
+    assert p0._check_after(v0, 2, set(), 2) == pytest.approx(p0.finish0[2] / p0.slowest + dt)
+
+
+def test_an_epistemic_checker_starts_once_only_the_slower_hypotheses_are_left():
+    # Same team, epistemic: robot 0 checks on 2 once 2's 0.8 particle would be home (and
+    # 2 was not seen there), before the baseline's slowest-hypothesis wait.
+    env, team_ = _planned_team("mtsp_epistemic", "mtsp_150", 3, 2, seed=4)
+    p0, view = team_["robot_0"], env.agent_view("robot_0")
+    start = p0._check_after(view, 2, set(), 2)
+    assert p0.finish0[2] / 0.8 < start < p0.finish0[2] / p0.slowest
+
+
+def _search_log(name, preset, n, n_faults, seed):
+    """Every search an ``name`` team starts: (robot, teammate, faults it knew of, time)."""
+    env = policies.make_env(name, preset, n_robots=n, n_faults=n_faults)
+    team_ = policies.make_team(name, env)
+    log = []
+    for p in team_.values():
+        start = p._start_search
+
+        def spy(j, waypoints, p=p, start=start):
+            view = env.agent_view(p.agent)
+            log.append((p.index, j, int((np.asarray(view.kb_factor) < 1).sum()), view.time,
+                        float(view.kb_factor[j])))
+            start(j, waypoints)
+        p._start_search = spy
+    m = policies.run_episode(env, team_, seed=seed)
+    return m, log
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_no_epistemic_search_for_a_teammate_once_every_fault_is_known_or_it_is_slowed(seed):
+    # mtsp_90, 3 robots, 1 fault: once a robot knows of the one fault, the others are healthy
+    # (the count is public); a teammate known slowed has had its fault and comes home.
+    m, log = _search_log("mtsp_epistemic", "mtsp_90", 3, 1, seed)
+    assert m["success"]
+    for robot, j, known, t, factor in log:
+        assert known < 1 or factor == 0.0, (robot, j, t)
+        assert not 0.0 < factor < 1.0, (robot, j, t)
 
 
 def test_a_teammate_seen_moving_is_checked_again_if_it_never_comes_home():
