@@ -15,6 +15,10 @@ Resets are timed whenever an episode ends (``max_time`` is huge, so they are
 rare). Each number is the best of ``--repeats`` timed runs of ``--steps`` steps
 after a 100-step warm-up, timed with ``time.perf_counter``.
 
+A belief-model section measures ``belief_order=1`` with ``belief_model="plan"``
+(primitive mode's default) and ``"rollout"`` (macro mode's default) side by side at the
+MPE2 team sizes.
+
 The scaling section reports the per-step cost of beliefs,
 ``1/steps_per_s(order k) - 1/steps_per_s(order 0)`` seconds per step, for
 k = 1, 2 and N = 2, 3, 4, 6, 8, 12, 16, and fits ``cost ~ a * N**p`` by least
@@ -88,10 +92,11 @@ Result = dict[str, float]  # {"env": env-steps/s, "agent": agent-steps/s, "reset
 
 
 # -- environments ---------------------------------------------------------------------
-def make_epizoo(n: int, belief_order: int):
+def make_epizoo(n: int, belief_order: int, belief_model: str | None = None):
     return pettingzoo.make("parallel", "epizoo/gossip-v0", scenario="multi_task", n_robots=n,
                            action_mode="primitive", width=MAP_SIZE, height=MAP_SIZE,
-                           max_time=MAX_TIME, render_mode=None, belief_order=belief_order)
+                           max_time=MAX_TIME, render_mode=None, belief_order=belief_order,
+                           belief_model=belief_model)
 
 
 def make_mpe2(n: int):
@@ -163,6 +168,13 @@ def measure_orders(n: int, orders: Sequence[int], steps: int, repeats: int,
                    seed: int) -> dict[int, Result]:
     """``measure_side_by_side`` over epizoo envs with the given belief orders."""
     makers = {k: (lambda k=k: make_epizoo(n, k)) for k in orders}
+    return measure_side_by_side(makers, n, steps, repeats, seed)
+
+
+def measure_models(n: int, steps: int, repeats: int, seed: int) -> dict[str, Result]:
+    """belief_order=1 with each belief model side by side (primitive mode's default is
+    ``"plan"``; ``"rollout"``, macro mode's default, simulates the team convention)."""
+    makers = {m: (lambda m=m: make_epizoo(n, 1, m)) for m in ("plan", "rollout")}
     return measure_side_by_side(makers, n, steps, repeats, seed)
 
 
@@ -240,7 +252,8 @@ def ratio_cell(res: dict[int, Result] | None, order: int, m: Result | None) -> s
 
 
 def report(ep: dict[int, dict[int, Result]], mp: dict[int, Result],
-           scale: dict[int, dict[int, Result]], args, mpe2_note: str | None) -> str:
+           scale: dict[int, dict[int, Result]], args, mpe2_note: str | None,
+           models: dict[int, dict[str, Result]] | None = None) -> str:
     machine = processor()
     lines = [
         "## epizoo throughput",
@@ -312,6 +325,20 @@ def report(ep: dict[int, dict[int, Result]], mp: dict[int, Result],
             + (f"; excluded N = {', '.join(map(str, excluded))}: cost difference <= 0, noise"
                if excluded else "")
             + f"); {target}: {'PASS' if ok else 'FAIL'}")
+
+    # -- belief models
+    if models:
+        lines += ["", "### Belief model (belief_order=1)", "",
+                  "`plan` (primitive mode's default: announced plans, then parked) and "
+                  "`rollout` (macro mode's default: the common-belief rollout of the team "
+                  "convention, advanced every step) measured side by side",
+                  "", "| N | env-steps/s plan | env-steps/s rollout | rollout / plan | "
+                  "ratio to MPE2 plan | ratio to MPE2 rollout |", "|---:|---:|---:|---:|---:|---:|"]
+        for n, r in sorted(models.items()):
+            m = mp.get(n)
+            to_m = [f"{r[k]['agent'] / m['agent']:.2f}" if m else "" for k in ("plan", "rollout")]
+            lines.append(f"| {n} | {r['plan']['env']:.1f} | {r['rollout']['env']:.1f} | "
+                         f"{r['rollout']['env'] / r['plan']['env']:.2f} | {to_m[0]} | {to_m[1]} |")
 
     # -- targets
     lines += ["", "Targets:"]
@@ -404,7 +431,12 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 print(f"ratio epizoo/MPE2 at N={n}: epizoo not measured at this N")
 
-    text = report(ep, mp, scale, args, mpe2_note)
+    models = {}
+    for n in mpe2_ns:
+        models[n] = measure_models(n, args.steps, args.repeats, args.seed)
+        log_progress("belief_model", n, models[n])
+
+    text = report(ep, mp, scale, args, mpe2_note, models)
     print()
     print(text, end="")
     if args.out:

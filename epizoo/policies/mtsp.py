@@ -54,7 +54,9 @@ start backtracking on j: the sweep is long, and a robot away from home delays th
 end of the mission, so it is kept for when j being stopped is all that is left,
 and for while a fault is still unknown to me. A j that left its area (to find a
 teammate) and stopped outside it is not there: a period after the area sweep,
-the whole map is swept once.
+the whole map is swept once. A sweep that cannot end (with the drive home) before
+the mission's time limit is not started: a j that is only slow can still come home,
+and the mission end with everyone there.
 (The baseline keeps only its backtracking, as L1516 defines it.)
 
 **Epistemic layer** (``mtsp_epistemic``, ``mcts``). Belief particles ``p_ij,b``
@@ -276,8 +278,10 @@ class _MTSPPolicy(Policy):
                 if (self.last_resort_sweep and sweeps < 2 and view.time >= late
                         and unknown > 0):
                     self.swept[j] = sweeps + 1
-                    self._start_search(j, self.sweep_path(view, j, whole_map=sweeps == 1))
-                    return self.search[1][0]
+                    path = self.sweep_path(view, j, whole_map=sweeps == 1)
+                    if self._ends_in_time(view, path):
+                        self._start_search(j, path)
+                        return self.search[1][0]
                 continue
             path = team.path_points(self.starts[j], self.tasks, self.plan0[j], self.ends[j])
             self._start_search(j, _resample(path[::-1], 0.5 * self.r_s))
@@ -294,6 +298,15 @@ class _MTSPPolicy(Policy):
         first); found when j is sensed."""
         self.search = (j, None if waypoints is None else [np.array(p) for p in waypoints])
         self.search_lost = False  # a depot check or sweep; _on_lost marks its own
+
+    def _ends_in_time(self, view: Any, path: np.ndarray) -> bool:
+        """Whether I can drive ``path`` and then home before the mission's time limit. A
+        sweep that cannot is not started: if j is only slow (not stopped) the mission can
+        still end with everyone home, and a sweeper still out would fail it."""
+        me = self.index
+        v = self.nominal[me] * view.speed_factor
+        legs = np.vstack([view.position, path, self.ends[me]])
+        return view.time + team.path_length(legs) / v <= self.spec.world.max_time
 
     def _check_after(self, view: Any, j: int, stopped: set[int], unknown: int) -> float:
         """When I start checking on j (inf: not my job).

@@ -7,6 +7,7 @@ runs all four.
 
 import subprocess
 import sys
+import types
 from pathlib import Path
 
 import numpy as np
@@ -254,3 +255,15 @@ def test_a_teammate_seen_moving_is_checked_again_if_it_never_comes_home():
     m = policies.run_episode(env, policies.make_team("mcts", env), seed=200)
     assert env.world.factor.tolist() == [1.0, 0.0]  # the case described above
     assert m["success"] and m["mission_time"] < 300.0
+
+
+def test_a_sweep_that_cannot_end_before_the_time_limit_is_not_started():
+    env, team_ = _planned_team("mcts", "mtsp_90", 3, 1, seed=0)
+    p, view = team_["robot_1"], env.agent_view("robot_1")
+    path = p.sweep_path(view, 2, whole_map=True)
+    legs = np.vstack([view.position, path, p.ends[1]])
+    drive = team.path_length(legs) / p.nominal[1]
+    assert drive < env.spec.world.max_time and p._ends_in_time(view, path)
+    late = types.SimpleNamespace(position=view.position, speed_factor=view.speed_factor,
+                                 time=env.spec.world.max_time - 0.5 * drive)
+    assert not p._ends_in_time(late, path)
