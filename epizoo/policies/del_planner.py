@@ -38,6 +38,8 @@ At each decision robot i, from its own ``view`` only:
    help explore anywhere (a teammate may be slowed by a fault). When my map
    has no frontier: a task I know of that still looks unfinished is visited
    (it may be done, or waiting for one more robot); else ``HOME``.
+5. **Time limit.** Before all of that: when the time left is about what my drive
+   home needs (twice the straight line at my speed, plus ten steps), ``HOME``.
 
 The epistemic questions above are formulas model-checked on my DEL model
 (``view.del_model()``, :mod:`epizoo.epistemic.queries`), not array reads:
@@ -74,6 +76,8 @@ from epizoo.envs.macros import CONTINUE, EXPLORE, FIXED, HOME, MEET
 from epizoo.epistemic import queries
 from epizoo.policies import allocation as alloc
 from epizoo.policies.base import Policy, register
+
+HOME_DETOUR = 2.0  # the drive home, at most this times the straight line (_must_head_home)
 
 
 @register
@@ -118,10 +122,25 @@ class DELPlanner(Policy):
             return CONTINUE  # mid-macro: nothing to decide
         if view is None:
             raise ValueError("the del planner needs the robot's AgentView to decide")
+        if mask[HOME] and self._must_head_home(view):
+            return HOME
         for a in self.sequence(view):
             if mask[a]:
                 return a
         return self._default(view, mask)
+
+    def _must_head_home(self, view: Any) -> bool:
+        """Whether the time left is about what my drive home needs: a robot away from home
+        at the time limit fails the mission for everyone, so it heads home while it still
+        can (a slowed robot still exploring its own map's frontier, which its teammates
+        had covered, did). The drive is bounded by twice the straight line (detours round
+        obstacles) at my current speed, plus ten steps."""
+        v = self.nominal[self.index] * view.speed_factor
+        if v <= 0:
+            return False
+        d = float(np.hypot(*(np.asarray(view.depots[self.index]) - view.position)))
+        need = HOME_DETOUR * d / v + 10 * self.spec.world.dt
+        return d > 0 and self.spec.world.max_time - view.time <= need
 
     def _default(self, view: Any, mask: np.ndarray) -> int:
         if getattr(view, "tracking", False) and mask[EXPLORE]:

@@ -15,7 +15,7 @@ import numpy as np
 
 from epizoo import policies
 from epizoo.core import planning
-from epizoo.envs.macros import EXPLORE, FIXED, MEET
+from epizoo.envs.macros import EXPLORE, FIXED, HOME, MEET
 from epizoo.epistemic import queries
 from epizoo.epistemic.logic import Not, product_update, public_announcement
 from epizoo.epistemic.view import KnownTask, beliefs_model, found_first
@@ -40,6 +40,7 @@ class HandView:
     anchor_refuted: int = 0  # how many anchors the team has announced refuted (3.9)
     index: int = ME
     time: float = 100.0
+    depots: np.ndarray | None = None  # (N, 2) end depots (default: all at my position)
 
     def __post_init__(self) -> None:
         self.linked = np.zeros(N, dtype=bool)  # nobody is in my component
@@ -47,6 +48,9 @@ class HandView:
         self.kb_factor = np.ones(N)
         self.kb_plans = (None,) * N  # no announced plans: no teammate is heading for a task
         self.position = self.believed[ME]
+        self.speed_factor = 1.0
+        if self.depots is None:
+            self.depots = np.repeat(self.position[None], N, axis=0)  # I am at my depot
         self.hypotheses = HYP
         self.own_hypothesis = 0
         self.sensing_radius = SPEC.robots.sensing_radius
@@ -161,3 +165,17 @@ def test_a_teammate_whose_known_plan_leads_to_a_task_keeps_it():
     heading.kb_plans = (None, None, np.array([[80.0, 80.0], [30.0, 10.0]]))
     assert _decide(free) == TASK + 0
     assert _decide(heading) == EXPLORE
+
+
+def test_a_robot_heads_home_when_the_time_left_is_what_its_drive_home_needs():
+    # A task for me to do, 50 m from my depot (the drive bound: twice the straight line at
+    # my speed, plus ten steps): 45 s more than that left, I go to the task; 5 s less, home.
+    depots = np.repeat(np.array([[10.0, 60.0]]), N, axis=0)
+    v = SPEC.robots.ugv_speed
+    need = 2.0 * 50.0 / v + 10 * SPEC.world.dt
+    early = HandView([_task([True, True, False])], BELIEVED, sites=MY_CELL, depots=depots,
+                     time=SPEC.world.max_time - need - 45.0)
+    late = HandView([_task([True, True, False])], BELIEVED, sites=MY_CELL, depots=depots,
+                    time=SPEC.world.max_time - need + 5.0)
+    assert _decide(early) == TASK + 0
+    assert _decide(late) == HOME
