@@ -66,13 +66,14 @@ for the hypotheses ``B`` (1, 0.8, 0.6; L1515), less half a step's drive per
 task passed (the waypoint controller's landing on each task). When my
 sensing disc covers a particle and j is not sensed, the particle is refuted
 (``perceive(¬track)``, (5.11)); news of j (any fresher knowledge) restores all
-of them. A particle is refuted only inside my disc by a margin (r_s less
-one step's drive at its speed: a healthy robot runs 1–3 m off its particles, cutting
-corners at tasks and landing on them), so a healthy j just out of sensing
-range is not refuted. Once j's *nominal* particle is refuted (j is not where a
-healthy j would be; a slower particle refuted only says j is not that slow), I
-*find* j myself: I intercept ((5.13)) its most likely live particle; when all
-are refuted (all belief states checked), I backtrack along j's believed path
+of them. A particle is refuted only inside my disc by a margin (r_s less one
+step's drive at its speed, at most half of r_s: a healthy robot runs 1–3 m off
+its particles, cutting corners at tasks and landing on them), so a healthy j
+just out of sensing range is not refuted. Once j's *nominal* particle is
+refuted (j is not where a healthy j would be; a slower particle refuted only
+says j is not that slow) while a fault is still unknown to me, I *find* j
+myself: I intercept ((5.13)) its most likely live particle; when all are
+refuted (all belief states checked), I backtrack along j's believed path
 from its slowest particle back to where j was last known (L1466,
 Fig. 5.4(b)); a search that ends without finding j gives up. Once every task
 is known done, nothing is left to re-auction: no such search starts, a running
