@@ -334,7 +334,8 @@ class _MTSPPolicy(Policy):
         # Fresher news of j moves that time on: from where j was last known, along its
         # believed path, at the mild hypothesis (or j's known slower speed).
         if self.epistemic:
-            mild = float(self.hyp[self.hyp > 0][1]) if (self.hyp > 0).sum() > 1 else self.slowest
+            moving = np.sort(self.hyp[self.hyp > 0])[::-1]  # healthy first
+            mild = float(moving[1]) if len(moving) > 1 else self.slowest
             dt = self.spec.world.dt
             first = self.finish0[j] / mild + len(self.plan0[j]) * dt
             f = float(view.kb_factor[j])
