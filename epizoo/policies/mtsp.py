@@ -126,7 +126,16 @@ class _MTSPPolicy(Policy):
         self.hyp = np.asarray(spec.faults.hypotheses, dtype=float)
         self.slowest = float(self.hyp[self.hyp > 0].min()) if (self.hyp > 0).any() else 1.0
         self.nominal_hyp = int(np.argmax(self.hyp))  # the healthy-speed hypothesis (h = 1)
+        moving = np.sort(self.hyp[self.hyp > 0])[::-1]  # healthy first
+        # The mildest fault hypothesis (0.8): when it is refuted too, only slower ones are left.
+        self.mild = float(moving[1]) if len(moving) > 1 else self.slowest
         self.r_s, self.r_c = r.sensing_radius, r.comm_radius
+        # (N, |B|) how close p_ij,b must be to refute it: r_s less one step's drive at its
+        # speed, at most half of r_s. The particles run 1-3 m off a healthy robot (corners
+        # cut at tasks, landings), so at the disc's edge a healthy j was "refuted" where it
+        # was just out of sensing range.
+        self.refute_radius = self.r_s - np.minimum(
+            self.hyp[None, :] * self.nominal[:, None] * spec.world.dt, 0.5 * self.r_s)
         self.home_radius = spec.world.home_radius
 
     def reset(self, seed: int | None = None) -> None:
@@ -156,6 +165,7 @@ class _MTSPPolicy(Policy):
         self.finish0 = np.array([team.tour_time(self.starts[j], self.tasks, self.plan0[j],
                                                 self.ends[j], self.nominal[j])
                                  for j in range(self.n)])
+        self.period = self.finish0 / self.slowest  # planned finish at the slowest hypothesis
         self.route = list(self.plan0[self.index])
         h = len(self.hyp)
         self.refuted = np.zeros((self.n, h), dtype=bool)
@@ -264,7 +274,7 @@ class _MTSPPolicy(Policy):
                 break
             if self.epistemic and 0 < view.kb_factor[j] < 1:
                 continue  # known slowed: its one fault struck, it moves and comes home
-            if j in self.checked and view.time < self.checked[j] + self.finish0[j] / self.slowest:
+            if j in self.checked and view.time < self.checked[j] + self.period[j]:
                 continue  # seen moving lately; a period later, not home yet, it may have stopped
             start = self._check_after(view, j, stopped, unknown)
             if view.time < start:
@@ -275,7 +285,7 @@ class _MTSPPolicy(Policy):
                 # A j that left its own area (to find a teammate) and stopped there is not
                 # in it: a period after that sweep, the whole map is swept once.
                 sweeps = self.swept.get(j, 0)
-                late = start + (1 + sweeps) * self.finish0[j] / self.slowest
+                late = start + (1 + sweeps) * self.period[j]
                 if (self.last_resort_sweep and sweeps < 2 and view.time >= late
                         and unknown > 0):
                     self.swept[j] = sweeps + 1
@@ -322,7 +332,7 @@ class _MTSPPolicy(Policy):
         (:meth:`_unknown_faults`): then j's first checkers may be stopped too.
         """
         me = self.index
-        period = self.finish0[j] / self.slowest
+        period = self.period[j]
         rank = self._checkers(j, stopped).index(me)
         if rank > 0 and rank >= unknown:
             return float("inf")
@@ -334,9 +344,7 @@ class _MTSPPolicy(Policy):
         # Fresher news of j moves that time on: from where j was last known, along its
         # believed path, at the mild hypothesis (or j's known slower speed).
         if self.epistemic:
-            moving = np.sort(self.hyp[self.hyp > 0])[::-1]  # healthy first
-            mild = float(moving[1]) if len(moving) > 1 else self.slowest
-            dt = self.spec.world.dt
+            mild, dt = self.mild, self.spec.world.dt
             first = self.finish0[j] / mild + len(self.plan0[j]) * dt
             f = float(view.kb_factor[j])
             v = self.nominal[j] * (min(mild, f) if f > 0 else mild)
@@ -382,12 +390,7 @@ class _MTSPPolicy(Policy):
             if view.kb_time[j] >= t - 1e-9:
                 continue  # j is sensed or linked now
             p = self.particles(view, j)
-            # A particle is refuted only well inside my disc: within r_s less one step's
-            # drive at its speed. The particles run 1-3 m off a healthy robot (corners cut
-            # at tasks, landings), so at the disc's edge a healthy j was "refuted" where
-            # it was just out of sensing range.
-            slack = np.minimum(self.hyp * self.nominal[j] * self.spec.world.dt, 0.5 * self.r_s)
-            cover = np.hypot(*(p - view.position).T) <= self.r_s - slack
+            cover = np.hypot(*(p - view.position).T) <= self.refute_radius[j]
             self.refuted[j] |= cover
             # Only the nominal hypothesis refuted says j is faulted: j is not where a
             # healthy j would be. A slower particle refuted says j is ahead of it (j is
