@@ -147,13 +147,19 @@ def test_replanners_finish_every_mission_of_the_30m_settings(name, preset):
     assert not _grid(name, preset, range(5))
 
 
+def _planned_team(name, preset, n, n_faults, seed):
+    env = policies.make_env(name, preset, n_robots=n, n_faults=n_faults)
+    obs, _ = env.reset(seed=seed)
+    team_ = policies.make_team(name, env)
+    for a, p in team_.items():
+        p.reset(0)
+        p.act(obs[a], env.agent_view(a))
+    return env, team_
+
+
 def test_the_last_resort_sweep_passes_within_sensing_range_of_every_point_of_the_area():
-    env = policies.make_env("mcts", "mtsp_90", n_robots=3, n_faults=1)
-    obs, _ = env.reset(seed=0)
-    p = policies.make_team("mcts", env)["robot_1"]
-    p.reset(0)
-    view = env.agent_view("robot_1")
-    p.act(obs["robot_1"], view)  # plans the team's tours
+    env, team_ = _planned_team("mcts", "mtsp_90", 3, 1, seed=0)
+    p, view = team_["robot_1"], env.agent_view("robot_1")
     path = p.sweep_path(view, 2)
     pts = np.vstack([p.starts[2], p.ends[2], p.tasks[p.plan0[2]]])
     lo, hi = pts.min(axis=0), pts.max(axis=0)
@@ -174,16 +180,6 @@ def test_a_stopped_robot_the_backtracking_missed_is_found_by_the_sweep():
     m = policies.run_episode(env, team_, seed=4)
     assert m["success"] and team_["robot_1"].swept.get(2) == 2
     assert env.world.factor[[0, 2]].tolist() == [0.0, 0.0]  # the case described above
-
-
-def _planned_team(name, preset, n, n_faults, seed):
-    env = policies.make_env(name, preset, n_robots=n, n_faults=n_faults)
-    obs, _ = env.reset(seed=seed)
-    team_ = policies.make_team(name, env)
-    for a, p in team_.items():
-        p.reset(0)
-        p.act(obs[a], env.agent_view(a))
-    return env, team_
 
 
 def test_a_second_checker_steps_in_only_while_two_faults_may_be_unknown():
