@@ -23,10 +23,13 @@ def _feed(h, x) -> None:
 
 
 def rollout_digest(preset: str, mode: str, seed: int, steps: int = 200,
-                   belief_order: int = 1) -> str:
-    """sha256 over reset obs/infos, then every step's obs, rewards, dones, infos, state."""
+                   belief_order: int = 1, **env_args) -> str:
+    """sha256 over reset obs/infos, then every step's obs, rewards, dones, infos, state.
+
+    ``env_args`` go to the env as they are (``belief_model``, scenario fields ...).
+    """
     env = pettingzoo.make("parallel", "epizoo/gossip-v0", scenario=preset, action_mode=mode,
-                          belief_order=belief_order)
+                          belief_order=belief_order, **env_args)
     h = hashlib.sha256()
     obs, infos = env.reset(seed=seed)
     _feed(h, obs), _feed(h, infos), _feed(h, env.state())
