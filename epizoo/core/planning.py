@@ -53,6 +53,9 @@ _SOBEL_EPS = 1e-6
 # reported blocked even if rounding puts it a hair outside.
 _TOUCH_EPS = 1e-9
 _SQRT2 = float(np.sqrt(2.0))
+# Grid graphs of the most recently searched traversable masks (see `_grid_graph`).
+_GRAPH_CACHE_SIZE = 32
+_GRAPHS: dict[tuple[tuple[int, ...], bytes], csr_matrix] = {}
 
 
 def cell_of(xy: np.ndarray, cell_size: float, shape: tuple[int, int]) -> np.ndarray:
@@ -252,6 +255,10 @@ def shortest_path(
     )
     if start is None or goal is None:
         return None
+    if _segment_free(_blocked_prefix(trav), start_xy / cell_size, goal_xy / cell_size):
+        # Exactly what smoothing the grid path gives (its first shortcut test is this
+        # one, start to goal), without the search: most calls in open maps end here.
+        return np.stack([start_xy, goal_xy])
     src, dst = (np.ravel_multi_index(c, trav.shape) for c in (start, goal))
     graph = _grid_graph(trav)
     _, pred = dijkstra(graph, directed=False, indices=src, return_predecessors=True)
@@ -342,26 +349,49 @@ def _distinct_clusters(points: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarr
 
 
 def _grid_graph(trav: np.ndarray) -> csr_matrix:
+    """:func:`_build_grid_graph`, remembered for the last few distinct masks.
+
+    The rollout and the planners search the same map several times per step, and
+    building the graph costs more than searching it. Keyed by the mask's bytes, so a
+    changed map is a new entry, never a stale one; scipy's dijkstra does not modify it.
+    """
+    key = (trav.shape, trav.tobytes())
+    graph = _GRAPHS.pop(key, None)
+    if graph is None:
+        graph = _build_grid_graph(trav)
+        if len(_GRAPHS) >= _GRAPH_CACHE_SIZE:
+            del _GRAPHS[next(iter(_GRAPHS))]  # the least recently used
+    _GRAPHS[key] = graph
+    return graph
+
+
+def _build_grid_graph(trav: np.ndarray) -> csr_matrix:
     """Undirected 8-connected graph over cells, edge weights in cells.
 
     Diagonals exist only inside fully traversable 2x2 blocks: that is the
     no-corner-cutting rule, and it is why this is not
     ``skimage.graph.MCP_Geometric``, whose per-cell costs cannot forbid a
     diagonal step between two obstacles that share a corner.
+
+    Each edge is stored once, from its lower-numbered cell u, whose neighbours
+    u+1 (right), u+W-1 (down-left), u+W (down), u+W+1 (down-right) are already in
+    ascending order: the CSR arrays are written directly in canonical form, with
+    no COO sort (the matrix a COO build of the same edges gives; ``test_planning`` checks it).
     """
     h, w = trav.shape
-    idx = np.arange(h * w).reshape(h, w)
     block = trav[:-1, :-1] & trav[:-1, 1:] & trav[1:, :-1] & trav[1:, 1:]
-    edges = [
-        (idx[:, :-1], idx[:, 1:], trav[:, :-1] & trav[:, 1:], 1.0),
-        (idx[:-1, :], idx[1:, :], trav[:-1, :] & trav[1:, :], 1.0),
-        (idx[:-1, :-1], idx[1:, 1:], block, _SQRT2),
-        (idx[:-1, 1:], idx[1:, :-1], block, _SQRT2),
-    ]
-    src = np.concatenate([u[m] for u, _, m, _ in edges])
-    dst = np.concatenate([v[m] for _, v, m, _ in edges])
-    wts = np.concatenate([np.full(int(m.sum()), c) for _, _, m, c in edges])
-    return csr_matrix((wts, (src, dst)), shape=(h * w, h * w))
+    has = np.zeros((h, w, 4), dtype=bool)
+    has[:, :-1, 0] = trav[:, :-1] & trav[:, 1:]
+    has[:-1, 1:, 1] = block
+    has[:-1, :, 2] = trav[:-1, :] & trav[1:, :]
+    has[:-1, :-1, 3] = block
+    e = np.flatnonzero(has)  # cell * 4 + neighbour kind, ascending: CSR order
+    cell, kind = e >> 2, e & 3
+    cols = (cell + np.array([1, w - 1, w, w + 1])[kind]).astype(np.int32)
+    indptr = np.zeros(h * w + 1, dtype=np.int32)
+    np.cumsum(np.bincount(cell, minlength=h * w), out=indptr[1:])
+    wts = np.array([1.0, _SQRT2, 1.0, _SQRT2])[kind]
+    return csr_matrix((wts, cols, indptr), shape=(h * w, h * w))
 
 
 def _trace(pred: np.ndarray, start: int, goal: int) -> np.ndarray | None:

@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from epizoo.core import planning
 from epizoo.core.planning import (
     cell_of,
     center_of,
@@ -347,3 +348,60 @@ def test_nearest_traversable_cell() -> None:
         nearest_traversable_cell(np.zeros((3, 3), bool), (1, 1))
     with pytest.raises(ValueError):
         nearest_traversable_cell(trav, (5, 0))
+
+
+def _coo_grid_graph(trav):
+    """The grid graph built the plain way, through COO (what the direct build must equal)."""
+    from scipy.sparse import csr_matrix
+
+    h, w = trav.shape
+    idx = np.arange(h * w).reshape(h, w)
+    block = trav[:-1, :-1] & trav[:-1, 1:] & trav[1:, :-1] & trav[1:, 1:]
+    edges = [(idx[:, :-1], idx[:, 1:], trav[:, :-1] & trav[:, 1:], 1.0),
+             (idx[:-1, :], idx[1:, :], trav[:-1, :] & trav[1:, :], 1.0),
+             (idx[:-1, :-1], idx[1:, 1:], block, np.sqrt(2.0)),
+             (idx[:-1, 1:], idx[1:, :-1], block, np.sqrt(2.0))]
+    src = np.concatenate([u[m] for u, _, m, _ in edges])
+    dst = np.concatenate([v[m] for _, v, m, _ in edges])
+    wts = np.concatenate([np.full(int(m.sum()), c) for _, _, m, c in edges])
+    return csr_matrix((wts, (src, dst)), shape=(h * w, h * w))
+
+
+def test_direct_csr_grid_graph_equals_the_coo_build():
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        h, w = rng.integers(1, 13, size=2)
+        trav = rng.random((h, w)) > rng.random()
+        got, want = planning._build_grid_graph(trav), _coo_grid_graph(trav)
+        for field in ("indptr", "indices", "data"):
+            a, b = getattr(got, field), getattr(want, field)
+            assert a.dtype == b.dtype and np.array_equal(a, b), (h, w, field)
+
+
+def test_grid_graph_cache_never_serves_a_changed_map():
+    trav = np.ones((6, 7), dtype=bool)
+    first = planning.distance_field(trav, (0, 0), 1.0)
+    trav[:, 3] = False  # same array object, new content
+    assert np.isinf(planning.distance_field(trav, (0, 0), 1.0)[0, 6])
+    assert np.isfinite(first[0, 6])
+
+
+def test_straight_line_shortcut_is_what_the_search_gives():
+    """A free segment returns [start, goal]: exactly the smoothed search path."""
+    rng = np.random.default_rng(4)
+    checked = 0
+    for _ in range(200):
+        trav = rng.random((12, 12)) > 0.15
+        a, b = rng.uniform(0, 12, size=(2, 2))
+        if not planning.line_is_free(trav, a, b, 1.0):
+            continue
+        got = planning.shortest_path(trav, a, b, 1.0)
+        src, dst = (np.ravel_multi_index((int(p[1]), int(p[0])), trav.shape) for p in (a, b))
+        _, pred = planning.dijkstra(_coo_grid_graph(trav), directed=False, indices=src,
+                                    return_predecessors=True)
+        cells = planning._trace(pred, src, dst)
+        rc = np.stack(np.unravel_index(cells, trav.shape), axis=-1)
+        raw = np.vstack([a, planning.center_of(rc[1:-1], 1.0).reshape(-1, 2), b])
+        assert np.array_equal(got, planning.smooth_path(trav, raw, 1.0))
+        checked += 1
+    assert checked > 50
