@@ -79,8 +79,12 @@ class PrimitiveController:
 
 def traversable(world: World, i: int) -> np.ndarray:
     """Cells robot ``i`` believes it can drive through, from its own map and the prior."""
-    known = world.known[i]
-    if world.scenario.world.prior == "free":
+    return traversable_on(world.known[i], world.scenario.world.prior)
+
+
+def traversable_on(known: np.ndarray, prior: str) -> np.ndarray:
+    """Cells a robot with known map ``known`` believes it can drive through under ``prior``."""
+    if prior == "free":
         return known != 1
     return known == FREE
 
@@ -88,10 +92,17 @@ def traversable(world: World, i: int) -> np.ndarray:
 def reachable(world: World, i: int) -> np.ndarray | None:
     """Cells robot ``i`` can reach on its own map from where it stands (``None``: a UAV,
     which flies over everything)."""
-    if world.kinds[i] == UAV:
+    return reachable_on(world.known[i], world.positions[i], int(world.kinds[i]),
+                        world.scenario.world.prior, world.cell_size)
+
+
+def reachable_on(known: np.ndarray, position: np.ndarray, kind: int, prior: str,
+                 cell_size: float) -> np.ndarray | None:
+    """:func:`reachable` for a robot of ``kind`` at ``position`` with known map ``known``."""
+    if kind == UAV:
         return None
-    trav = traversable(world, i)
-    start = tuple(planning.cell_of(world.positions[i], world.cell_size, trav.shape))
+    trav = traversable_on(known, prior)
+    start = tuple(planning.cell_of(position, cell_size, trav.shape))
     return planning.reachable_mask(trav, start)
 
 

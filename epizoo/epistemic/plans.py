@@ -24,6 +24,7 @@ class PlanBook:
     def __init__(self) -> None:
         self._pts: dict[int, np.ndarray] = {}
         self._cum: dict[int, np.ndarray] = {}
+        self._xy: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._next = 0
 
     def add(self, points: np.ndarray) -> int:
@@ -32,6 +33,8 @@ class PlanBook:
         pid, self._next = self._next, self._next + 1
         self._pts[pid] = pts
         self._cum[pid] = np.concatenate([[0.0], np.cumsum(seg)])
+        # Contiguous coordinate columns: np.interp would copy a strided column per call.
+        self._xy[pid] = (np.ascontiguousarray(pts[:, 0]), np.ascontiguousarray(pts[:, 1]))
         return pid
 
     def points(self, pid: int) -> np.ndarray:
@@ -46,7 +49,11 @@ class PlanBook:
         a = np.asarray(arc, dtype=float)
         if len(pts) == 1:
             return np.broadcast_to(pts[0], (*a.shape, 2)).copy()
-        return np.stack([np.interp(a, cum, pts[:, 0]), np.interp(a, cum, pts[:, 1])], axis=-1)
+        xs, ys = self._xy[pid]
+        out = np.empty((*a.shape, 2))
+        out[..., 0] = np.interp(a, cum, xs)
+        out[..., 1] = np.interp(a, cum, ys)
+        return out
 
     def project(self, pid: int, xy: np.ndarray) -> float:
         """Arc length of the point of the plan closest to ``xy``."""
@@ -74,12 +81,13 @@ class PlanBook:
             if pid == NO_PLAN:
                 continue
             sel = plan == pid
-            a0 = arc0[sel]
-            start = self.at(int(pid), a0)[..., None, :]
-            out[sel] = self.at(int(pid), a0[..., None] + ds[sel]) - start
+            a0 = arc0[sel][:, None]
+            # One lookup for the start and every hypothesis' end (column 0 is the start).
+            both = self.at(int(pid), np.concatenate([a0, a0 + ds[sel]], axis=1))
+            out[sel] = both[:, 1:] - both[:, :1]
         return out
 
     def prune(self, keep: set[int]) -> None:
         """Forget plans nobody references any more (memory stays bounded)."""
         for pid in [p for p in self._pts if p not in keep]:
-            del self._pts[pid], self._cum[pid]
+            del self._pts[pid], self._cum[pid], self._xy[pid]

@@ -10,12 +10,13 @@ view keeps that moment; ask for a new one each step.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
 from epizoo.core import planning
 from epizoo.core.world import World
-from epizoo.envs.actions import reachable
+from epizoo.envs.actions import reachable_on
 from epizoo.epistemic.factored import FactoredBeliefs, Facts
 from epizoo.epistemic.logic import EpistemicModel
 from epizoo.epistemic.queries import common_particles, found, present
@@ -57,8 +58,7 @@ class AgentView:
         self.depots = _frozen(world.ends)
         self.cell_size = float(world.cell_size)
         self.known_map = _frozen(world.known[i])
-        reach = reachable(world, i)
-        self._reachable = None if reach is None else _frozen(reach)
+        self._prior = world.scenario.world.prior
         self.kb_time = _frozen(world.kb_time[i])
         self.kb_pos = _frozen(world.kb_pos[i])
         self.kb_factor = _frozen(world.kb_factor[i])
@@ -83,8 +83,7 @@ class AgentView:
         self.anchor = consensus.at(world.time)  # (3.9): the hypothesis the team anchors on
         self._anchor_model = consensus.model
         # (H, N, 2) every hypothesis' common-belief particles; the anchored one is C_i.
-        self.common_particles = _frozen(common_particles(common, p.hyp, world.time))
-        self.common_belief = self.common_particles[self.anchor]  # (N, 2)
+        self._common, self._hyp = common, p.hyp  # common_particles: computed when first read
         self._weights = common.weights
         # Rollout model: am I to track my particle in the common-belief rollout now (the
         # team is not all connected and my particle still follows the convention), and
@@ -96,6 +95,25 @@ class AgentView:
         self._claims = None if roll is None else _frozen(roll.claims(world.time))
         # Hypotheses consistent with the fault each teammate last knew of (for del_model).
         self._told_alive = p.hyp[None, :] <= world.kb_factor[i][:, None] + 1e-9
+
+    # Derived on first read, from what the view captured (its own copies, the common
+    # belief object of its moment and the time): the same values an eager build gives,
+    # without the cost for the many policies that never read them.
+    @cached_property
+    def _reachable(self) -> np.ndarray | None:
+        reach = reachable_on(self.known_map, self.position, self.kind, self._prior,
+                             self.cell_size)
+        return None if reach is None else _frozen(reach)
+
+    @cached_property
+    def common_particles(self) -> np.ndarray:
+        """(H, N, 2) every hypothesis' common-belief particles; the anchored one is C_i."""
+        return _frozen(common_particles(self._common, self._hyp, self.time))
+
+    @cached_property
+    def common_belief(self) -> np.ndarray:
+        """(N, 2) my common belief C_i: the particles of the anchored hypothesis."""
+        return self.common_particles[self.anchor]
 
     def frontier(self) -> np.ndarray:
         """(F, 2) frontier points of my own map that I can reach from here, metres.

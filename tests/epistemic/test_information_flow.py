@@ -15,8 +15,19 @@ T0 = 40  # steps of fanning out before the deviation
 STEPS = 260
 
 
+# Read on first access (cached properties), so compared by name; the common-belief object
+# they come from is compared through them.
+DERIVED = ("_reachable", "common_particles", "common_belief")
+
+
 def _views_equal(va, vb) -> bool:
+    for name in DERIVED:
+        a, b = getattr(va, name), getattr(vb, name)
+        if (a is None) != (b is None) or (a is not None and not np.array_equal(a, b)):
+            return False
     for name, a in vars(va).items():
+        if name == "_common":
+            continue
         b = getattr(vb, name)
         if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
             if not np.array_equal(a, b):
