@@ -53,9 +53,33 @@ _SOBEL_EPS = 1e-6
 # reported blocked even if rounding puts it a hair outside.
 _TOUCH_EPS = 1e-9
 _SQRT2 = float(np.sqrt(2.0))
-# Grid graphs of the most recently searched traversable masks (see `_grid_graph`).
-_GRAPH_CACHE_SIZE = 32
-_GRAPHS: dict[tuple[tuple[int, ...], bytes], csr_matrix] = {}
+
+
+class _Recent:
+    """The last ``size`` values computed, by key, least recently used dropped first.
+
+    Keys hold a mask's or known map's bytes, so a changed map is a new entry, never a stale
+    one. Planners search the same map several times per step (the rollout, every robot
+    whose map did not change), and building a graph or a distance field costs far more
+    than hashing the mask.
+    """
+
+    def __init__(self, size: int) -> None:
+        self.size, self._values = size, {}
+
+    def get(self, key, make):
+        value = self._values.pop(key, None)
+        if value is None:
+            value = make()
+            if len(self._values) >= self.size:
+                del self._values[next(iter(self._values))]
+        self._values[key] = value
+        return value
+
+
+_GRAPHS = _Recent(32)  # grid graphs (scipy's dijkstra does not modify them)
+_FIELDS = _Recent(32)  # distance fields (handed out as copies)
+_FRONTIERS = _Recent(32)  # frontier masks, by known map (handed out as copies)
 
 
 def cell_of(xy: np.ndarray, cell_size: float, shape: tuple[int, int]) -> np.ndarray:
@@ -105,6 +129,11 @@ def frontier_mask(known: np.ndarray) -> np.ndarray:
     known = np.asarray(known)
     if known.ndim != 2:
         raise ValueError(f"known map must be 2-D (H, W), got shape {known.shape}")
+    key = (known.shape, known.dtype.str, known.tobytes())
+    return _FRONTIERS.get(key, lambda: _frontier_mask(known)).copy()
+
+
+def _frontier_mask(known: np.ndarray) -> np.ndarray:
     level = np.where(known == UNKNOWN, 0.5, np.where(known == OCCUPIED, 1.0, 0.0))
     gx = ndimage.sobel(level, axis=1)
     gy = ndimage.sobel(level, axis=0)
@@ -222,6 +251,11 @@ def distance_field(
     goal = _check_in_grid(goal_cell, trav.shape, "goal_cell")
     if not trav[goal]:
         return np.full(trav.shape, np.inf)
+    return _FIELDS.get((trav.shape, trav.tobytes(), goal, float(cell_size)),
+                       lambda: _distance_field(trav, goal, cell_size)).copy()
+
+
+def _distance_field(trav: np.ndarray, goal: tuple[int, int], cell_size: float) -> np.ndarray:
     src = np.ravel_multi_index(goal, trav.shape)
     dist = dijkstra(_grid_graph(trav), directed=False, indices=src)
     return dist.reshape(trav.shape) * cell_size
@@ -349,20 +383,8 @@ def _distinct_clusters(points: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarr
 
 
 def _grid_graph(trav: np.ndarray) -> csr_matrix:
-    """:func:`_build_grid_graph`, remembered for the last few distinct masks.
-
-    The rollout and the planners search the same map several times per step, and
-    building the graph costs more than searching it. Keyed by the mask's bytes, so a
-    changed map is a new entry, never a stale one; scipy's dijkstra does not modify it.
-    """
-    key = (trav.shape, trav.tobytes())
-    graph = _GRAPHS.pop(key, None)
-    if graph is None:
-        graph = _build_grid_graph(trav)
-        if len(_GRAPHS) >= _GRAPH_CACHE_SIZE:
-            del _GRAPHS[next(iter(_GRAPHS))]  # the least recently used
-    _GRAPHS[key] = graph
-    return graph
+    """:func:`_build_grid_graph`, remembered for the last few distinct masks."""
+    return _GRAPHS.get((trav.shape, trav.tobytes()), lambda: _build_grid_graph(trav))
 
 
 def _build_grid_graph(trav: np.ndarray) -> csr_matrix:
