@@ -29,6 +29,8 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial.distance import cdist
 
+from epizoo.core.fastnp import clip
+
 __all__ = [
     "cell_of",
     "center_of",
@@ -92,8 +94,8 @@ def cell_of(xy: np.ndarray, cell_size: float, shape: tuple[int, int]) -> np.ndar
     xy = np.asarray(xy, dtype=float)
     col = np.floor(xy[..., 0] / cell_size).astype(np.intp)
     row = np.floor(xy[..., 1] / cell_size).astype(np.intp)
-    row = np.clip(row, 0, shape[0] - 1)
-    col = np.clip(col, 0, shape[1] - 1)
+    row = clip(row, 0, shape[0] - 1)
+    col = clip(col, 0, shape[1] - 1)
     return np.stack([row, col], axis=-1)
 
 

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from epizoo.core.fastnp import clip
+
 UNKNOWN, FREE, OCCUPIED = -1, 0, 1
 
 
@@ -29,8 +31,8 @@ def _visible(mask: np.ndarray, rs: slice, cs: slice, x: float, y: float,
     s = np.linspace(0.0, 1.0, n)[None, :-1]  # exclude the target cell itself
     px = x + (tx[:, None] - x) * s
     py = y + (ty[:, None] - y) * s
-    pr = np.clip((py // cell_size).astype(int) - origin[0], 0, sub.shape[0] - 1)
-    pc = np.clip((px // cell_size).astype(int) - origin[1], 0, sub.shape[1] - 1)
+    pr = clip((py // cell_size).astype(int) - origin[0], 0, sub.shape[0] - 1)
+    pc = clip((px // cell_size).astype(int) - origin[1], 0, sub.shape[1] - 1)
     own = (pr == rows[:, None]) & (pc == cols[:, None])
     blocked = (sub[pr, pc] & ~own).any(axis=1)
     out = mask.copy()
@@ -136,10 +138,10 @@ def clear_lines(occupancy: np.ndarray, starts: np.ndarray, ends: np.ndarray,
     n = max(2, int(np.ceil(dist.max(initial=0) / (0.25 * cell_size))) + 1)
     s = np.linspace(0.0, 1.0, n)[None, :-1, None]
     pts = starts[:, None, :] + (ends - starts)[:, None, :] * s  # (K, S, 2)
-    pr = np.clip((pts[..., 1] // cell_size).astype(int), 0, H - 1)
-    pc = np.clip((pts[..., 0] // cell_size).astype(int), 0, W - 1)
-    er = np.clip((ends[:, 1] // cell_size).astype(int), 0, H - 1)
-    ec = np.clip((ends[:, 0] // cell_size).astype(int), 0, W - 1)
+    pr = clip((pts[..., 1] // cell_size).astype(int), 0, H - 1)
+    pc = clip((pts[..., 0] // cell_size).astype(int), 0, W - 1)
+    er = clip((ends[:, 1] // cell_size).astype(int), 0, H - 1)
+    ec = clip((ends[:, 0] // cell_size).astype(int), 0, W - 1)
     own = (pr == er[:, None]) & (pc == ec[:, None])
     return ~(occupancy[pr, pc] & ~own).any(axis=1)
 

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from epizoo.config import KINDS, Scenario
+from epizoo.core.fastnp import clip
 
 
 @dataclass
@@ -34,7 +35,7 @@ class Tasks:
         """Fraction of each task's work done, in [0, 1]."""
         with np.errstate(divide="ignore", invalid="ignore"):
             frac = 1.0 - self.remaining / self.work
-        return np.where(self.work > 0, np.clip(frac, 0.0, 1.0), self.done.astype(float))
+        return np.where(self.work > 0, clip(frac, 0.0, 1.0), self.done.astype(float))
 
 
 def draw_requirements(scenario: Scenario, n: int, rng: np.random.Generator) -> np.ndarray:

@@ -18,6 +18,7 @@ import numpy as np
 
 from epizoo.config import KINDS, Scenario
 from epizoo.core import comm, maps, sensing
+from epizoo.core.fastnp import clip
 from epizoo.core.tasks import Tasks, advance_tasks, make_tasks, present_counts
 
 UGV, UAV = KINDS.index("ugv"), KINDS.index("uav")
@@ -245,7 +246,7 @@ class World:
         """
         H, W = self.occupancy.shape
         hi = np.array([W, H]) * self.cell_size - 1e-6
-        target = np.clip(start + disp, 0.0, hi)  # the map's walls
+        target = clip(start + disp, 0.0, hi)  # the map's walls
         out = target.copy()
         ugv = np.flatnonzero(self.kinds == UGV)
         if len(ugv) == 0:
@@ -277,8 +278,8 @@ class World:
         n = int(np.ceil(longest / (0.25 * cs))) + 1
         s = np.linspace(0.0, 1.0, n + 1)[1:]  # (S,) excludes the start point
         pts = start[:, None, :] + seg[:, None, :] * s[None, :, None]  # (M, S, 2)
-        rows = np.clip((pts[..., 1] // cs).astype(int), 0, H - 1)
-        cols = np.clip((pts[..., 0] // cs).astype(int), 0, W - 1)
+        rows = clip((pts[..., 1] // cs).astype(int), 0, H - 1)
+        cols = clip((pts[..., 0] // cs).astype(int), 0, W - 1)
         blocked = self.occupancy[rows, cols]
         hit = blocked.any(axis=1)
         first = np.argmax(blocked, axis=1)
@@ -339,7 +340,7 @@ def _start_positions(home: np.ndarray, n: int, radius: float, occ: np.ndarray,
     ang = 2 * np.pi * np.arange(n) / n
     ring = 0.5 * radius if n > 1 else 0.0
     pos = home[None] + ring * np.stack([np.cos(ang), np.sin(ang)], axis=1)
-    pos = np.clip(pos, 0.0, np.array([W, H]) * cell_size - 1e-6)
+    pos = clip(pos, 0.0, np.array([W, H]) * cell_size - 1e-6)
     cells = (pos[:, ::-1] // cell_size).astype(int)
     bad = [i for i in range(n) if kinds[i] == UGV and occ[cells[i, 0], cells[i, 1]]]
     if bad:

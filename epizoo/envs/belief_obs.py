@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from epizoo.core.fastnp import clip
 from epizoo.core.world import World
 from epizoo.epistemic.state import EpistemicState
 
@@ -55,7 +56,7 @@ def belief_blocks(world: World, epi: EpistemicState, level: str, extent: np.ndar
                                           (sec_age / max_time)[..., None]], axis=-1)
     if level == "minimal":
         out = {k: np.zeros_like(v) for k, v in out.items()}
-    return {k: np.clip(v, -1.0, 1.0).astype(np.float32) for k, v in out.items()}
+    return {k: clip(v, -1.0, 1.0).astype(np.float32) for k, v in out.items()}
 
 
 def told_bits(world: World, epi: EpistemicState, slots: np.ndarray,

@@ -16,6 +16,7 @@ import numpy as np
 from gymnasium import spaces
 
 from epizoo.config import KINDS
+from epizoo.core.fastnp import clip
 from epizoo.core.world import World
 from epizoo.envs.belief_obs import belief_blocks, told_bits
 from epizoo.epistemic.state import EpistemicState
@@ -90,7 +91,7 @@ class ObservationEncoder:
             blocks["tasks"] = np.concatenate([blocks["tasks"], told], axis=-1)
             blocks.update(belief_blocks(world, epi, self.level, self.extent, self.max_time))
         if self.level == "oracle":
-            blocks["team"][..., :2] = np.clip(
+            blocks["team"][..., :2] = clip(
                 (world.positions[None] - world.positions[:, None]) / self.extent, -1, 1)
             blocks["team"][..., 2] = 0.0
         if mask is not None:
@@ -103,7 +104,7 @@ class ObservationEncoder:
         since_sync = (world.time - world.sync_time) / self.max_time
         v = np.column_stack([world.positions / self.extent, kind, world.factor, t,
                              since_sync, world.at_home()])
-        return np.clip(v, 0.0, 1.0).astype(np.float32)
+        return clip(v, 0.0, 1.0).astype(np.float32)
 
     def _maps(self, world: World) -> np.ndarray:
         if self.map_view == "full":
@@ -119,7 +120,7 @@ class ObservationEncoder:
         age = (world.time - world.kb_time) / self.max_time
         out = np.concatenate([rel, age[..., None], world.kb_factor[..., None],
                               links[..., None]], axis=-1)
-        return np.clip(out, -1.0, 1.0).astype(np.float32)
+        return clip(out, -1.0, 1.0).astype(np.float32)
 
     def _tasks(self, world: World, slots: np.ndarray) -> np.ndarray:
         out = np.zeros((self.n, self.max_tasks, len(TASK_FIELDS)), dtype=np.float32)
@@ -154,4 +155,4 @@ class ObservationEncoder:
         clock = [world.time / self.max_time, world.coverage()]
         flat = np.concatenate([robots.ravel(), tasks.ravel(), clock,
                                world.covered.ravel().astype(float)])
-        return np.clip(flat, 0.0, 1.0).astype(np.float32)
+        return clip(flat, 0.0, 1.0).astype(np.float32)

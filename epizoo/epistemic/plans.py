@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from epizoo.core.fastnp import clip
+
 NO_PLAN = -1
 
 
@@ -63,7 +65,7 @@ class PlanBook:
         a, b = pts[:-1], pts[1:]
         d = b - a
         L2 = np.maximum((d ** 2).sum(1), 1e-12)
-        t = np.clip(((xy - a) * d).sum(1) / L2, 0.0, 1.0)
+        t = clip(((xy - a) * d).sum(1) / L2, 0.0, 1.0)
         dist = np.hypot(*(a + d * t[:, None] - xy).T)
         k = int(np.argmin(dist))
         return float(cum[k] + t[k] * np.sqrt(L2[k]))

@@ -44,6 +44,7 @@ import numpy as np
 
 from epizoo.config import KINDS
 from epizoo.core import planning
+from epizoo.core.fastnp import clip
 
 EXPLORING, TASK, HOME, MEETING, WAITING, IDLE = range(6)
 """Particle statuses (L915): exploring, completing a task, going home, meeting, waiting at
@@ -85,7 +86,7 @@ class ConventionRollout:
         self.n = len(self.kinds)
         nominal = np.where(self.kinds == _UAV, s.robots.uav_speed, s.robots.ugv_speed)
         # A fault known at the sync is part of the record: that robot rolls out slower.
-        self.known_factor = np.clip(np.asarray(record.factor, dtype=float), 1e-3, 1.0)
+        self.known_factor = clip(np.asarray(record.factor, dtype=float), 1e-3, 1.0)
         self.speed = nominal * self.known_factor
         self.weights = self.speed.min() / self.speed  # (4.2) ψ_j
         self.rendezvous_time = float(rendezvous_time)
@@ -144,7 +145,7 @@ class ConventionRollout:
         self.advance_to(t)
         f = np.broadcast_to(np.asarray(factor, dtype=float), (self.n,))
         f = np.minimum(f / self.known_factor, 1.0)
-        k = np.clip(f * (t - self.t0) / self.dt, 0.0, self.steps)
+        k = clip(f * (t - self.t0) / self.dt, 0.0, self.steps)
         lo = np.floor(k).astype(np.int64)
         hi = np.minimum(lo + 1, self.steps)
         w = (k - lo)[:, None]
@@ -166,7 +167,7 @@ class ConventionRollout:
     def _index(self, t: float, factor: float, i: int) -> int:
         self.advance_to(t)
         f = min(factor / self.known_factor[i], 1.0)
-        return int(np.clip(np.floor(f * (t - self.t0) / self.dt + 1e-9), 0, self.steps))
+        return int(clip(np.floor(f * (t - self.t0) / self.dt + 1e-9), 0, self.steps))
 
     def active(self, i: int, t: float) -> bool:
         """Whether robot i is to track its particle at ``t``: it still follows the convention,
