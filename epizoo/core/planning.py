@@ -344,10 +344,16 @@ def smooth_path(traversable: np.ndarray, path_xy: np.ndarray, cell_size: float) 
     cells = path / cell_size
     blocked = _blocked_prefix(trav)
     keep = [0]
-    while (i := keep[-1]) < len(path) - 1:
-        later = range(len(path) - 1, i + 1, -1)  # farthest first
-        free = (j for j in later if _segment_free(blocked, cells[i], cells[j]))
-        keep.append(next(free, i + 1))
+    last = len(path) - 1
+    while (i := keep[-1]) < last:
+        # The farthest later point joined by a free line (else the next point). The
+        # farthest alone first: in open maps it usually is free. Then all the others at
+        # once, which gives the same answer as trying them one by one, farthest first.
+        if i + 1 < last and _segment_free(blocked, cells[i], cells[last]):
+            keep.append(last)
+            continue
+        free = np.flatnonzero(_segments_free(blocked, cells[i], cells[i + 2:last]))
+        keep.append(i + 2 + int(free[-1]) if len(free) else i + 1)
     return path[keep]
 
 
@@ -446,6 +452,47 @@ def _segment_free(blocked: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
     if cols[0] < 0 or cols[-1] >= w or r_lo.min() < 0 or r_hi.max() >= h:
         return False  # outside the grid counts as not traversable
     return not (blocked[r_hi + 1, cols] - blocked[r_lo, cols]).any()
+
+
+def _segments_free(blocked: np.ndarray, a: np.ndarray, bs: np.ndarray) -> np.ndarray:
+    """(S,) :func:`_segment_free` of the segments from ``a`` to each row of ``bs`` (S, 2).
+
+    The per-column formulas of :func:`_touched_runs`, evaluated for every segment's
+    columns in one flat array: the same floating-point operations in the same order per
+    element, so the same answers (``test_planning`` compares them).
+    """
+    if len(bs) == 0:
+        return np.zeros(0, dtype=bool)
+    eps = _TOUCH_EPS
+    h, w = blocked.shape[0] - 1, blocked.shape[1]
+    ax0, ay0 = float(a[0]), float(a[1])
+    bx0, by0 = bs[:, 0], bs[:, 1]
+    swap = ax0 > bx0
+    ax, ay = np.where(swap, bx0, ax0), np.where(swap, by0, ay0)
+    bx, by = np.where(swap, ax0, bx0), np.where(swap, ay0, by0)
+    first = np.ceil(ax - 1 - eps)
+    count = (np.floor(bx + eps) + 1 - first).astype(np.intp)
+    seg = np.repeat(np.arange(len(bs)), count)
+    starts = np.zeros(len(bs), dtype=np.intp)
+    np.cumsum(count[:-1], out=starts[1:])
+    cols = first[seg] + (np.arange(len(seg)) - starts[seg])
+    sax, say, sbx, sby = ax[seg], ay[seg], bx[seg], by[seg]
+    xl = np.maximum(cols - eps, sax)
+    xh = np.minimum(cols + 1 + eps, sbx)
+    dx = sbx - sax
+    with np.errstate(divide="ignore", invalid="ignore"):  # dx == 0 rows take the else
+        yl = np.where(dx > 0, say + (sby - say) * ((xl - sax) / dx), say)
+        yh = np.where(dx > 0, say + (sby - say) * ((xh - sax) / dx), sby)
+    lo, hi = np.minimum(say, sby), np.maximum(say, sby)
+    ylo = np.maximum(np.minimum(yl, yh), lo)
+    yhi = np.minimum(np.maximum(yl, yh), hi)
+    r_lo = np.ceil(ylo - 1 - eps).astype(np.intp)
+    r_hi = np.floor(yhi + eps).astype(np.intp)
+    c = cols.astype(np.intp)
+    outside = (c < 0) | (c >= w) | (r_lo < 0) | (r_hi >= h)
+    c, r_lo, r_hi = clip(c, 0, w - 1), clip(r_lo, 0, h), clip(r_hi, -1, h - 1)
+    bad = outside | ((blocked[r_hi + 1, c] - blocked[r_lo, c]) != 0)
+    return np.add.reduceat(bad.astype(np.intp), starts) == 0
 
 
 def _touched_runs(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

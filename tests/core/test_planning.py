@@ -405,3 +405,18 @@ def test_straight_line_shortcut_is_what_the_search_gives():
         assert np.array_equal(got, planning.smooth_path(trav, raw, 1.0))
         checked += 1
     assert checked > 50
+
+
+def test_batched_segment_test_equals_one_by_one():
+    """smooth_path tests many segments at once; each answer must be the scalar one's."""
+    rng = np.random.default_rng(5)
+    for _ in range(1500):
+        h, w = rng.integers(1, 15, size=2)
+        blocked = planning._blocked_prefix(rng.random((h, w)) > 0.5 * rng.random())
+        pts = rng.integers(-1, max(h, w) + 1, size=(20, 2)) + rng.choice(
+            [0.0, 0.5, 1e-10, -1e-10, 0.3], size=(20, 2))
+        if rng.random() < 0.3:
+            pts[:, 0] = pts[0, 0]  # vertical segments (dx = 0)
+        got = planning._segments_free(blocked, pts[0], pts[1:])
+        want = [planning._segment_free(blocked, pts[0], b) for b in pts[1:]]
+        assert got.tolist() == want
