@@ -79,7 +79,7 @@ class _Recent:
         return value
 
 
-_GRAPHS = _Recent(32)  # grid graphs (scipy's dijkstra does not modify them)
+_GRAPHS = _Recent(16)  # grid graphs, ~1 MB each at 150 x 150 (dijkstra does not modify them)
 _FIELDS = _Recent(32)  # distance fields (handed out as copies)
 _FRONTIERS = _Recent(32)  # frontier masks, by known map (handed out as copies)
 
@@ -291,7 +291,8 @@ def shortest_path(
     )
     if start is None or goal is None:
         return None
-    if _segment_free(_blocked_prefix(trav), start_xy / cell_size, goal_xy / cell_size):
+    blocked = _blocked_prefix(trav)
+    if _segment_free(blocked, start_xy / cell_size, goal_xy / cell_size):
         # Exactly what smoothing the grid path gives (its first shortcut test is this
         # one, start to goal), without the search: most calls in open maps end here.
         return np.stack([start_xy, goal_xy])
@@ -304,7 +305,7 @@ def shortest_path(
     rc = np.stack(np.unravel_index(cells, trav.shape), axis=-1)
     inner = center_of(rc[1:-1], cell_size).reshape(-1, 2)
     raw = np.vstack([start_xy, inner, goal_xy])
-    return smooth_path(trav, raw, cell_size)
+    return _smooth(raw, blocked, cell_size)
 
 
 def line_is_free(
@@ -337,12 +338,16 @@ def smooth_path(traversable: np.ndarray, path_xy: np.ndarray, cell_size: float) 
     trav = _as_traversable(traversable)
     _check_cell_size(cell_size)
     path = np.asarray(path_xy, dtype=float).reshape(-1, 2)
+    return _smooth(path, _blocked_prefix(trav), cell_size)
+
+
+def _smooth(path: np.ndarray, blocked: np.ndarray, cell_size: float) -> np.ndarray:
+    """:func:`smooth_path` on a validated ``(P, 2)`` path and its :func:`_blocked_prefix`."""
     if len(path) <= 2:
         return path.copy()
-    # Validate once and test in cell units: this loop is O(P^2) line tests
-    # in the worst case (mazes), so per-call overhead matters.
+    # Test in cell units: this loop is O(P^2) line tests in the worst case (mazes), so
+    # per-call overhead matters.
     cells = path / cell_size
-    blocked = _blocked_prefix(trav)
     keep = [0]
     last = len(path) - 1
     while (i := keep[-1]) < last:
