@@ -33,6 +33,7 @@ re-points them.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 
@@ -112,11 +113,16 @@ def _anchor_rank(valuation: frozenset[str]) -> int:
     return min(int(a.split("=")[1]) for a in valuation if a.startswith("anchor="))
 
 
+@functools.lru_cache(maxsize=64)
 def anchor_model(n_agents: int, n_hyp: int) -> EpistemicModel:
     """Worlds anchor(0..H-1); nobody can tell them apart and all believe the most likely.
 
     Every world is designated (the holders cannot tell which is actual); plausibility is
     the hypothesis order, so a refuted anchor is revised to the next one.
+
+    One model per ``(n_agents, n_hyp)``, shared: every sync starts a consensus from it, and
+    updates build new models (:func:`~epizoo.epistemic.logic.product_update`), never
+    change this one.
     """
     if n_hyp < 1 or n_agents < 1:
         raise ValueError(f"anchor_model needs n_agents >= 1 and n_hyp >= 1, got {n_agents}, "
