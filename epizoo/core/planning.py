@@ -324,7 +324,17 @@ def line_is_free(
     _check_cell_size(cell_size)
     a = np.asarray(a_xy, dtype=float).reshape(2) / cell_size
     b = np.asarray(b_xy, dtype=float).reshape(2) / cell_size
-    return _segment_free(_blocked_prefix(_as_traversable(traversable)), a, b)
+    trav = _as_traversable(traversable)
+    # One segment: read its touched cells directly (a prefix table over the whole map,
+    # as the many-segment tests use, costs more than the few cells a short segment meets).
+    cols, r_lo, r_hi = _touched_runs(a, b)
+    h, w = trav.shape
+    if cols[0] < 0 or cols[-1] >= w or r_lo.min() < 0 or r_hi.max() >= h:
+        return False  # outside the grid counts as not traversable
+    count = np.maximum(r_hi - r_lo + 1, 0)
+    starts = np.cumsum(count) - count
+    rows = np.repeat(r_lo - starts, count) + np.arange(int(count.sum()))
+    return bool(trav[rows, np.repeat(cols, count)].all())
 
 
 def smooth_path(traversable: np.ndarray, path_xy: np.ndarray, cell_size: float) -> np.ndarray:

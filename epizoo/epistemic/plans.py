@@ -27,6 +27,7 @@ class PlanBook:
         self._pts: dict[int, np.ndarray] = {}
         self._cum: dict[int, np.ndarray] = {}
         self._xy: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._segs: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._next = 0
 
     def add(self, points: np.ndarray) -> int:
@@ -62,9 +63,12 @@ class PlanBook:
         pts, cum = self._pts[pid], self._cum[pid]
         if len(pts) == 1:
             return 0.0
-        a, b = pts[:-1], pts[1:]
-        d = b - a
-        L2 = np.maximum((d ** 2).sum(1), 1e-12)
+        segs = self._segs.get(pid)
+        if segs is None:  # the plan's segments, derived once (robots project every step)
+            a = pts[:-1]
+            d = pts[1:] - a
+            segs = self._segs[pid] = (a, d, np.maximum((d ** 2).sum(1), 1e-12))
+        a, d, L2 = segs
         t = clip(((xy - a) * d).sum(1) / L2, 0.0, 1.0)
         dist = np.hypot(*(a + d * t[:, None] - xy).T)
         k = int(np.argmin(dist))
@@ -93,3 +97,4 @@ class PlanBook:
         """Forget plans nobody references any more (memory stays bounded)."""
         for pid in [p for p in self._pts if p not in keep]:
             del self._pts[pid], self._cum[pid], self._xy[pid]
+            self._segs.pop(pid, None)

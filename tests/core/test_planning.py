@@ -420,3 +420,17 @@ def test_batched_segment_test_equals_one_by_one():
         got = planning._segments_free(blocked, pts[0], pts[1:])
         want = [planning._segment_free(blocked, pts[0], b) for b in pts[1:]]
         assert got.tolist() == want
+
+
+def test_single_segment_test_equals_the_prefix_table_test():
+    """line_is_free reads a segment's cells directly; smooth_path's prefix table agrees."""
+    rng = np.random.default_rng(6)
+    for _ in range(3000):
+        h, w = rng.integers(1, 15, size=2)
+        trav = rng.random((h, w)) > 0.5 * rng.random()
+        a, b = rng.integers(-1, max(h, w) + 1, size=(2, 2)) + rng.choice(
+            [0.0, 0.5, 1e-10, -1e-10, 0.3], size=(2, 2))
+        if rng.random() < 0.3:
+            b[0] = a[0]
+        want = planning._segment_free(planning._blocked_prefix(trav), a, b)
+        assert planning.line_is_free(trav, a, b, 1.0) == want
