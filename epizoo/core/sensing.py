@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from epizoo.core.fastnp import clip
+from epizoo.core.fastnp import clip, unit_steps
 
 UNKNOWN, FREE, OCCUPIED = -1, 0, 1
 
@@ -28,7 +28,7 @@ def _visible(mask: np.ndarray, rs: slice, cs: slice, x: float, y: float,
     ty = (rows + rs.start + 0.5) * cell_size
     dist = np.hypot(tx - x, ty - y)
     n = max(2, int(np.ceil(dist.max(initial=0) / (0.25 * cell_size))) + 1)
-    s = np.linspace(0.0, 1.0, n)[None, :-1]  # exclude the target cell itself
+    s = unit_steps(n)[None, :-1]  # exclude the target cell itself
     px = x + (tx[:, None] - x) * s
     py = y + (ty[:, None] - y) * s
     pr = clip((py // cell_size).astype(int) - origin[0], 0, sub.shape[0] - 1)
@@ -136,7 +136,7 @@ def clear_lines(occupancy: np.ndarray, starts: np.ndarray, ends: np.ndarray,
     H, W = occupancy.shape
     dist = np.hypot(*(ends - starts).T)
     n = max(2, int(np.ceil(dist.max(initial=0) / (0.25 * cell_size))) + 1)
-    s = np.linspace(0.0, 1.0, n)[None, :-1, None]
+    s = unit_steps(n)[None, :-1, None]
     pts = starts[:, None, :] + (ends - starts)[:, None, :] * s  # (K, S, 2)
     pr = clip((pts[..., 1] // cell_size).astype(int), 0, H - 1)
     pc = clip((pts[..., 0] // cell_size).astype(int), 0, W - 1)

@@ -18,7 +18,7 @@ import numpy as np
 
 from epizoo.config import KINDS, Scenario
 from epizoo.core import comm, maps, sensing
-from epizoo.core.fastnp import clip
+from epizoo.core.fastnp import clip, unit_steps
 from epizoo.core.tasks import Tasks, advance_tasks, make_tasks, present_counts
 
 UGV, UAV = KINDS.index("ugv"), KINDS.index("uav")
@@ -276,7 +276,7 @@ class World:
         H, W = self.occupancy.shape
         longest = np.abs(seg).max(initial=0) if reach is None else reach
         n = int(np.ceil(longest / (0.25 * cs))) + 1
-        s = np.linspace(0.0, 1.0, n + 1)[1:]  # (S,) excludes the start point
+        s = unit_steps(n + 1)[1:]  # (S,) excludes the start point
         pts = start[:, None, :] + seg[:, None, :] * s[None, :, None]  # (M, S, 2)
         rows = clip((pts[..., 1] // cs).astype(int), 0, H - 1)
         cols = clip((pts[..., 0] // cs).astype(int), 0, W - 1)

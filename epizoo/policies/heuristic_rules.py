@@ -26,6 +26,7 @@ from scipy import ndimage
 from scipy.spatial.distance import cdist
 
 from epizoo.core import planning
+from epizoo.core.fastnp import unit_steps
 
 UNKNOWN, FREE, OCCUPIED = planning.UNKNOWN, planning.FREE, planning.OCCUPIED
 
@@ -132,7 +133,7 @@ def path_samples(path: np.ndarray, cell_size: float) -> np.ndarray:
     pts = [path[:1]]
     for a, b in zip(path[:-1], path[1:], strict=False):
         n = max(1, int(np.ceil(np.hypot(*(b - a)) / (0.25 * cell_size))))
-        pts.append(a + (b - a) * np.linspace(0, 1, n + 1)[1:, None])
+        pts.append(a + (b - a) * unit_steps(n + 1)[1:, None])
     return np.vstack(pts)
 
 
