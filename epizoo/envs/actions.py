@@ -32,6 +32,8 @@ def action_space(mode: str, world: World) -> spaces.Space:
 def validate(mode: str, space: spaces.Space, agent: str, action: Any) -> Any:
     """Return the action as an int or a (2,) float array, or raise ``ValueError``."""
     if mode == "primitive":
+        if type(action) is int and 0 <= action < space.n:
+            return action  # the common case, without building an array (bool is refused below)
         a = np.asarray(action)
         ok = a.shape == () and np.issubdtype(a.dtype, np.integer) and 0 <= a < space.n
         if not ok:

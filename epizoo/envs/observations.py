@@ -27,6 +27,8 @@ TASK_FIELDS = ("dx", "dy", "need_ugv", "need_uav", "progress", "known", "done")
 ROBOT_STATE_FIELDS = ("x", "y", "is_ugv", "is_uav", "speed_factor", "at_home")
 TASK_STATE_FIELDS = ("x", "y", "need_ugv", "need_uav", "progress", "done", "exists")
 
+_ONE_HOT_KIND = np.eye(len(KINDS))  # row k: the one-hot code of robot kind k
+_ONE_HOT_KIND.flags.writeable = False
 # Bounds per key; shapes come from a sample observation (STYLE.md).
 _BOUNDS: dict[str, tuple[float, float]] = {
     "self": (0.0, 1.0), "map": (-1.0, 1.0), "team": (-1.0, 1.0),
@@ -99,7 +101,7 @@ class ObservationEncoder:
         return [{k: v[i] for k, v in blocks.items()} for i in range(self.n)]
 
     def _self(self, world: World) -> np.ndarray:
-        kind = np.eye(len(KINDS))[world.kinds]
+        kind = _ONE_HOT_KIND[world.kinds]
         t = np.full(self.n, world.time / self.max_time)
         since_sync = (world.time - world.sync_time) / self.max_time
         v = np.column_stack([world.positions / self.extent, kind, world.factor, t,
@@ -144,7 +146,7 @@ class ObservationEncoder:
     # -- centralized state ------------------------------------------------------
     def state(self, world: World) -> np.ndarray:
         """True global state (for centralized critics only), flat float32 in [0, 1]."""
-        kinds = np.eye(len(KINDS))[world.kinds]
+        kinds = _ONE_HOT_KIND[world.kinds]
         robots = np.column_stack([world.positions / self.extent, kinds, world.factor,
                                   world.at_home()])
         tasks = np.zeros((self.max_tasks, len(TASK_STATE_FIELDS)))
