@@ -291,8 +291,7 @@ def shortest_path(
     )
     if start is None or goal is None:
         return None
-    blocked = _blocked_prefix(trav)
-    if _segment_free(blocked, start_xy / cell_size, goal_xy / cell_size):
+    if _line_free(trav, start_xy / cell_size, goal_xy / cell_size):
         # Exactly what smoothing the grid path gives (its first shortcut test is this
         # one, start to goal), without the search: most calls in open maps end here.
         return np.stack([start_xy, goal_xy])
@@ -305,7 +304,7 @@ def shortest_path(
     rc = np.stack(np.unravel_index(cells, trav.shape), axis=-1)
     inner = center_of(rc[1:-1], cell_size).reshape(-1, 2)
     raw = np.vstack([start_xy, inner, goal_xy])
-    return _smooth(raw, blocked, cell_size)
+    return _smooth(raw, trav, cell_size)
 
 
 def line_is_free(
@@ -324,17 +323,7 @@ def line_is_free(
     _check_cell_size(cell_size)
     a = np.asarray(a_xy, dtype=float).reshape(2) / cell_size
     b = np.asarray(b_xy, dtype=float).reshape(2) / cell_size
-    trav = _as_traversable(traversable)
-    # One segment: read its touched cells directly (a prefix table over the whole map,
-    # as the many-segment tests use, costs more than the few cells a short segment meets).
-    cols, r_lo, r_hi = _touched_runs(a, b)
-    h, w = trav.shape
-    if cols[0] < 0 or cols[-1] >= w or r_lo.min() < 0 or r_hi.max() >= h:
-        return False  # outside the grid counts as not traversable
-    count = np.maximum(r_hi - r_lo + 1, 0)
-    starts = np.cumsum(count) - count
-    rows = np.repeat(r_lo - starts, count) + np.arange(int(count.sum()))
-    return bool(trav[rows, np.repeat(cols, count)].all())
+    return _line_free(_as_traversable(traversable), a, b)
 
 
 def smooth_path(traversable: np.ndarray, path_xy: np.ndarray, cell_size: float) -> np.ndarray:
@@ -348,25 +337,28 @@ def smooth_path(traversable: np.ndarray, path_xy: np.ndarray, cell_size: float) 
     trav = _as_traversable(traversable)
     _check_cell_size(cell_size)
     path = np.asarray(path_xy, dtype=float).reshape(-1, 2)
-    return _smooth(path, _blocked_prefix(trav), cell_size)
+    return _smooth(path, trav, cell_size)
 
 
-def _smooth(path: np.ndarray, blocked: np.ndarray, cell_size: float) -> np.ndarray:
-    """:func:`smooth_path` on a validated ``(P, 2)`` path and its :func:`_blocked_prefix`."""
+def _smooth(path: np.ndarray, trav: np.ndarray, cell_size: float) -> np.ndarray:
+    """:func:`smooth_path` on a validated ``(P, 2)`` path and traversable mask."""
     if len(path) <= 2:
         return path.copy()
     # Test in cell units: this loop is O(P^2) line tests in the worst case (mazes), so
     # per-call overhead matters.
     cells = path / cell_size
+    blocked = None  # the prefix table, built only if a batch of tests is needed
     keep = [0]
     last = len(path) - 1
     while (i := keep[-1]) < last:
         # The farthest later point joined by a free line (else the next point). The
         # farthest alone first: in open maps it usually is free. Then all the others at
         # once, which gives the same answer as trying them one by one, farthest first.
-        if i + 1 < last and _segment_free(blocked, cells[i], cells[last]):
+        if i + 1 < last and _line_free(trav, cells[i], cells[last]):
             keep.append(last)
             continue
+        if blocked is None:
+            blocked = _blocked_prefix(trav)
         free = np.flatnonzero(_segments_free(blocked, cells[i], cells[i + 2:last]))
         keep.append(i + 2 + int(free[-1]) if len(free) else i + 1)
     return path[keep]
@@ -452,7 +444,7 @@ def _trace(pred: np.ndarray, start: int, goal: int) -> np.ndarray | None:
 def _blocked_prefix(trav: np.ndarray) -> np.ndarray:
     """``(H + 1, W)`` column-wise prefix counts of non-traversable cells.
 
-    Lets :func:`_segment_free` count the blocked cells of a whole vertical
+    Lets :func:`_segments_free` count the blocked cells of a whole vertical
     run of cells with two lookups instead of one per cell.
     """
     cum = np.zeros((trav.shape[0] + 1, trav.shape[1]), np.int32)
@@ -460,17 +452,23 @@ def _blocked_prefix(trav: np.ndarray) -> np.ndarray:
     return cum
 
 
-def _segment_free(blocked: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
-    """:func:`line_is_free` on a :func:`_blocked_prefix`, endpoints in cells."""
+def _line_free(trav: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
+    """:func:`line_is_free` on a traversable mask, endpoints in cells: every cell the
+    segment touches is in the grid and traversable (read directly: one segment meets
+    few cells, so this beats a prefix table over the whole map)."""
     cols, r_lo, r_hi = _touched_runs(a, b)
-    h, w = blocked.shape[0] - 1, blocked.shape[1]
+    h, w = trav.shape
     if cols[0] < 0 or cols[-1] >= w or r_lo.min() < 0 or r_hi.max() >= h:
         return False  # outside the grid counts as not traversable
-    return not (blocked[r_hi + 1, cols] - blocked[r_lo, cols]).any()
+    count = np.maximum(r_hi - r_lo + 1, 0)
+    starts = np.cumsum(count) - count
+    rows = np.repeat(r_lo - starts, count) + np.arange(int(count.sum()))
+    return bool(trav[rows, np.repeat(cols, count)].all())
 
 
 def _segments_free(blocked: np.ndarray, a: np.ndarray, bs: np.ndarray) -> np.ndarray:
-    """(S,) :func:`_segment_free` of the segments from ``a`` to each row of ``bs`` (S, 2).
+    """(S,) :func:`_line_free` of the segments from ``a`` to each row of ``bs`` (S, 2), on
+    the mask's :func:`_blocked_prefix` (many segments: two lookups per touched column).
 
     The per-column formulas of :func:`_touched_runs`, evaluated for every segment's
     columns in one flat array: the same floating-point operations in the same order per

@@ -408,29 +408,16 @@ def test_straight_line_shortcut_is_what_the_search_gives():
 
 
 def test_batched_segment_test_equals_one_by_one():
-    """smooth_path tests many segments at once; each answer must be the scalar one's."""
+    """smooth_path tests many segments at once on a prefix table; each answer must be
+    line_is_free's, which reads the segment's own cells."""
     rng = np.random.default_rng(5)
     for _ in range(1500):
         h, w = rng.integers(1, 15, size=2)
-        blocked = planning._blocked_prefix(rng.random((h, w)) > 0.5 * rng.random())
+        trav = rng.random((h, w)) > 0.5 * rng.random()
         pts = rng.integers(-1, max(h, w) + 1, size=(20, 2)) + rng.choice(
             [0.0, 0.5, 1e-10, -1e-10, 0.3], size=(20, 2))
         if rng.random() < 0.3:
             pts[:, 0] = pts[0, 0]  # vertical segments (dx = 0)
-        got = planning._segments_free(blocked, pts[0], pts[1:])
-        want = [planning._segment_free(blocked, pts[0], b) for b in pts[1:]]
+        got = planning._segments_free(planning._blocked_prefix(trav), pts[0], pts[1:])
+        want = [planning.line_is_free(trav, pts[0], b, 1.0) for b in pts[1:]]
         assert got.tolist() == want
-
-
-def test_single_segment_test_equals_the_prefix_table_test():
-    """line_is_free reads a segment's cells directly; smooth_path's prefix table agrees."""
-    rng = np.random.default_rng(6)
-    for _ in range(3000):
-        h, w = rng.integers(1, 15, size=2)
-        trav = rng.random((h, w)) > 0.5 * rng.random()
-        a, b = rng.integers(-1, max(h, w) + 1, size=(2, 2)) + rng.choice(
-            [0.0, 0.5, 1e-10, -1e-10, 0.3], size=(2, 2))
-        if rng.random() < 0.3:
-            b[0] = a[0]
-        want = planning._segment_free(planning._blocked_prefix(trav), a, b)
-        assert planning.line_is_free(trav, a, b, 1.0) == want
