@@ -23,7 +23,7 @@ import numpy as np
 
 from epizoo.config import PRESETS
 from epizoo.policies import base
-from tests.envs.rollout import _feed, rollout_digest
+from tests.envs.rollout import feed_digest, rollout_digest
 
 GOLDEN = Path(__file__).resolve().parents[1] / "data" / "episode_golden.json"
 MODES = ("primitive", "waypoint", "macro")
@@ -65,7 +65,7 @@ def mission_digest(policy: str, preset: str, seed: int) -> str:
     for key in sorted(set(metrics) - set(WALL_CLOCK)):
         h.update(key.encode())
         value = metrics[key]
-        _feed(h, value if isinstance(value, dict) else np.asarray(value, dtype=np.float64))
+        feed_digest(h, value if isinstance(value, dict) else np.asarray(value, dtype=np.float64))
     return h.hexdigest()
 
 

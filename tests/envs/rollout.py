@@ -11,11 +11,12 @@ import pettingzoo
 import epizoo  # noqa: F401
 
 
-def _feed(h, x) -> None:
+def feed_digest(h, x) -> None:
+    """Hash ``x`` (nested dicts by sorted key; arrays with dtype and shape) into ``h``."""
     if isinstance(x, dict):
         for k in sorted(x):
             h.update(str(k).encode())
-            _feed(h, x[k])
+            feed_digest(h, x[k])
     else:
         a = np.asarray(x)
         h.update(str(a.dtype).encode() + str(a.shape).encode())
@@ -32,7 +33,7 @@ def rollout_digest(preset: str, mode: str, seed: int, steps: int = 200,
                           belief_order=belief_order, **env_args)
     h = hashlib.sha256()
     obs, infos = env.reset(seed=seed)
-    _feed(h, obs), _feed(h, infos), _feed(h, env.state())
+    feed_digest(h, obs), feed_digest(h, infos), feed_digest(h, env.state())
     rng = np.random.default_rng(seed + 1000)
     space = env.action_space(env.possible_agents[0])
     for _ in range(steps):
@@ -48,8 +49,8 @@ def rollout_digest(preset: str, mode: str, seed: int, steps: int = 200,
         out = env.step(acts)
         obs = out[0]
         for part in out:
-            _feed(h, part)
-        _feed(h, env.state())
+            feed_digest(h, part)
+        feed_digest(h, env.state())
     return h.hexdigest()
 
 

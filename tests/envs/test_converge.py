@@ -11,7 +11,7 @@ import pytest
 import epizoo  # noqa: F401  (registers the ids)
 from epizoo.envs.converge import ConvergeEnv
 from epizoo.envs.converge_config import from_dict, make_converge_scenario
-from tests.envs.rollout import _feed
+from tests.envs.rollout import feed_digest
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -23,7 +23,7 @@ def digest(preset: str, mode: str, seed: int, level: str = "measurements") -> st
                           observation_level=level)
     h = hashlib.sha256()
     obs, infos = env.reset(seed=seed)
-    _feed(h, obs), _feed(h, infos), _feed(h, env.state())
+    feed_digest(h, obs), feed_digest(h, infos), feed_digest(h, env.state())
     rng = np.random.default_rng(seed + 1)
     space = env.action_space("robot_0")
     while env.agents:
@@ -32,8 +32,8 @@ def digest(preset: str, mode: str, seed: int, level: str = "measurements") -> st
         else:
             acts = {a: int(rng.integers(space.n)) for a in env.agents}
         for part in env.step(acts):
-            _feed(h, part)
-        _feed(h, env.state())
+            feed_digest(h, part)
+        feed_digest(h, env.state())
     return h.hexdigest()
 
 
