@@ -63,9 +63,9 @@ MTSP_GRID = {f"{p}/{f}": {"n_faults": f} for p in ("mtsp_30a", "mtsp_30b", "mtsp
 
 
 def grid(args) -> None:
-    table = MTSP_GRID if args.what == "mtsp" else {**GRID, **EXTRA}
-    presets = args.presets or (["explore"] if args.policy == "heuristic"
-                               else list(MTSP_GRID if args.what == "mtsp" else GRID))
+    default = MTSP_GRID if args.what == "mtsp" else GRID  # the cells run without --presets
+    table = default if args.what == "mtsp" else {**GRID, **EXTRA}
+    presets = args.presets or (["explore"] if args.policy == "heuristic" else list(default))
     from epizoo.config import PRESETS
 
     unknown = [p for p in presets if p.split("/")[0] not in PRESETS]
