@@ -271,7 +271,55 @@ class GossipEnv(ParallelEnv, EzPickle):
         self._require_reset("step()")
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
-        commands = self._validated(actions)
+        reward, success, truncate, duration = self._run(self._validated(actions))
+        obs = self._observations()
+        agents = self.agents
+        rewards = {a: reward for a in agents}
+        terminations = {a: success for a in agents}
+        truncations = {a: truncate for a in agents}
+        infos = self._infos(agents, success, duration)
+        if success or truncate:
+            self.agents = []
+        if self.render_mode == "human":
+            self.render()
+        return obs, rewards, terminations, truncations, infos
+
+    # -- array form (what epizoo.vector batches) ----------------------------------
+    def reset_arrays(self, seed: int | None = None
+                     ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """:meth:`reset` with the whole team's observation and info as arrays.
+
+        Returns ``(blocks, info)``: ``blocks[key]`` is the ``(N, *shape)`` stack
+        of every robot's ``obs[key]`` (row ``i`` is robot ``i``'s own
+        observation, the very arrays :meth:`reset` would split per agent);
+        ``info[key]`` is ``(N,)`` float64, the numeric infos by robot.
+        """
+        self.reset(seed=seed)
+        return self._blocks, self._info_arrays(False, 0.0)
+
+    def step_arrays(self, actions: np.ndarray
+                    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, np.ndarray]]:
+        """:meth:`step` with actions and results as arrays (one row per robot).
+
+        ``actions``: ``(N,)`` integers (primitive, macro) or ``(N, 2)`` waypoints,
+        row ``i`` for ``robot_i``, checked as strictly as :meth:`step` does.
+        Returns ``(blocks, reward, terminated, truncated, info)`` as in
+        :meth:`reset_arrays`; ``reward`` is the team reward (every robot's).
+        The same episode as :meth:`step` with the same actions, bit for bit.
+        """
+        self._require_reset("step_arrays()")
+        if not self.agents:
+            raise RuntimeError("step_arrays() called on a finished episode; call reset() first")
+        reward, success, truncate, duration = self._run(self._validated_rows(actions))
+        self._observe_all()
+        if success or truncate:
+            self.agents = []
+        if self.render_mode == "human":
+            self.render()
+        return self._blocks, reward, success, truncate, self._info_arrays(success, duration)
+
+    def _run(self, commands: list[Any]) -> tuple[float, bool, bool, float]:
+        """Advance one ``step()``: ``(reward, success, truncated, simulated seconds)``."""
         if self.action_mode == "macro":
             for i in np.flatnonzero(self._controller.deciding):
                 self._controller.start(self.world, int(i), commands[i], self._slots)
@@ -285,17 +333,7 @@ class GossipEnv(ParallelEnv, EzPickle):
                 break
         if success:
             reward += self.mission.bonus()
-        obs = self._observations()
-        agents = self.agents
-        rewards = {a: reward for a in agents}
-        terminations = {a: success for a in agents}
-        truncations = {a: truncate for a in agents}
-        infos = self._infos(agents, success, self.world.time - t0)
-        if success or truncate:
-            self.agents = []
-        if self.render_mode == "human":
-            self.render()
-        return obs, rewards, terminations, truncations, infos
+        return reward, success, truncate, self.world.time - t0
 
     def state(self) -> np.ndarray:
         """True global state: for centralized critics only, never for a decentralized policy."""
@@ -413,11 +451,23 @@ class GossipEnv(ParallelEnv, EzPickle):
         space = self.action_spaces[self.possible_agents[0]]
         return [act.validate(self.action_mode, space, a, actions[a]) for a in self.possible_agents]
 
+    def _validated_rows(self, actions: np.ndarray) -> list[Any]:
+        """:meth:`_validated` for an array with one row per robot."""
+        rows = np.asarray(actions)
+        n = self.world.n_robots
+        if rows.ndim == 0 or rows.shape[0] != n:
+            raise ValueError(f"actions have shape {rows.shape}; expected one row per robot "
+                             f"({n}, ...) for {self.possible_agents}")
+        # 0-d rows as Python scalars, so an error names the value as the dict API would
+        return self._validated({a: rows[i].item() if rows.ndim == 1 else rows[i]
+                                for i, a in enumerate(self.possible_agents)})
+
     def _observe_all(self) -> list[dict[str, np.ndarray]]:
         mask = (self._controller.masks(self.world, self._slots)
                 if self.action_mode == "macro" else None)
         self._mask = mask
-        return self._encoder.observe_all(self.world, self._slots, self._epi, mask)
+        self._blocks = self._encoder.observe_blocks(self.world, self._slots, self._epi, mask)
+        return self._encoder.split(self._blocks)
 
     def _observations(self) -> dict[str, dict[str, np.ndarray]]:
         obs = self._observe_all()
@@ -430,7 +480,13 @@ class GossipEnv(ParallelEnv, EzPickle):
 
     def _infos(self, agents: list[str], success: bool,
                duration: float) -> dict[str, dict[str, float]]:
+        rows = self._info_arrays(success, duration)
+        return {a: {k: float(v[self._index[a]]) for k, v in rows.items()} for a in agents}
+
+    def _info_arrays(self, success: bool, duration: float) -> dict[str, np.ndarray]:
+        """The numeric infos of every robot, ``(N,)`` float64 each (module docstring)."""
         w = self.world
+        n = w.n_robots
         team = {
             "coverage": w.coverage(),
             "tasks_done": float(w.tasks.done.sum()),
@@ -440,13 +496,15 @@ class GossipEnv(ParallelEnv, EzPickle):
             "duration": float(duration),
         }
         refuted = (self._epi.particles.n_refuted if self._epi.enabled
-                   else np.zeros(w.n_robots))
+                   else np.zeros(n))
         deciding = (self._controller.deciding if self.action_mode == "macro"
-                    else np.ones(w.n_robots, dtype=bool))
-        return {a: {**team, "distance": float(w.distance[self._index[a]]),
-                    "contacts": float(w.contacts[self._index[a]]),
-                    "refuted": float(refuted[self._index[a]]),
-                    "decision": float(deciding[self._index[a]])} for a in agents}
+                    else np.ones(n, dtype=bool))
+        rows = {k: np.full(n, v, dtype=np.float64) for k, v in team.items()}
+        rows.update(distance=np.asarray(w.distance, dtype=np.float64),
+                    contacts=np.asarray(w.contacts, dtype=np.float64),
+                    refuted=np.asarray(refuted, dtype=np.float64),
+                    decision=np.asarray(deciding, dtype=np.float64))
+        return rows
 
 
 def _check_args(action_mode: str, render_mode: str | None, max_cycles: int | None,

@@ -77,7 +77,16 @@ class ObservationEncoder:
     # -- per agent ----------------------------------------------------------------
     def observe_all(self, world: World, slots: np.ndarray, epi: EpistemicState,
                     mask: np.ndarray | None = None) -> list[dict[str, np.ndarray]]:
-        """Every agent's observation, computed for the whole team in a few array ops.
+        """Every agent's observation (the rows of :meth:`observe_blocks`)."""
+        return self.split(self.observe_blocks(world, slots, epi, mask))
+
+    def split(self, blocks: dict[str, np.ndarray]) -> list[dict[str, np.ndarray]]:
+        """Robot ``i``'s observation is row ``i`` of every block."""
+        return [{k: v[i] for k, v in blocks.items()} for i in range(self.n)]
+
+    def observe_blocks(self, world: World, slots: np.ndarray, epi: EpistemicState,
+                       mask: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """Every agent's observation as ``(N, *shape)`` blocks, in a few array ops.
 
         Row ``i`` of each block reads only robot ``i``'s own knowledge rows
         (except ``observation_level="oracle"``, an ablation).
@@ -98,7 +107,7 @@ class ObservationEncoder:
             blocks["team"][..., 2] = 0.0
         if mask is not None:
             blocks["action_mask"] = mask
-        return [{k: v[i] for k, v in blocks.items()} for i in range(self.n)]
+        return blocks
 
     def _self(self, world: World) -> np.ndarray:
         kind = _ONE_HOT_KIND[world.kinds]
