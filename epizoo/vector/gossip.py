@@ -1,0 +1,197 @@
+"""E gossip envs stepped together, every result an array with the env as the leading axis.
+
+    from epizoo.vector import GossipVectorEnv
+    venv = GossipVectorEnv("laptop", num_envs=8, action_mode="macro", autoreset=True)
+    obs, info = venv.reset(seed=0)            # obs["map"]: (8, 3, 20, 20)
+    actions = venv.sample_actions(rng)        # (8, 3) macro ids the masks allow
+    obs, reward, terminated, truncated, info = venv.step(actions)
+
+Each of the E environments is a :class:`~epizoo.envs.gossip.GossipEnv`, driven
+through its array form (:meth:`~epizoo.envs.gossip.GossipEnv.step_arrays`), so
+there is one implementation of the dynamics: env ``e`` of a vector env plays
+exactly the episode a ``GossipEnv`` with the same arguments and seed plays
+(tested). The E environments are stepped one after another in this process;
+what the vector env adds is the batched interface (struct of arrays, one
+policy call for all E×N robots, partial and automatic resets) that
+:class:`~epizoo.vector.torchrl_env.GossipTorchEnv` and trainers build on.
+
+**Shapes.** ``obs[key]``: ``(E, N, *shape)`` (the per-agent ``Dict``
+observation's entries, ``action_mask`` int8 in macro mode); ``reward``,
+``terminated``, ``truncated``: ``(E,)`` (the team reward; every robot of an env
+ends together); ``info[key]``: ``(E, N)`` float64 (the env's numeric infos);
+:meth:`state`: ``(E, S)``. Every call returns new arrays, so storing them is safe.
+
+**Seeds.** ``reset(seed=s)`` seeds env ``e`` with ``s + e`` (Gymnasium's vector
+rule); ``reset(seed=[s_0, …])`` gives each env its own. A later reset without a
+seed continues each env's own seeded stream, so a run is a function of its
+first seed.
+
+**Resets.** ``reset(mask=m)`` resets only the envs where ``m`` is true; the
+others keep running and their current observation is returned. With
+``autoreset=True`` an env that ends in :meth:`step` is reset at once (the
+"same-step" rule): the returned rows are its next episode's first
+observation and infos, and ``info["final_obs"]`` / ``info["final_info"]`` hold
+every env's last observation and infos before any reset (rows of envs that did
+not end equal the returned ones). Without it, stepping an env that ended
+raises ``RuntimeError`` until it is reset.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from epizoo.envs.gossip import GossipEnv
+
+MASK_KEY = "action_mask"
+
+
+class GossipVectorEnv:
+    """``num_envs`` :class:`GossipEnv` s with batched arrays in and out (module docstring).
+
+    ``scenario`` and ``**env_kwargs`` are ``GossipEnv``'s (preset name or
+    ``Scenario``, ``action_mode``, ``belief_order``, any scenario field ...);
+    every env gets the same ones. ``render_mode`` is not supported here (render
+    one env through ``venv.envs[e]``).
+    """
+
+    def __init__(self, scenario: Any = None, num_envs: int = 1, *, autoreset: bool = False,
+                 **env_kwargs: Any) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) \
+                or num_envs < 1:
+            raise ValueError(f"num_envs={num_envs!r}; allowed: an integer >= 1")
+        if env_kwargs.get("render_mode") is not None:
+            raise ValueError(f"render_mode={env_kwargs['render_mode']!r}; allowed: None "
+                             "(render one env through venv.envs[e])")
+        self.envs = [GossipEnv(scenario, **env_kwargs) for _ in range(int(num_envs))]
+        """The E environments (read-only use: ``agent_view``, ``belief_errors``, ``world``)."""
+        self.autoreset = bool(autoreset)
+        first = self.envs[0]
+        self.num_envs = len(self.envs)
+        self.possible_agents = list(first.possible_agents)
+        self.n_agents = len(self.possible_agents)
+        self.action_mode = first.action_mode
+        self.spec = first.spec
+        """The resolved ``Scenario`` every env plays."""
+        self.single_observation_space: spaces.Dict = first.observation_space(
+            self.possible_agents[0])
+        """One robot's ``Dict`` observation space."""
+        self.single_action_space: spaces.Space = first.action_space(self.possible_agents[0])
+        """One robot's action space."""
+        self.state_space: spaces.Box = first.state_space
+        self._ended = np.ones(self.num_envs, dtype=bool)  # True: needs a reset first
+        self._last_info: list[dict[str, np.ndarray] | None] = [None] * self.num_envs
+
+    # -- API ----------------------------------------------------------------------
+    def reset(self, seed: int | Sequence[int] | None = None, mask: Any = None
+              ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """Reset every env (or those where ``mask`` is true); returns ``(obs, info)``.
+
+        ``seed``: an int (env ``e`` gets ``seed + e``), one int per env, or
+        ``None`` (each env continues its own stream). ``mask``: ``(E,)`` bools.
+        The first reset must reset every env.
+        """
+        which = self._reset_mask(mask)
+        seeds = self._seeds(seed)
+        rows = [None] * self.num_envs
+        for e in np.flatnonzero(which):
+            rows[e] = self.envs[e].reset_arrays(seed=seeds[e])
+            self._last_info[e] = rows[e][1]
+            self._ended[e] = False
+        for e in np.flatnonzero(~which):
+            rows[e] = self._current(e)
+        obs, info = self._stack([r[0] for r in rows]), self._stack([r[1] for r in rows])
+        return obs, info
+
+    def step(self, actions: Any) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray,
+                                          np.ndarray, dict[str, Any]]:
+        """Step every env with ``actions[e]`` (``(E, N)`` ids or ``(E, N, 2)`` waypoints).
+
+        Returns ``(obs, reward, terminated, truncated, info)`` (module docstring).
+        """
+        actions = np.asarray(actions)
+        if actions.ndim == 0 or actions.shape[0] != self.num_envs:
+            raise ValueError(f"actions have shape {actions.shape}; expected "
+                             f"({self.num_envs}, {self.n_agents}, ...): one row per env")
+        if self._ended.any():
+            raise RuntimeError(f"env(s) {np.flatnonzero(self._ended).tolist()} ended or were "
+                               "never reset; call reset() (or reset(mask=...)) first")
+        rows, reward = [], np.zeros(self.num_envs)
+        terminated = np.zeros(self.num_envs, dtype=bool)
+        truncated = np.zeros(self.num_envs, dtype=bool)
+        for e, env in enumerate(self.envs):
+            blocks, reward[e], terminated[e], truncated[e], inf = env.step_arrays(actions[e])
+            self._last_info[e] = inf
+            rows.append((blocks, inf))
+        obs, info = self._stack([r[0] for r in rows]), self._stack([r[1] for r in rows])
+        ended = terminated | truncated
+        self._ended |= ended
+        if self.autoreset:
+            info = {**info, "final_obs": obs, "final_info": dict(info)}
+            if ended.any():
+                new_obs, new_info = self.reset(mask=ended)
+                obs = new_obs
+                info.update({k: v for k, v in new_info.items()})
+        return obs, reward, terminated, truncated, info
+
+    def state(self) -> np.ndarray:
+        """``(E, S)`` true global states: for centralized critics only."""
+        return np.stack([env.state() for env in self.envs])
+
+    def action_masks(self) -> np.ndarray:
+        """``(E, N, n_macros)`` int8: the masks the robots were last shown (macro mode)."""
+        if self.action_mode != "macro":
+            raise ValueError(f"action masks exist in macro mode only; this vector env is "
+                             f"in {self.action_mode!r} mode")
+        return np.stack([env._mask for env in self.envs]).astype(np.int8)
+
+    def sample_actions(self, rng: np.random.Generator) -> np.ndarray:
+        """Uniformly random valid actions for every robot of every env (masks respected)."""
+        if self.action_mode == "macro":
+            masks = self.action_masks().astype(bool)
+            u = rng.random(masks.shape)
+            return np.where(masks, u, -1.0).argmax(axis=-1)
+        if self.action_mode == "primitive":
+            return rng.integers(self.single_action_space.n, size=(self.num_envs, self.n_agents))
+        box = self.single_action_space
+        return rng.uniform(box.low, box.high, size=(self.num_envs, self.n_agents, 2))
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
+
+    # -- helpers --------------------------------------------------------------------
+    def _reset_mask(self, mask: Any) -> np.ndarray:
+        if mask is None:
+            return np.ones(self.num_envs, dtype=bool)
+        which = np.asarray(mask)
+        if which.shape != (self.num_envs,) or which.dtype != bool:
+            raise ValueError(f"mask has shape {which.shape} and dtype {which.dtype}; expected "
+                             f"({self.num_envs},) bool")
+        never = np.flatnonzero(~which & ~np.array([env._started for env in self.envs]))
+        if never.size:
+            raise ValueError(f"env(s) {never.tolist()} were never reset; the first reset "
+                             "must include them (mask true)")
+        return which
+
+    def _seeds(self, seed: int | Sequence[int] | None) -> list[int | None]:
+        if seed is None:
+            return [None] * self.num_envs
+        if isinstance(seed, int | np.integer) and not isinstance(seed, bool):
+            return [int(seed) + e for e in range(self.num_envs)]
+        seeds = list(seed)
+        if len(seeds) != self.num_envs or not all(
+                isinstance(s, int | np.integer) and not isinstance(s, bool) for s in seeds):
+            raise ValueError(f"seed={seed!r}; allowed: None, an int, or {self.num_envs} ints")
+        return [int(s) for s in seeds]
+
+    def _current(self, e: int) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """Env ``e``'s last observation and infos (an env that keeps running)."""
+        return self.envs[e]._blocks, self._last_info[e]
+
+    @staticmethod
+    def _stack(rows: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+        return {k: np.stack([r[k] for r in rows]) for k in rows[0]}
