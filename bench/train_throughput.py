@@ -1,17 +1,21 @@
 """Training throughput of train/mappo.py: epizoo laptop vs MPE2 simple_spread, same MAPPO.
 
-    python bench/train_throughput.py            # 3 timed batches of 2000 frames per row
-    python bench/train_throughput.py --quick    # 2 timed batches of 400 frames
+    python bench/train_throughput.py                 # 3 timed batches of 2000 frames per row
+    python bench/train_throughput.py --quick         # 2 timed batches of 400 frames
+    python bench/train_throughput.py --num-envs 1 8 32 --workers 1
 
-For 1 and 2 collector workers it times, per batch, collection (torchrl
+For each number of collector workers it times, per batch, collection (torchrl
 ``Collector`` / ``MultiSyncCollector``) and the update (advantages plus the
-PPO epochs of ``ClipPPOLoss``) separately, after one untimed warm-up batch.
+PPO epochs of ``ClipPPOLoss``) separately, after one untimed warm-up batch,
+for: epizoo through torchrl's ``PettingZooWrapper`` (one env per worker, the
+trainer before ``GossipTorchEnv``), epizoo's native ``GossipTorchEnv`` with
+each ``--num-envs`` E per worker (what ``train/mappo.py`` runs), and the reference.
 The reference is the same MAPPO — same 2x128 actor MLP and state critic,
 same loss, epochs and minibatch size — on MPE2 ``simple_spread_v3`` (3 agents,
 discrete actions) through torchrl's ``PettingZooWrapper``. A frame is one
-``env.step`` of the whole team (3 agents in both envs). The table's last
-column is epizoo's per-frame cost (collection + update) over simple_spread's;
-the target is <= 3.
+``env.step`` of the whole team (3 agents in both envs). The table gives each row's
+per-frame cost (collection + update) over simple_spread's and the speedup of
+its frames/s over the wrapper row's, all measured in the same run.
 """
 
 from __future__ import annotations
@@ -101,14 +105,27 @@ def spread_advantages(data, critic, args: mappo.Args) -> None:
     data[g, "decides"] = torch.ones(adv.shape[:-1], dtype=torch.bool)
 
 
-def run(kind: str, workers: int, frames: int, batches: int, minibatch: int) -> dict:
+def make_wrapped_laptop():
+    """The laptop env as the trainer built it before ``GossipTorchEnv``: ``PettingZooWrapper``."""
+    torch.set_num_threads(1)
+    from torchrl.envs.libs.pettingzoo import PettingZooWrapper
+
+    from epizoo.envs.gossip import GossipEnv
+
+    warnings.filterwarnings("ignore")
+    return PettingZooWrapper(GossipEnv("laptop", action_mode="macro", macro_max_time=30.0),
+                             use_mask=True, return_state=True, categorical_actions=True)
+
+
+def run(kind: str, workers: int, frames: int, batches: int, minibatch: int,
+        num_envs: int = 1) -> dict:
     from torchrl.collectors import Collector, MultiSyncCollector
 
     torch.manual_seed(0)
     args = mappo.Args(workers=workers, frames_per_batch=frames, minibatch_size=minibatch,
-                      eval_episodes=0)
-    if kind == "epizoo":
-        fn = mappo.env_fn(args)
+                      eval_episodes=0, num_envs=num_envs)
+    if kind in ("native", "wrapper"):
+        fn = mappo.env_fn(args) if kind == "native" else make_wrapped_laptop
         probe = fn()
         meta = mappo.policy_meta(probe, args)
         actor, critic, _ = mappo.build_models(meta, args, probe.full_action_spec["robot", "action"])
@@ -155,25 +172,31 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--quick", action="store_true", help="short run (CI smoke)")
     p.add_argument("--workers", type=int, nargs="*", default=[1, 2])
+    p.add_argument("--num-envs", type=int, nargs="*", default=[1, 8],
+                   help="envs per worker in the native GossipTorchEnv rows")
     ns = p.parse_args()
     frames, batches, minibatch = (400, 2, 100) if ns.quick else (2000, 3, 500)
+    bad = [e for e in ns.num_envs if e < 1 or frames % e]
+    if bad:
+        p.error(f"--num-envs {bad}: each must divide the {frames} frames of a batch")
     print(f"machine: {platform.machine()} {platform.processor() or ''}, "
           f"{os.cpu_count()} CPUs, Python {platform.python_version()}, torch {torch.__version__}"
           f", 1 torch thread per process; {batches} batches of {frames} frames per row; "
           f"reference {spread_module().__name__}")
-    rows = []
+    print("\n| workers | env | collect frames/s | update frames/s | total ms/frame "
+          "| / simple_spread | speedup vs wrapper |")
+    print("|---|---|---|---|---|---|---|")
     for w in ns.workers:
-        e = run("epizoo", w, frames, batches, minibatch)
-        s = run("spread", w, frames, batches, minibatch)
-        rows.append((w, e, s))
-    print("\n| workers | env | collect frames/s | update frames/s | total ms/frame | ratio |")
-    print("|---|---|---|---|---|---|")
-    for w, e, s in rows:
-        ratio = e["cost_ms"] / s["cost_ms"]
-        print(f"| {w} | epizoo laptop | {e['collect_fps']:.1f} | {e['update_fps']:.1f} | "
-              f"{e['cost_ms']:.2f} | {ratio:.2f} |")
-        print(f"| {w} | simple_spread | {s['collect_fps']:.1f} | {s['update_fps']:.1f} | "
-              f"{s['cost_ms']:.2f} | 1.00 |")
+        spread = run("spread", w, frames, batches, minibatch)
+        wrapper = run("wrapper", w, frames, batches, minibatch)
+        rows = [("epizoo laptop, PettingZooWrapper", wrapper)]
+        rows += [(f"epizoo laptop, GossipTorchEnv E={e}",
+                  run("native", w, frames, batches, minibatch, e)) for e in ns.num_envs]
+        rows.append(("simple_spread", spread))
+        for name, r in rows:
+            print(f"| {w} | {name} | {r['collect_fps']:.1f} | {r['update_fps']:.1f} | "
+                  f"{r['cost_ms']:.2f} | {r['cost_ms'] / spread['cost_ms']:.2f} | "
+                  f"{wrapper['cost_ms'] / r['cost_ms']:.2f}× |", flush=True)
 
 
 if __name__ == "__main__":

@@ -4,12 +4,14 @@
     python train/mappo.py --preset smoke --algo ippo    # a few hundred frames
     python train/mappo.py --resume runs/laptop/ckpt_000010.pt
 
-**Env.** torchrl's ``PettingZooWrapper`` over ``GossipEnv(action_mode="macro")``
-(parallel, ``use_mask=True``, ``return_state=True``): the wrapper already lifts
-``action_mask`` into a bool spec, infers the info dict (``decision``,
-``duration``, ...) into the observation spec and returns ``state()`` at the
-root, so a native ``EnvBase`` would only duplicate it. All robots are one
-group ``"robot"`` (the wrapper's default group map); one shared actor serves
+**Env.** ``epizoo.vector.GossipTorchEnv``: ``--num-envs`` E macro-action
+``GossipEnv`` s per collector worker in one native torchrl ``EnvBase``
+(``batch_size=[E]``), in the very layout of torchrl's ``PettingZooWrapper``
+(``use_mask=True``, ``return_state=True``; tested value for value): the bool
+``action_mask``, the info dict (``decision``, ``duration``, ...) and ``state()``
+at the root, but without the wrapper's per-agent conversions, and one policy
+call for all E×N robots. (converge-v0 still goes through the wrapper, E = 1.)
+All robots are one group ``"robot"``; one shared actor serves
 every robot (parameter sharing) and a robot's capability kind is in its own
 observation (``self``: is_ugv, is_uav), so UGVs and UAVs share it too.
 
@@ -154,6 +156,8 @@ class Args:
     """Multiplies the env's team reward."""
     workers: int = 1
     """Collector processes; > 1 uses ``MultiSyncCollector`` (or that many Ray actors)."""
+    num_envs: int = 1
+    """Envs per collector worker, batched in one ``GossipTorchEnv`` (gossip-v0 only)."""
     collector: str = "sync"
     """``sync`` (torchrl ``Collector`` / ``MultiSyncCollector``) or ``ray`` (``RayCollector``)."""
     device: str = "cpu"
@@ -248,6 +252,7 @@ def parse_args(argv: list[str] | None = None) -> tuple[Args, set[str]]:
 ARG_RANGES: dict[str, tuple[float | None, float | None, bool]] = {
     "total_frames": (1, None, True), "frames_per_batch": (1, None, True),
     "epochs": (1, None, True), "minibatch_size": (1, None, True), "workers": (1, None, True),
+    "num_envs": (1, None, True),
     "hidden": (1, None, True), "layers": (0, None, True), "eval_episodes": (0, None, True),
     "checkpoint_every": (0, None, True), "lr": (0, None, False), "gamma": (0, 1, False),
     "lmbda": (0, 1, True), "clip_epsilon": (0, None, False), "entropy_coeff": (0, None, True),
@@ -272,9 +277,13 @@ def arg_problems(args: Args) -> list[str]:
         out.append(f"--algo {args.algo!r}; allowed: mappo, ippo")
     if args.collector not in ("sync", "ray"):
         out.append(f"--collector {args.collector!r}; allowed: sync, ray")
-    if args.workers >= 1 and args.frames_per_batch % args.workers:
+    envs = args.workers * args.num_envs
+    if envs >= 1 and args.frames_per_batch % envs:
         out.append(f"--frames-per-batch {args.frames_per_batch} is not a multiple of "
-                   f"--workers {args.workers}; allowed: a multiple")
+                   f"--workers {args.workers} x --num-envs {args.num_envs}; allowed: a multiple")
+    if args.num_envs != 1 and args.scenario.env_id == CONVERGE_ID:
+        out.append(f"--num-envs {args.num_envs} with --env {CONVERGE_ID}; allowed: 1 "
+                   "(converge-v0 has no batched env yet)")
     if not args.scenario.macro_max_time > 0:
         out.append(f"--macro-max-time {args.scenario.macro_max_time!r}; allowed: seconds > 0")
     from epizoo.policies import names
@@ -321,27 +330,34 @@ def _field_docs() -> dict[str, str]:
 
 # ---------------------------------------------------------------------------- env
 def make_env(preset: str, overrides: dict[str, Any], macro_max_time: float,
-             env_id: str = GOSSIP_ID):
-    """One torchrl env over the macro-action GossipEnv, or converge-v0 in ``goal`` mode
+             env_id: str = GOSSIP_ID, num_envs: int = 1):
+    """The torchrl env of one collector worker: ``num_envs`` macro-action GossipEnvs in a
+    ``GossipTorchEnv``, or converge-v0 in ``goal`` mode through ``PettingZooWrapper``
     (top level: picklable for workers)."""
     torch.set_num_threads(1)
-    from torchrl.envs.libs.pettingzoo import PettingZooWrapper
-
-    warnings.filterwarnings("ignore", message="PettingZoo in TorchRL is tested")
     if env_id == CONVERGE_ID:
+        from torchrl.envs.libs.pettingzoo import PettingZooWrapper
+
         from epizoo.envs.converge import ConvergeEnv
 
+        warnings.filterwarnings("ignore", message="PettingZoo in TorchRL is tested")
         pz = ConvergeEnv(preset, action_mode="goal", **overrides)
-    else:
-        from epizoo.envs.gossip import GossipEnv
+        return PettingZooWrapper(pz, use_mask=True, return_state=True, categorical_actions=True)
+    from epizoo.vector.torchrl_env import GossipTorchEnv
 
-        pz = GossipEnv(preset, action_mode="macro", macro_max_time=macro_max_time, **overrides)
-    return PettingZooWrapper(pz, use_mask=True, return_state=True, categorical_actions=True)
+    return GossipTorchEnv(preset, num_envs, action_mode="macro", macro_max_time=macro_max_time,
+                          **overrides)
 
 
 def env_fn(args: Args):
     s = args.scenario
-    return functools.partial(make_env, s.preset, dict(s.overrides), s.macro_max_time, s.env_id)
+    return functools.partial(make_env, s.preset, dict(s.overrides), s.macro_max_time, s.env_id,
+                             args.num_envs)
+
+
+def env_scenario(env):
+    """The resolved scenario a training env plays (native batched env or wrapped one)."""
+    return env.scenario_spec if hasattr(env, "scenario_spec") else env._env.spec
 
 
 def episode_cap(spec) -> float:
@@ -386,9 +402,10 @@ def policy_meta(env, args: Args) -> dict[str, Any]:
     obs_spec = env.observation_spec[GROUP, "observation"]
     keys = sorted(k for k in obs_spec.keys() if k not in OBS_EXCLUDE)
     n_agents = len(env.group_map[GROUP])
-    shapes = {k: tuple(obs_spec[k].shape[1:]) for k in keys}  # drop the agent dim
+    lead = len(env.batch_size) + 1  # drop the env and agent dims
+    shapes = {k: tuple(obs_spec[k].shape[lead:]) for k in keys}
     n_actions = int(env.full_action_spec[GROUP, "action"].space.n)
-    record = training_record(env._env.spec, shapes, n_actions)
+    record = training_record(env_scenario(env), shapes, n_actions)
     return {"obs_keys": keys, "obs_shapes": shapes,
             "obs_dim": int(sum(math.prod(s) for s in shapes.values())),
             "n_actions": n_actions, "scenario": record["scenario"],
@@ -713,7 +730,7 @@ def train(args: Args) -> Path:
     probe = env_fn(args)()
     meta = policy_meta(probe, args)
     actor, critic, actor_mlp = build_models(meta, args, probe.full_action_spec[GROUP, "action"])
-    max_time = episode_cap(probe._env.spec)
+    max_time = episode_cap(env_scenario(probe))
     probe.close()
 
     loss = make_loss(actor, critic, args)

@@ -48,11 +48,12 @@ def _rows(out: Path) -> list[dict[str, str]]:
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory) -> dict[str, Path]:
-    """straight: 3 iterations; part: 2 (checkpoint each); resumed: part + 1; ippo: 3."""
+    """straight: 3 iterations; part: 2 (checkpoint each); resumed: part + 1 (these three
+    with 2 batched envs); ippo: 3 (1 env)."""
     tmp = tmp_path_factory.mktemp("mappo")
     dirs = {k: tmp / k for k in ("straight", "part", "resumed", "ippo")}
-    procs = [_start(dirs["straight"], "--total-frames", "300"),
-             _start(dirs["part"], "--total-frames", "200")]
+    procs = [_start(dirs["straight"], "--total-frames", "300", "--num-envs", "2"),
+             _start(dirs["part"], "--total-frames", "200", "--num-envs", "2")]
     _finish(procs[1])
     procs.append(_start(dirs["resumed"], "--resume", str(dirs["part"] / "ckpt_000002.pt"),
                         "--total-frames", "300"))

@@ -39,6 +39,10 @@ def mappo():
     (["--scenario", "nowhere"], "--scenario 'nowhere'"),
     (["--override", "n_robots=0"], "n_robots=0"),
     (["--macro-max-time", "0"], "--macro-max-time 0.0"),
+    (["--num-envs", "0"], "--num-envs 0; allowed"),
+    (["--num-envs", "3"], "--frames-per-batch 100 is not a multiple of --workers 1 x "
+                          "--num-envs 3"),
+    (["--num-envs", "2", "--env", "converge-v0"], "--num-envs 2 with --env"),
 ])
 def test_a_bad_flag_is_an_argparse_error_naming_it(mappo, capsys, flags, message):
     with pytest.raises(SystemExit) as info:
