@@ -14,6 +14,10 @@ is the plan it announces):
 | GOSSIP(j) | j's most likely live belief particle, re-read every step (4.3 rules, L981) | j is in my comm component, or every particle of j is refuted |
 | TASK(k) | the task in my slot k; I stay there and work | I see it done |
 
+Each family is one handler in :data:`MACROS` (mask entries, goal, per-step steering,
+end condition), and :class:`MacroIds` is the one place action ids are computed; adding
+a macro is a handler there and its ids here.
+
 Any running macro also ends on an *event* — I learned of a new task, made a
 new contact, my own fault struck, or I refuted a belief — or after
 `macro_max_time` seconds. A robot whose macro ended stops and must decide;
@@ -21,6 +25,8 @@ while its macro runs, ``CONTINUE`` is its only valid action.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -39,9 +45,171 @@ home (while it explores, the robot applies the very rule it follows, on its own 
 TRACK_EVERY = 2.0  # s: how often a catch-up target is refreshed (each refresh replans)
 
 
+@dataclass(frozen=True)
+class MacroIds:
+    """The action ids of ``Discrete(4 + N + max_tasks)``: the one place they are computed.
+
+    ``CONTINUE, EXPLORE, HOME, MEET`` are 0..3, ``GOSSIP(j)`` is ``4 + j`` and
+    ``TASK(k)`` (slot k of the robot's own ``tasks`` observation) is ``4 + N + k``.
+    """
+
+    n_robots: int
+    max_tasks: int
+
+    @property
+    def n_macros(self) -> int:
+        return len(FIXED) + self.n_robots + self.max_tasks
+
+    def gossip(self, j: int) -> int:
+        return len(FIXED) + int(j)
+
+    def task(self, slot: int) -> int:
+        return len(FIXED) + self.n_robots + int(slot)
+
+    def decode(self, action: int) -> tuple[str, int]:
+        """``(family, argument)``: ``("HOME", 0)``, ``("GOSSIP", j)``, ``("TASK", slot)`` ..."""
+        a = int(action)
+        if not 0 <= a < self.n_macros:
+            raise ValueError(f"macro {action!r}; allowed: 0..{self.n_macros - 1}")
+        if a < len(FIXED):
+            return FIXED[a], 0
+        if a < len(FIXED) + self.n_robots:
+            return "GOSSIP", a - len(FIXED)
+        return "TASK", a - len(FIXED) - self.n_robots
+
+    def names(self) -> list[str]:
+        return [*FIXED, *(f"GOSSIP({j})" for j in range(self.n_robots)),
+                *(f"TASK({k})" for k in range(self.max_tasks))]
+
+
 def macro_names(n_robots: int, max_tasks: int) -> list[str]:
-    return [*FIXED, *(f"GOSSIP({j})" for j in range(n_robots)),
-            *(f"TASK({k})" for k in range(max_tasks))]
+    return MacroIds(n_robots, max_tasks).names()
+
+
+# -- one handler per macro family: goal, per-step steering, end condition, mask --------
+class Macro:
+    """A macro family's rules (the table in the module docstring); stateless, the state
+    lives in the :class:`MacroController` passed in."""
+
+    steers = False  # whether its goal is re-chosen while it runs (``steer``)
+
+    def allow(self, ctl: MacroController, world: World, i: int, slots: np.ndarray,
+              row: np.ndarray) -> None:
+        """Set this family's entries of deciding robot i's mask ``row``."""
+
+    def goal(self, ctl: MacroController, world: World, i: int, arg: int,
+             slots: np.ndarray) -> np.ndarray:
+        return world.positions[i].copy()
+
+    def steer(self, ctl: MacroController, world: World, i: int, arg: int) -> None:
+        """Refresh robot i's goal before this step's motion (families with ``steers``)."""
+
+    def reached(self, ctl: MacroController, world: World, i: int, arg: int,
+                slots: np.ndarray) -> bool:
+        return False
+
+    def arrived(self, ctl: MacroController, world: World, i: int) -> bool:
+        """Whether robot i stands at its goal (begun there, HOME and MEET wait)."""
+        return False
+
+
+class Continue(Macro):
+    """No macro runs (before the first decision)."""
+
+
+class Explore(Macro):
+    steers = True
+
+    def allow(self, ctl, world, i, slots, row) -> None:
+        row[EXPLORE] = int(ctl._has_frontier(world, i))
+
+    def goal(self, ctl, world, i, arg, slots) -> np.ndarray:
+        return ctl._explore_goal(world, i)
+
+    def steer(self, ctl, world, i, arg) -> None:
+        track = ctl._track_target(world, i)
+        if track is not None:
+            target, on_goal = track
+            # My particle's goal changes only when it replans; a catch-up target
+            # moves every step, so it is refreshed only every TRACK_EVERY seconds.
+            stale = world.time - ctl.tracked_at[i] >= TRACK_EVERY - 1e-9
+            if not ctl.tracking[i] or on_goal or stale:
+                if not np.array_equal(target, ctl.goal[i]):
+                    ctl.goal[i], ctl.tracked_at[i] = target, world.time
+            ctl.tracking[i] = True
+        elif ctl.tracking[i] or not ctl._unknown_near(world, i, ctl.goal[i]):
+            ctl.goal[i] = ctl._explore_goal(world, i)  # sensed: next frontier
+
+    def reached(self, ctl, world, i, arg, slots) -> bool:
+        return not ctl._has_frontier(world, i)
+
+
+class Home(Macro):
+    def allow(self, ctl, world, i, slots, row) -> None:
+        row[HOME] = 1
+
+    def goal(self, ctl, world, i, arg, slots) -> np.ndarray:
+        return world.ends[i].copy()  # its own end point (home, or its depot)
+
+    def reached(self, ctl, world, i, arg, slots) -> bool:
+        return not ctl.waiting[i] and self.arrived(ctl, world, i)
+
+    def arrived(self, ctl, world, i) -> bool:
+        return bool(world.at_home()[i])
+
+
+class Meet(Home):
+    def allow(self, ctl, world, i, slots, row) -> None:
+        row[MEET] = 1
+
+    def goal(self, ctl, world, i, arg, slots) -> np.ndarray:
+        cb = ctl.epi.common_belief(world, i)
+        return ctl._reachable(world, i, cb.positions(world.time).mean(axis=0))
+
+    def arrived(self, ctl, world, i) -> bool:
+        return bool(np.hypot(*(world.positions[i] - ctl.goal[i])) <= world.cell_size)
+
+
+class Gossip(Macro):
+    steers = True
+
+    def allow(self, ctl, world, i, slots, row) -> None:
+        others = (world.labels != world.labels[i]) & ctl._alive[i]
+        others[i] = False
+        row[ctl.ids.gossip(0):ctl.ids.gossip(ctl.n)] = others
+
+    def goal(self, ctl, world, i, arg, slots) -> np.ndarray:
+        return ctl._gossip_goal(i, arg)
+
+    def steer(self, ctl, world, i, arg) -> None:
+        ctl.goal[i] = ctl._gossip_goal(i, arg)
+
+    def reached(self, ctl, world, i, arg, slots) -> bool:
+        lost = not ctl.epi.particles.alive()[i, arg].any()
+        return bool(world.labels[i] == world.labels[arg] or lost)
+
+
+class Task(Macro):
+    def allow(self, ctl, world, i, slots, row) -> None:
+        for k in np.flatnonzero(slots[i] >= 0):
+            need = world.tasks.requirement[k, world.kinds[i]] > 0
+            if need and world.task_progress_seen[i, k] < 1.0:
+                row[ctl.ids.task(slots[i, k])] = 1
+
+    def goal(self, ctl, world, i, arg, slots) -> np.ndarray:
+        k = int(np.flatnonzero(slots[i] == arg)[0])
+        return world.tasks.pos[k].copy()  # the robot knows it: it is in its own slot
+
+    def reached(self, ctl, world, i, arg, slots) -> bool:
+        k = np.flatnonzero(slots[i] == arg)
+        return bool(world.task_progress_seen[i, k[0]] >= 1.0)
+
+
+MACROS: dict[str, Macro] = {"CONTINUE": Continue(), "EXPLORE": Explore(), "HOME": Home(),
+                            "MEET": Meet(), "GOSSIP": Gossip(), "TASK": Task()}
+"""Every macro family's handler. Adding a macro is a handler here and its ids in
+:class:`MacroIds`. Steering runs in this order (GOSSIP goals before EXPLORE ones)."""
+STEER_ORDER = ("GOSSIP", "EXPLORE")
 
 
 class MacroController:
@@ -54,7 +222,8 @@ class MacroController:
         self.tracking_mode = tracking
         n = world.n_robots
         self.n, self.max_tasks, self.max_time = n, max_tasks, macro_max_time
-        self.n_macros = len(FIXED) + n + max_tasks
+        self.ids = MacroIds(n, max_tasks)
+        self.n_macros = self.ids.n_macros
         self.waypoint = WaypointController(world)
         self.macro = np.zeros(n, dtype=np.int64)  # 0: none running
         self.goal = world.positions.copy()
@@ -77,23 +246,19 @@ class MacroController:
         """(macro (N,), goal (N, 2)) each robot runs now (0: deciding), for sync records."""
         return np.where(self.deciding, CONTINUE, self.macro), self.goal.copy()
 
+    def _handler(self, i: int) -> tuple[Macro, int]:
+        family, arg = self.ids.decode(self.macro[i])
+        return MACROS[family], arg
+
     # -- masks -------------------------------------------------------------------------
     def masks(self, world: World, slots: np.ndarray) -> np.ndarray:
-        """(N, n_macros) int8 valid actions; never all zero."""
+        """(N, n_macros) int8 valid actions; never all zero (HOME is always valid)."""
         m = np.zeros((self.n, self.n_macros), dtype=np.int8)
         m[~self.deciding, CONTINUE] = 1
-        d = np.flatnonzero(self.deciding)
-        m[d, HOME] = m[d, MEET] = 1
-        alive = self.epi.particles.alive().any(axis=2)  # (N, N)
-        for i in d:
-            m[i, EXPLORE] = int(self._has_frontier(world, i))
-            others = (world.labels != world.labels[i]) & alive[i]
-            others[i] = False
-            m[i, len(FIXED):len(FIXED) + self.n] = others
-            for k in np.flatnonzero(slots[i] >= 0):
-                need = world.tasks.requirement[k, world.kinds[i]] > 0
-                if need and world.task_progress_seen[i, k] < 1.0:
-                    m[i, len(FIXED) + self.n + slots[i, k]] = 1
+        self._alive = self.epi.particles.alive().any(axis=2)  # (N, N), read by GOSSIP
+        for i in np.flatnonzero(self.deciding):
+            for name in ("HOME", "MEET", "EXPLORE", "GOSSIP", "TASK"):
+                MACROS[name].allow(self, world, i, slots, m[i])
         return m
 
     def _frontier(self, world: World, i: int) -> np.ndarray:
@@ -113,27 +278,15 @@ class MacroController:
     def _has_frontier(self, world: World, i: int) -> bool:
         return len(self._frontier(world, i)) > 0
 
+
     # -- starting ------------------------------------------------------------------------
     def start(self, world: World, i: int, action: int, slots: np.ndarray) -> None:
         """Begin macro ``action`` for a deciding robot (validated against the mask)."""
         self.macro[i], self.started[i], self.deciding[i] = action, world.time, False
         self.tracking[i] = False
-        self.goal[i] = self._goal(world, i, slots)
-        self.waiting[i] = self._arrived(world, i)  # HOME/MEET begun in place: wait there
-
-    def _goal(self, world: World, i: int, slots: np.ndarray) -> np.ndarray:
-        a, n = int(self.macro[i]), self.n
-        if a == EXPLORE:
-            return self._explore_goal(world, i)
-        if a == HOME:
-            return world.ends[i].copy()  # its own end point (home, or its depot)
-        if a == MEET:
-            cb = self.epi.common_belief(world, i)
-            return self._reachable(world, i, cb.positions(world.time).mean(axis=0))
-        if a < len(FIXED) + n:
-            return self._gossip_goal(i, a - len(FIXED))
-        k = int(np.flatnonzero(slots[i] == a - len(FIXED) - n)[0])
-        return world.tasks.pos[k].copy()  # the robot knows it: it is in its own slot
+        handler, arg = self._handler(i)
+        self.goal[i] = handler.goal(self, world, i, arg, slots)
+        self.waiting[i] = handler.arrived(self, world, i)  # HOME/MEET begun in place: wait
 
     def _explore_goal(self, world: World, i: int) -> np.ndarray:
         track = self._track_target(world, i)
@@ -201,22 +354,13 @@ class MacroController:
 
     # -- running ---------------------------------------------------------------------------
     def velocities(self, world: World) -> np.ndarray:
-        gossip = (self.macro >= len(FIXED)) & (self.macro < len(FIXED) + self.n)
-        for i in np.flatnonzero(gossip & ~self.deciding):
-            self.goal[i] = self._gossip_goal(i, int(self.macro[i]) - len(FIXED))
-        for i in np.flatnonzero((self.macro == EXPLORE) & ~self.deciding):
-            track = self._track_target(world, i)
-            if track is not None:
-                target, on_goal = track
-                # My particle's goal changes only when it replans; a catch-up target
-                # moves every step, so it is refreshed only every TRACK_EVERY seconds.
-                stale = world.time - self.tracked_at[i] >= TRACK_EVERY - 1e-9
-                if not self.tracking[i] or on_goal or stale:
-                    if not np.array_equal(target, self.goal[i]):
-                        self.goal[i], self.tracked_at[i] = target, world.time
-                self.tracking[i] = True
-            elif self.tracking[i] or not self._unknown_near(world, i, self.goal[i]):
-                self.goal[i] = self._explore_goal(world, i)  # sensed: next frontier
+        running = ~self.deciding
+        families = [self.ids.decode(a) for a in self.macro]
+        for name in STEER_ORDER:
+            for i in np.flatnonzero(running):
+                family, arg = families[i]
+                if family == name:
+                    MACROS[name].steer(self, world, int(i), arg)
         v = self.waypoint.velocities(world, [g.astype(float) for g in self.goal])
         v[self.deciding] = 0.0  # a robot waiting for a decision holds still
         return v
@@ -235,28 +379,11 @@ class MacroController:
         return ended
 
     def _goal_reached(self, world: World, slots: np.ndarray) -> np.ndarray:
-        n, out = self.n, np.zeros(self.n, dtype=bool)
-        for i in range(n):
-            a = int(self.macro[i])
-            if a == EXPLORE:
-                out[i] = not self._has_frontier(world, i)
-            elif a in (HOME, MEET):
-                out[i] = not self.waiting[i] and self._arrived(world, i)
-            elif len(FIXED) <= a < len(FIXED) + n:
-                j = a - len(FIXED)
-                lost = not self.epi.particles.alive()[i, j].any()
-                out[i] = world.labels[i] == world.labels[j] or lost
-            elif a >= len(FIXED) + n:
-                k = np.flatnonzero(slots[i] == a - len(FIXED) - n)
-                out[i] = bool(world.task_progress_seen[i, k[0]] >= 1.0)
+        out = np.zeros(self.n, dtype=bool)
+        for i in range(self.n):
+            handler, arg = self._handler(i)
+            out[i] = handler.reached(self, world, i, arg, slots)
         return out
-
-    def _arrived(self, world: World, i: int) -> bool:
-        if self.macro[i] == HOME:
-            return bool(world.at_home()[i])
-        if self.macro[i] == MEET:
-            return bool(np.hypot(*(world.positions[i] - self.goal[i])) <= world.cell_size)
-        return False
 
     def _unknown_near(self, world: World, i: int, xy: np.ndarray) -> bool:
         r, c = planning.cell_of(xy, world.cell_size, world.occupancy.shape)

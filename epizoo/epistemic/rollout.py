@@ -92,6 +92,7 @@ class ConventionRollout:
         self.rendezvous_time = float(rendezvous_time)
         self.prior_free = s.world.prior == "free"
         self.work = s.tasks.work if s.tasks.progress == "simultaneous" else s.tasks.work / 2
+        self.max_tasks = int(s.tasks.max_tasks)
         self.map = np.array(record.known, dtype=np.int8, copy=True)  # believed map
         self.swept = np.full(self.map.shape, -1, dtype=np.int64)  # who the rollout says sensed it
         self._claims: np.ndarray | None = None
@@ -211,14 +212,14 @@ class ConventionRollout:
         goal = getattr(record, "goal", None)
         if macro is None:
             return  # no macro known (waypoint mode): everyone explores by the convention
-        from epizoo.envs.macros import FIXED  # macro ids (HOME, TASK(k)...)
+        from epizoo.envs.macros import MacroIds  # macro ids (HOME, TASK(k)...)
 
-        first_task = len(FIXED) + self.n
+        ids = MacroIds(self.n, self.max_tasks)
         for i in range(self.n):
-            m = int(macro[i])
-            if m >= first_task:  # a task bundle told at the sync
+            family = ids.decode(int(macro[i]))[0]
+            if family == "TASK":  # a task bundle told at the sync
                 self.status[i] = TASK
-            elif m == FIXED.index("HOME"):
+            elif family == "HOME":
                 self.status[i] = HOME
             else:
                 continue

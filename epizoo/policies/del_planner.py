@@ -72,7 +72,7 @@ from typing import Any
 import numpy as np
 
 from epizoo.config import KINDS
-from epizoo.envs.macros import CONTINUE, EXPLORE, FIXED, HOME, MEET
+from epizoo.envs.macros import CONTINUE, EXPLORE, HOME, MEET, MacroIds
 from epizoo.epistemic import queries
 from epizoo.policies import allocation as alloc
 from epizoo.policies.base import Policy, register
@@ -108,6 +108,7 @@ class DELPlanner(Policy):
         self.nominal = np.where(self.kinds == KINDS.index("uav"), r.uav_speed, r.ugv_speed)
         self.hetero = len(set(self.kinds.tolist())) > 1
         self.hyp = np.asarray(spec.faults.hypotheses, dtype=float)
+        self.ids = MacroIds(self.n, spec.tasks.max_tasks)
 
     def reset(self, seed: int | None = None) -> None:
         super().reset(seed)
@@ -171,7 +172,7 @@ class DELPlanner(Policy):
         return HOME
 
     def _task_macro(self, task: Any) -> int:
-        return len(FIXED) + self.n + task.slot
+        return self.ids.task(task.slot)
 
     # -- planning ------------------------------------------------------------------------
     def sequence(self, view: Any) -> list[int]:
@@ -214,7 +215,7 @@ class DELPlanner(Policy):
         if not self.spec.robots.comm_radius > 0:
             required = []  # nobody can ever be told (r_c = 0): gossip would wait forever
         gossip = alloc.gossip_auction(informed.tolist(), required, pos, speed) if required else {}
-        out = [len(FIXED) + g for g in gossip.get(me, [])]
+        out = [self.ids.gossip(g) for g in gossip.get(me, [])]
         out += [self._task_macro(tasks[t]) for t in bundles[me]]
         return out
 

@@ -121,3 +121,18 @@ def test_explore_is_offered_exactly_when_the_robot_sees_a_frontier():
                 assert bool(obs[a]["action_mask"][EXPLORE]) == has
         acts = {a: int(rng.choice(np.flatnonzero(obs[a]["action_mask"]))) for a in env.agents}
         obs, _, _, _, infos = env.step(acts)
+
+
+def test_macro_ids_encode_and_decode_every_action() -> None:
+    from epizoo.envs.macros import MACROS, MacroIds, macro_names
+
+    ids = MacroIds(n_robots=3, max_tasks=2)
+    assert ids.n_macros == 9 == len(macro_names(3, 2))
+    decoded = [ids.decode(a) for a in range(ids.n_macros)]
+    assert decoded == [("CONTINUE", 0), ("EXPLORE", 0), ("HOME", 0), ("MEET", 0),
+                       ("GOSSIP", 0), ("GOSSIP", 1), ("GOSSIP", 2), ("TASK", 0), ("TASK", 1)]
+    assert [ids.gossip(j) for j in range(3)] == [4, 5, 6] and ids.task(1) == 8
+    assert {family for family, _ in decoded} == set(MACROS)  # every family has a handler
+    for bad in (-1, 9):
+        with pytest.raises(ValueError, match=f"macro {bad}; allowed: 0..8"):
+            ids.decode(bad)
