@@ -179,9 +179,10 @@ class Args:
 
 
 RECIPES: dict[str, dict[str, Any]] = {
-    # 2 CPU cores: 2 collector workers; 150k frames at ~100 frames/s unloaded (~25 min).
-    # 40k frames already reach 100 % success, median 27 s (del 19 s) on held-out seeds.
-    "laptop": dict(total_frames=150_000, frames_per_batch=2_000, workers=2, epochs=4,
+    # 2 CPU cores: 2 collector workers of 4 batched envs; 150k frames at ~130 frames/s
+    # (~21 min; ~100 frames/s and ~25 min with one wrapped env per worker, same quality:
+    # docs/results/laptop_batched). 40k frames already reach 100 % success on held-out seeds.
+    "laptop": dict(total_frames=150_000, frames_per_batch=2_000, workers=2, num_envs=4, epochs=4,
                    minibatch_size=500, lr=3e-4, hidden=128, layers=2, out_dir="runs/laptop",
                    checkpoint_every=5),
     # CI smoke: a few hundred frames, no evaluation of the baselines.
