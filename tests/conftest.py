@@ -9,6 +9,7 @@ os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 
 import numpy as np  # noqa: E402
+import pytest  # noqa: E402
 
 from epizoo.config import make_scenario  # noqa: E402
 from epizoo.core.world import World, build_world  # noqa: E402
@@ -27,3 +28,14 @@ def place(world: World, positions) -> None:
     world.positions[:] = np.asarray(positions, dtype=float)
     world._observe()
     world._communicate()
+
+
+@pytest.fixture
+def torch_one_thread():
+    """One torch thread for the test (2 cores oversubscribe badly), restored after it."""
+    import torch  # only the modules that need torch (the train extra) use this fixture
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)

@@ -36,11 +36,8 @@ ROBOTS = [f"robot_{i}" for i in range(N_ROBOTS)]
 
 
 @pytest.fixture(autouse=True)
-def _one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+def _one_thread(torch_one_thread):
+    """Every test here runs with one torch thread (tests/conftest.py)."""
 
 
 def make_env(max_time: float = 120.0):

@@ -23,11 +23,8 @@ SMALL = dict(n_robots=3, width=20.0, height=20.0, n_obstacles=(2, 4), n_tasks=2,
 
 
 @pytest.fixture(autouse=True)
-def _one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+def _one_thread(torch_one_thread):
+    """Every test here runs with one torch thread (tests/conftest.py)."""
 
 
 @pytest.mark.parametrize("mode", ["macro", "primitive", "waypoint"])
