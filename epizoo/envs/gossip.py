@@ -291,8 +291,10 @@ class GossipEnv(ParallelEnv, EzPickle):
 
         Returns ``(blocks, info)``: ``blocks[key]`` is the ``(N, *shape)`` stack
         of every robot's ``obs[key]`` (row ``i`` is robot ``i``'s own
-        observation, the very arrays :meth:`reset` would split per agent);
-        ``info[key]`` is ``(N,)`` float64, the numeric infos by robot.
+        observation, the very arrays :meth:`reset` would split per agent, built
+        anew each step; ``action_mask`` is the mask the next actions are checked
+        against, so copy it before editing); ``info[key]`` is ``(N,)`` float64,
+        the numeric infos by robot.
         """
         self.reset(seed=seed)
         return self._blocks, self._info_arrays(False, 0.0)
@@ -500,10 +502,11 @@ class GossipEnv(ParallelEnv, EzPickle):
         deciding = (self._controller.deciding if self.action_mode == "macro"
                     else np.ones(n, dtype=bool))
         rows = {k: np.full(n, v, dtype=np.float64) for k, v in team.items()}
-        rows.update(distance=np.asarray(w.distance, dtype=np.float64),
-                    contacts=np.asarray(w.contacts, dtype=np.float64),
-                    refuted=np.asarray(refuted, dtype=np.float64),
-                    decision=np.asarray(deciding, dtype=np.float64))
+        # Copies: a caller's edit must never reach the world's own counters.
+        rows.update(distance=np.array(w.distance, dtype=np.float64),
+                    contacts=np.array(w.contacts, dtype=np.float64),
+                    refuted=np.array(refuted, dtype=np.float64),
+                    decision=np.array(deciding, dtype=np.float64))
         return rows
 
 

@@ -183,3 +183,12 @@ def test_same_seed_same_batch_across_processes() -> None:
                            check=True, cwd=ROOT).stdout.strip()
     assert other == vector_digest(7)
     assert vector_digest(8) != other
+
+
+def test_array_infos_are_copies_of_the_worlds_counters() -> None:
+    env = GossipEnv("laptop", action_mode="primitive")
+    env.reset_arrays(seed=0)
+    _, _, _, _, info = env.step_arrays(np.full(3, 1))
+    before = env.world.distance.copy()
+    info["distance"][:] = -1.0
+    np.testing.assert_array_equal(env.world.distance, before)
