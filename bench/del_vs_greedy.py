@@ -110,8 +110,9 @@ def _row(c: str, by: dict, policies: list[str], seeds: list[int], belief_only: b
         order = "ideal" in med and "flock" in med and med["ideal"] <= med["del"] < med["flock"]
         row += (f" | {med['del'] / med['greedy_frontier']:.3f} | {faster}/{len(seeds)}"
                 f" | {ratio_i:.3f} | {'yes' if order else 'NO'}")
-    be = [x for s in seeds for x in by["del", s].get("belief_error_samples", [])]
-    ee = [x for s in seeds for x in by["del", s].get("empathy_error_samples", [])]
+    # Belief error is del's (nan when del was not run).
+    be = [x for s in seeds for x in by.get(("del", s), {}).get("belief_error_samples", [])]
+    ee = [x for s in seeds for x in by.get(("del", s), {}).get("empathy_error_samples", [])]
     fails = [f"{q}:{s}" for q in policies for s in seeds if not by[q, s]["success"]]
     return (row + f" | {_pct(be, 50):.2f} / {_pct(be, 90):.2f} | {_pct(ee, 50):.2f} / "
             f"{_pct(ee, 90):.2f} | {' '.join(fails) or '-'} |")
