@@ -63,8 +63,8 @@ particles, common belief, partition) for scripted policies.
   TASK(k)…` with `action_mask`; see `epizoo.envs.macros` for every macro's
   goal and end condition. `CONTINUE` is the only valid action while a macro
   runs. One `step()` advances `dt` at a time until some robot's macro ends
-  (goal, event: new task, new contact, own fault, a refuted belief; or
-  `macro_max_time`); rewards are summed over the elapsed time.
+  (goal, event: new task, a task learned done, new contact, own fault, a
+  refuted belief; or `macro_max_time`); rewards are summed over the elapsed time.
 
 In `primitive` mode robots announce no plan (teammates' particles stay at the
 last known position); in `waypoint` and `macro` modes a robot announces the
@@ -127,6 +127,9 @@ streams, beliefs, running macros): the copy continues the episode bit for bit.
   and `rendezvous_time` arguments; macro mode defaults to the rollout model, and its
   `EXPLORE` macro tracks the robot's rollout particle while disconnected; refutations
   are shared within a comm component; `env.belief_errors()` for evaluation.
+- v0 (no version bump): a running macro also ends when its robot learns that a task
+  is done (it sees it done, or is told), so a robot exploring when the last task
+  finishes can decide again at once.
 """
 
 from __future__ import annotations
@@ -416,9 +419,11 @@ class GossipEnv(ParallelEnv, EzPickle):
             velocity = self._controller.velocities(w, commands)
         self._announce_plans()
         prev_slots, prev_factor = self._slots.copy(), w.factor.copy()
+        prev_done = (w.task_progress_seen >= 1.0).sum(axis=1)  # tasks each robot knows done
         events = w.step(velocity)
         task_slots(w, self._slots)
         events["new_refutations"] = self._epi.after_step(w)
+        events["tasks_seen_done"] = (w.task_progress_seen >= 1.0).sum(axis=1) > prev_done
         ended = np.zeros(w.n_robots, dtype=bool)
         if self.action_mode == "macro":
             ended = self._controller.finish(w, events, self._slots, prev_slots, prev_factor)

@@ -18,8 +18,8 @@ Each family is one handler in :data:`MACROS` (mask entries, goal, per-step steer
 end condition), and :class:`MacroIds` is the one place action ids are computed; adding
 a macro is a handler there and its ids here.
 
-Any running macro also ends on an *event* — I learned of a new task, made a
-new contact, my own fault struck, or I refuted a belief — or after
+Any running macro also ends on an *event* — I learned of a new task, learned
+that a task is done, made a new contact, my own fault struck, or I refuted a belief — or after
 `macro_max_time` seconds. A robot whose macro ended stops and must decide;
 while its macro runs, ``CONTINUE`` is its only valid action.
 """
@@ -371,6 +371,7 @@ class MacroController:
         done = self._goal_reached(world, slots)
         event = ((slots >= 0).sum(1) > (prev_slots >= 0).sum(1)) | (events["new_contacts"] > 0)
         event |= world.factor != prev_factor
+        event |= events.get("tasks_seen_done", False)
         event |= events["new_refutations"]
         timeout = world.time - self.started >= self.max_time - 1e-9
         ended = ~self.deciding & (done | event | timeout)

@@ -4,7 +4,7 @@ Macro mode keeps it simplest: the env's macros already are the robot
 statuses of the seed (exploring, gossiping, completing a goal, going home,
 L915), each driven from the robot's own knowledge. The planner decides which
 one to run whenever the robot's macro ends (a goal reached, or an event: new
-task, new contact, own fault, refuted belief).
+task, a task learned done, new contact, own fault, refuted belief).
 
 At each decision robot i, from its own ``view`` only:
 
@@ -40,6 +40,13 @@ At each decision robot i, from its own ``view`` only:
    (it may be done, or waiting for one more robot); else ``HOME``.
 5. **Time limit.** Before all of that: when the time left is about what my drive
    home needs (twice the straight line at my speed, plus ten steps), ``HOME``.
+6. **Nothing left.** Also before steps 1–4, in the ``explore`` mission: when every
+   task of the mission is known and done and my own map alone proves the coverage
+   target reached, ``HOME`` (exploring on would only delay the end). The proof is a
+   lower bound: every cell of my map was sensed by someone, so the team's coverage
+   is at least my known free cells over those plus every unknown cell. (The env
+   ends a running macro when its robot learns a task is done, so robots mid-EXPLORE
+   get to apply this as soon as the last task finishes.)
 
 The epistemic questions above are formulas model-checked on my DEL model
 (``view.del_model()``, :mod:`epizoo.epistemic.queries`), not array reads:
@@ -108,6 +115,9 @@ class DELPlanner(Policy):
         self.nominal = np.where(self.kinds == KINDS.index("uav"), r.uav_speed, r.ugv_speed)
         self.hetero = len(set(self.kinds.tolist())) > 1
         self.hyp = np.asarray(spec.faults.hypotheses, dtype=float)
+        w = spec.world  # the mission's task count: the layout's T cells, else n_tasks
+        self.n_tasks = (sum(row.count("T") for row in w.layout) if w.layout is not None
+                        else spec.tasks.n_tasks)
         self.ids = MacroIds(self.n, spec.tasks.max_tasks)
 
     def reset(self, seed: int | None = None) -> None:
@@ -123,12 +133,29 @@ class DELPlanner(Policy):
             return CONTINUE  # mid-macro: nothing to decide
         if view is None:
             raise ValueError("the del planner needs the robot's AgentView to decide")
-        if mask[HOME] and self._must_head_home(view):
+        if mask[HOME] and (self._must_head_home(view) or self._nothing_left(view)):
             return HOME
         for a in self.sequence(view):
             if mask[a]:
                 return a
         return self._default(view, mask)
+
+    def _nothing_left(self, view: Any) -> bool:
+        """Every task is known and done and my own map proves the coverage target reached
+        (module docstring, step 6). Only my own knowledge: what I sensed or was told."""
+        w = self.spec.world
+        if w.mission != "explore":
+            return False
+        if len(view.tasks) < self.n_tasks or any(t.progress < 1.0 for t in view.tasks):
+            return False
+        if not w.coverage_required:
+            return True
+        known = view.known_map
+        free = int((known == 0).sum())
+        # A lower bound on the team's coverage: the true free cells are at most my known
+        # free cells plus every unknown one, and every cell I know someone sensed.
+        bound = free / max(free + int((known == -1).sum()), 1)
+        return bound >= w.coverage_target - 1e-12
 
     def _must_head_home(self, view: Any) -> bool:
         """Whether the time left is about what my drive home needs: a robot away from home
