@@ -207,6 +207,13 @@ class Scenario:
             return len(w.layout), len(w.layout[0])
         return round(w.height / w.cell_size), round(w.width / w.cell_size)
 
+    def task_count(self) -> int:
+        """Tasks in the mission: the layout's ``T`` cells, else ``n_tasks``."""
+        w = self.world
+        if w.layout:
+            return sum(row.count("T") for row in w.layout)
+        return self.tasks.n_tasks
+
     def replace(self, **overrides: Any) -> Scenario:
         """A copy with fields overridden by bare name (see :func:`make_scenario`)."""
         return _apply_overrides(self, overrides)
@@ -485,7 +492,7 @@ def validate(s: Scenario) -> None:
            "allowed: a point inside it")
     _check(len(r.kinds) >= 1 and all(k in KINDS for k in r.kinds),
            f"kinds={r.kinds!r}; allowed: each one of {KINDS}")
-    n_layout_tasks = sum(row.count("T") for row in w.layout) if w.layout else t.n_tasks
+    n_layout_tasks = s.task_count()
     _check(n_layout_tasks <= t.max_tasks,
            f"{n_layout_tasks} tasks ({'T cells in layout' if w.layout else 'n_tasks'}) exceed "
            f"max_tasks={t.max_tasks}; allowed: n_tasks <= max_tasks")

@@ -115,9 +115,7 @@ class DELPlanner(Policy):
         self.nominal = np.where(self.kinds == KINDS.index("uav"), r.uav_speed, r.ugv_speed)
         self.hetero = len(set(self.kinds.tolist())) > 1
         self.hyp = np.asarray(spec.faults.hypotheses, dtype=float)
-        w = spec.world  # the mission's task count: the layout's T cells, else n_tasks
-        self.n_tasks = (sum(row.count("T") for row in w.layout) if w.layout is not None
-                        else spec.tasks.n_tasks)
+        self.n_tasks = spec.task_count()
         self.ids = MacroIds(self.n, spec.tasks.max_tasks)
 
     def reset(self, seed: int | None = None) -> None:
