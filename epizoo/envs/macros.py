@@ -91,8 +91,6 @@ class Macro:
     """A macro family's rules (the table in the module docstring); stateless, the state
     lives in the :class:`MacroController` passed in."""
 
-    steers = False  # whether its goal is re-chosen while it runs (``steer``)
-
     def allow(self, ctl: MacroController, world: World, i: int, slots: np.ndarray,
               row: np.ndarray) -> None:
         """Set this family's entries of deciding robot i's mask ``row``."""
@@ -102,7 +100,7 @@ class Macro:
         return world.positions[i].copy()
 
     def steer(self, ctl: MacroController, world: World, i: int, arg: int) -> None:
-        """Refresh robot i's goal before this step's motion (families with ``steers``)."""
+        """Refresh robot i's goal before this step's motion (the families in ``STEER_ORDER``)."""
 
     def reached(self, ctl: MacroController, world: World, i: int, arg: int,
                 slots: np.ndarray) -> bool:
@@ -118,8 +116,6 @@ class Continue(Macro):
 
 
 class Explore(Macro):
-    steers = True
-
     def allow(self, ctl, world, i, slots, row) -> None:
         row[EXPLORE] = int(ctl._has_frontier(world, i))
 
@@ -171,10 +167,9 @@ class Meet(Home):
 
 
 class Gossip(Macro):
-    steers = True
-
     def allow(self, ctl, world, i, slots, row) -> None:
-        others = (world.labels != world.labels[i]) & ctl._alive[i]
+        alive = ~ctl.epi.particles.refuted[i].all(axis=1)  # (N,) some hypothesis unrefuted
+        others = (world.labels != world.labels[i]) & alive
         others[i] = False
         row[ctl.ids.gossip(0):ctl.ids.gossip(ctl.n)] = others
 
@@ -255,7 +250,6 @@ class MacroController:
         """(N, n_macros) int8 valid actions; never all zero (HOME is always valid)."""
         m = np.zeros((self.n, self.n_macros), dtype=np.int8)
         m[~self.deciding, CONTINUE] = 1
-        self._alive = self.epi.particles.alive().any(axis=2)  # (N, N), read by GOSSIP
         for i in np.flatnonzero(self.deciding):
             for name in ("HOME", "MEET", "EXPLORE", "GOSSIP", "TASK"):
                 MACROS[name].allow(self, world, i, slots, m[i])
