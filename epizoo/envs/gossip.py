@@ -214,7 +214,7 @@ class GossipEnv(ParallelEnv, EzPickle):
         # A sample world fixes every shape; spaces are built from its observation.
         self._new_episode(0)
         self._encoder = ObservationEncoder(self.world, observation_level)
-        sample = self._observe_all()[0]
+        sample = self._encoder.split(self._observe_blocks())[0]
         obs_space = self._encoder.observation_space(sample)
         self.observation_spaces = {a: obs_space for a in self.possible_agents}
         if action_mode == "macro":
@@ -316,7 +316,7 @@ class GossipEnv(ParallelEnv, EzPickle):
         if not self.agents:
             raise RuntimeError("step_arrays() called on a finished episode; call reset() first")
         reward, success, truncate, duration = self._run(self._validated_rows(actions))
-        self._observe_all()
+        self._observe_blocks()
         if success or truncate:
             self.agents = []
         if self.render_mode == "human":
@@ -469,15 +469,17 @@ class GossipEnv(ParallelEnv, EzPickle):
         return self._validated({a: rows[i].item() if rows.ndim == 1 else rows[i]
                                 for i, a in enumerate(self.possible_agents)})
 
-    def _observe_all(self) -> list[dict[str, np.ndarray]]:
+    def _observe_blocks(self) -> dict[str, np.ndarray]:
+        """Every robot's observation as ``(N, ...)`` blocks; the mask shown is kept, as the
+        next actions are checked against it."""
         mask = (self._controller.masks(self.world, self._slots)
                 if self.action_mode == "macro" else None)
         self._mask = mask
         self._blocks = self._encoder.observe_blocks(self.world, self._slots, self._epi, mask)
-        return self._encoder.split(self._blocks)
+        return self._blocks
 
     def _observations(self) -> dict[str, dict[str, np.ndarray]]:
-        obs = self._observe_all()
+        obs = self._encoder.split(self._observe_blocks())
         return {a: obs[self._index[a]] for a in self.agents}
 
     def _out_of_time(self) -> bool:

@@ -75,11 +75,6 @@ class ObservationEncoder:
         return spaces.Box(0.0, 1.0, shape=sample.shape, dtype=np.float32)
 
     # -- per agent ----------------------------------------------------------------
-    def observe_all(self, world: World, slots: np.ndarray, epi: EpistemicState,
-                    mask: np.ndarray | None = None) -> list[dict[str, np.ndarray]]:
-        """Every agent's observation (the rows of :meth:`observe_blocks`)."""
-        return self.split(self.observe_blocks(world, slots, epi, mask))
-
     def split(self, blocks: dict[str, np.ndarray]) -> list[dict[str, np.ndarray]]:
         """Robot ``i``'s observation is row ``i`` of every block."""
         return [{k: v[i] for k, v in blocks.items()} for i in range(self.n)]
