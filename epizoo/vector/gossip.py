@@ -103,8 +103,7 @@ class GossipVectorEnv:
             self._ended[e] = False
         for e in np.flatnonzero(~which):
             rows[e] = self._current(e)
-        obs, info = self._stack([r[0] for r in rows]), self._stack([r[1] for r in rows])
-        return obs, info
+        return self._stack([r[0] for r in rows]), self._stack([r[1] for r in rows])
 
     def step(self, actions: Any) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray,
                                           np.ndarray, dict[str, Any]]:
@@ -130,11 +129,10 @@ class GossipVectorEnv:
         ended = terminated | truncated
         self._ended |= ended
         if self.autoreset:
-            info = {**info, "final_obs": obs, "final_info": dict(info)}
+            final = {"final_obs": obs, "final_info": info}
             if ended.any():
-                new_obs, new_info = self.reset(mask=ended)
-                obs = new_obs
-                info.update({k: v for k, v in new_info.items()})
+                obs, info = self.reset(mask=ended)
+            info = {**info, **final}
         return obs, reward, terminated, truncated, info
 
     def state(self) -> np.ndarray:
