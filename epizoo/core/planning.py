@@ -29,7 +29,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial.distance import cdist
 
-from epizoo.core.fastnp import clip
+from epizoo.core.fastnp import clip, unit_steps
 
 __all__ = [
     "cell_of",
@@ -40,6 +40,7 @@ __all__ = [
     "reachable_mask",
     "kmeans_partition",
     "line_is_free",
+    "path_samples",
     "nearest_traversable_cell",
     "shortest_path",
     "smooth_path",
@@ -305,6 +306,15 @@ def shortest_path(
     inner = center_of(rc[1:-1], cell_size).reshape(-1, 2)
     raw = np.vstack([start_xy, inner, goal_xy])
     return _smooth(raw, trav, cell_size)
+
+
+def path_samples(path: np.ndarray, cell_size: float) -> np.ndarray:
+    """(S, 2) points along a polyline every quarter cell, in order, ends included."""
+    pts = [path[:1]]
+    for a, b in zip(path[:-1], path[1:], strict=False):
+        n = max(1, int(np.ceil(np.hypot(*(b - a)) / (0.25 * cell_size))))
+        pts.append(a + (b - a) * unit_steps(n + 1)[1:, None])
+    return np.vstack(pts)
 
 
 def line_is_free(

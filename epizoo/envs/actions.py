@@ -12,7 +12,6 @@ import numpy as np
 from gymnasium import spaces
 
 from epizoo.core import planning
-from epizoo.core.fastnp import unit_steps
 from epizoo.core.sensing import FREE, OCCUPIED
 from epizoo.core.world import UAV, World
 
@@ -191,11 +190,8 @@ def _path_cells(path: np.ndarray | None, cell_size: float,
     """(M, 2) cells a polyline crosses, sampled every quarter cell."""
     if path is None:
         return np.zeros((0, 2), dtype=np.int64)
-    pts = [path[:1]]
-    for a, b in zip(path[:-1], path[1:], strict=False):
-        n = max(1, int(np.ceil(np.hypot(*(b - a)) / (0.25 * cell_size))))
-        pts.append(a + (b - a) * unit_steps(n + 1)[1:, None])
-    return np.unique(planning.cell_of(np.vstack(pts), cell_size, shape), axis=0)
+    return np.unique(planning.cell_of(planning.path_samples(path, cell_size), cell_size, shape),
+                     axis=0)
 
 
 def make_controller(mode: str, world: World) -> PrimitiveController | WaypointController:

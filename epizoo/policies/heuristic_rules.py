@@ -26,9 +26,9 @@ from scipy import ndimage
 from scipy.spatial.distance import cdist
 
 from epizoo.core import planning
-from epizoo.core.fastnp import unit_steps
 
 UNKNOWN, FREE, OCCUPIED = planning.UNKNOWN, planning.FREE, planning.OCCUPIED
+path_samples = planning.path_samples  # (S, 2) points every quarter cell along a polyline
 
 
 def frontier_cost(points: np.ndarray, travel: np.ndarray, centroids: np.ndarray | None,
@@ -126,15 +126,6 @@ def _length(path: np.ndarray | None) -> float:
     if path is None:
         return float("inf")
     return float(np.hypot(*np.diff(path, axis=0).T).sum())
-
-
-def path_samples(path: np.ndarray, cell_size: float) -> np.ndarray:
-    """(S, 2) points along a polyline every quarter cell, in order, ends included."""
-    pts = [path[:1]]
-    for a, b in zip(path[:-1], path[1:], strict=False):
-        n = max(1, int(np.ceil(np.hypot(*(b - a)) / (0.25 * cell_size))))
-        pts.append(a + (b - a) * unit_steps(n + 1)[1:, None])
-    return np.vstack(pts)
 
 
 @dataclass(frozen=True)
