@@ -19,6 +19,9 @@ def feed_digest(h, x) -> None:
             feed_digest(h, x[k])
     else:
         a = np.asarray(x)
+        if a.dtype == object:  # its bytes would be pointers: a different digest every run
+            raise TypeError(f"feed_digest cannot hash {type(x).__name__} of objects; "
+                            "feed its parts one by one")
         h.update(str(a.dtype).encode() + str(a.shape).encode())
         h.update(np.ascontiguousarray(a).tobytes())
 
