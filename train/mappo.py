@@ -546,6 +546,25 @@ def make_collector(args: Args, actor):
                               **common)
 
 
+def repair_done(data: TensorDict) -> TensorDict:
+    """Set every ``("next", ..., "done")`` to ``terminated | truncated``, as the env defines it.
+
+    With several collector workers (``MultiSyncCollector``), torchrl 0.15's
+    ``set_truncated`` rebinds the worker's ``done`` leaf to a new tensor
+    (``done | truncated``) instead of writing into the shared buffer, so from the
+    third batch on the main process reads a stale ``done`` (the one of an earlier
+    batch) while ``terminated`` and ``truncated`` are right. GAE then cut
+    trajectories at the wrong frames and ``episode_stats`` missed most episodes
+    (``tests/train/test_collector_done.py``). ``terminated | truncated`` is exact:
+    the env's done is that, and ``set_truncated`` marks the batch's last frame
+    ``truncated`` itself.
+    """
+    nxt = data["next"]
+    for prefix in ((), (GROUP,)):
+        nxt[(*prefix, "done")] = nxt[(*prefix, "terminated")] | nxt[(*prefix, "truncated")]
+    return data
+
+
 def iteration_seed(seed: int, iteration: int) -> int:
     return int(np.random.SeedSequence([seed, iteration]).generate_state(1)[0])
 
@@ -766,6 +785,7 @@ def train(args: Args) -> Path:
         t1 = time.perf_counter()
         if data.ndim == 1:
             data = data.unsqueeze(0)
+        repair_done(data)
         stats = episode_stats(data, max_time, args.reward_scale)
         smdp_advantages(data, critic, args)
         flat = data.reshape(-1).to(device)
