@@ -168,6 +168,10 @@ class Args:
     """Checkpoints, ``log.csv``, ``curve.png`` and ``eval.csv`` go here."""
     resume: str = ""
     """Checkpoint to continue from (its ``Args`` are used; CLI flags given override them)."""
+    init_actor: str = ""
+    """Checkpoint (``train/imitate.py``'s ``bc.pt``, or this script's) whose actor starts."""
+    critic_warmup: int = 0
+    """First iterations that train only the critic (fitting the returns of the initial actor)."""
     eval_episodes: int = 50
     """Held-out map seeds to evaluate on at the end (0: skip the evaluation)."""
     eval_seed: int = 10_000
@@ -255,7 +259,8 @@ ARG_RANGES: dict[str, tuple[float | None, float | None, bool]] = {
     "epochs": (1, None, True), "minibatch_size": (1, None, True), "workers": (1, None, True),
     "num_envs": (1, None, True),
     "hidden": (1, None, True), "layers": (0, None, True), "eval_episodes": (0, None, True),
-    "checkpoint_every": (0, None, True), "lr": (0, None, False), "gamma": (0, 1, False),
+    "checkpoint_every": (0, None, True), "critic_warmup": (0, None, True),
+    "lr": (0, None, False), "gamma": (0, 1, False),
     "lmbda": (0, 1, True), "clip_epsilon": (0, None, False), "entropy_coeff": (0, None, True),
     "critic_coeff": (0, None, True), "max_grad_norm": (0, None, False),
     "reward_scale": (None, None, True),
@@ -285,6 +290,9 @@ def arg_problems(args: Args) -> list[str]:
     if args.num_envs != 1 and args.scenario.env_id == CONVERGE_ID:
         out.append(f"--num-envs {args.num_envs} with --env {CONVERGE_ID}; allowed: 1 "
                    "(converge-v0 has no batched env yet)")
+    if args.init_actor and not Path(args.init_actor).is_file():
+        out.append(f"--init-actor {args.init_actor!r}: no such file; allowed: a checkpoint of "
+                   "train/imitate.py or train/mappo.py")
     if not args.scenario.macro_max_time > 0:
         out.append(f"--macro-max-time {args.scenario.macro_max_time!r}; allowed: seconds > 0")
     from epizoo.policies import names
@@ -639,6 +647,46 @@ def save_checkpoint(path: Path, *, args: Args, meta, actor_mlp, loss_module, opt
     save_atomic(path, lambda f: torch.save(state, f))
 
 
+def warm_start(actor_mlp: nn.Module, meta: dict[str, Any], path: str) -> dict[str, Any]:
+    """Load the actor of checkpoint ``path`` into ``actor_mlp``; return what to record of it.
+
+    Refuses (``ValueError`` naming both) a checkpoint whose actor was built for other
+    observations, macros, network sizes or another scenario.
+    """
+    from epizoo.policies.learned import scenario_differences
+
+    ckpt = load_checkpoint(path)
+    theirs = ckpt["policy"]
+    diff = [f"{k}: {theirs.get(k)!r} (checkpoint) vs {meta[k]!r} (this run)"
+            for k in ("obs_keys", "obs_shapes", "n_actions", "n_agents", "hidden", "layers")
+            if _plain(theirs.get(k)) != _plain(meta[k])]
+    if "scenario" in theirs:
+        diff += [f"scenario {d}" for d in scenario_differences(theirs["scenario"],
+                                                              _Spec(meta["scenario"]))]
+    if diff:
+        raise ValueError(f"--init-actor {path!r} does not fit this run: " + "; ".join(diff))
+    actor_mlp.load_state_dict(ckpt["actor"])
+    return {"from": str(path), **({"imitation": ckpt["imitation"]} if "imitation" in ckpt
+                                  else {})}
+
+
+def _plain(x):
+    """Tuples and lists alike (a checkpoint stores shapes as one or the other)."""
+    if isinstance(x, dict):
+        return {k: _plain(v) for k, v in x.items()}
+    return [_plain(v) for v in x] if isinstance(x, (list, tuple)) else x
+
+
+class _Spec:
+    """The ``to_dict()`` face of a resolved scenario record (for ``scenario_differences``)."""
+
+    def __init__(self, record: dict[str, Any]) -> None:
+        self._record = record
+
+    def to_dict(self) -> dict[str, Any]:
+        return self._record
+
+
 def args_from_checkpoint(path: str, argv: list[str] | None) -> Args:
     """The checkpoint's ``Args``, with the CLI flags that were given on top."""
     ckpt = load_checkpoint(path)
@@ -656,6 +704,17 @@ def args_from_checkpoint(path: str, argv: list[str] | None) -> Args:
 
 
 # ---------------------------------------------------------------------------- evaluation
+def recorded_train_seeds(ckpt: dict[str, Any]) -> range | None:
+    """The explicit map seeds a checkpoint's actor was trained on (``train/imitate.py``
+    records them; a MAPPO run fine-tuned from one keeps that record), else None (MAPPO's
+    own resets draw 63-bit seeds from the iteration seeds)."""
+    record = ckpt.get("imitation") or ckpt["policy"].get("warm_start", {}).get("imitation")
+    if not record:
+        return None
+    lo, hi = record["train_seeds"]
+    return range(int(lo), int(hi))
+
+
 def evaluate(args: Args, checkpoint: Path, out: Path) -> list[dict[str, Any]]:
     """Learned policy vs scripted baselines on held-out map seeds (``run_episode``).
 
@@ -671,6 +730,11 @@ def evaluate(args: Args, checkpoint: Path, out: Path) -> list[dict[str, Any]]:
 
     s = args.scenario
     seeds = range(args.eval_seed, args.eval_seed + args.eval_episodes)
+    used = recorded_train_seeds(load_checkpoint(checkpoint))
+    if used is not None and max(used.start, seeds.start) < min(used.stop, seeds.stop):
+        raise ValueError(f"checkpoint {str(checkpoint)!r} was trained on map seeds "
+                         f"{used.start}..{used.stop - 1}, which overlap the held-out seeds "
+                         f"{seeds.start}..{seeds.stop - 1}; allowed: disjoint (--eval-seed)")
     rows = []
     learned = "learned_converge" if s.env_id == CONVERGE_ID else "learned"
     env_args = {} if s.env_id == CONVERGE_ID else {"macro_max_time": s.macro_max_time}
@@ -706,15 +770,20 @@ def progress_line(iteration: int, n_iters: int, frames: int, rate: float, eta: f
             f"entropy {entropy:.3f} | loss {loss:+.4f}")
 
 
-def ppo_update(loss, optim, flat: TensorDict, args: Args) -> dict[str, float]:
-    """``args.epochs`` passes of shuffled minibatches; mean losses over the minibatches."""
+def ppo_update(loss, optim, flat: TensorDict, args: Args, critic_only: bool = False
+               ) -> dict[str, float]:
+    """``args.epochs`` passes of shuffled minibatches; mean losses over the minibatches.
+
+    ``critic_only`` (the ``--critic-warmup`` iterations) steps on the critic loss alone,
+    so a warm-started actor keeps collecting while the critic learns its returns."""
     sums = {k: 0.0 for k in ("loss_objective", "loss_critic", "loss_entropy", "loss")}
     n_mb = 0
     for _ in range(args.epochs):
         perm = torch.randperm(flat.shape[0], device=flat.device)
         for idx in perm.split(args.minibatch_size):
             out_td = loss(flat[idx])
-            total = out_td["loss_objective"] + out_td["loss_critic"] + out_td["loss_entropy"]
+            total = out_td["loss_critic"] if critic_only else (
+                out_td["loss_objective"] + out_td["loss_critic"] + out_td["loss_entropy"])
             optim.zero_grad()
             total.backward()
             nn.utils.clip_grad_norm_(loss.parameters(), args.max_grad_norm)
@@ -752,6 +821,11 @@ def train(args: Args) -> Path:
     actor, critic, actor_mlp = build_models(meta, args, probe.full_action_spec[GROUP, "action"])
     max_time = episode_cap(env_scenario(probe))
     probe.close()
+    if args.init_actor and not args.resume:  # a resumed run's weights are its checkpoint's
+        try:
+            meta["warm_start"] = warm_start(actor_mlp, meta, args.init_actor)
+        except ValueError as e:
+            sys.exit(f"mappo.py: {e}")
 
     loss = make_loss(actor, critic, args)
     optim = torch.optim.Adam(loss.parameters(), lr=args.lr)
@@ -790,7 +864,7 @@ def train(args: Args) -> Path:
         smdp_advantages(data, critic, args)
         flat = data.reshape(-1).to(device)
         torch.manual_seed(it_seed + 1)
-        sums = ppo_update(loss, optim, flat, args)
+        sums = ppo_update(loss, optim, flat, args, critic_only=iteration <= args.critic_warmup)
         collector.update_policy_weights_()
         with torch.no_grad():
             dec = flat[GROUP, "decides"]

@@ -1,0 +1,160 @@
+"""train/imitate.py: behaviour cloning learns the teacher, DAgger relabels, runs resume
+exactly, training seeds never overlap held-out ones, and mappo.py warm-starts from it."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+import epizoo.policies.learned  # noqa: F401  (registers "learned")
+from epizoo.policies import make_env, make_team, run_episode
+from epizoo.policies.learned import load_checkpoint
+
+pytestmark = pytest.mark.filterwarnings("ignore:PettingZoo in TorchRL is tested")
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _module(name: str, file: str):
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, ROOT / "train" / file)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+imitate = _module("imitate_under_test", "imitate.py")
+
+
+def _args(out: Path, **kw):
+    base = dict(scenario="laptop", episodes=6, epochs=8, batch_size=32, hidden=32, layers=1,
+                out_dir=str(out), eval_episodes=0)
+    return imitate.ImitateArgs(**{**base, **kw})
+
+
+def test_cloning_drives_the_loss_down_and_plays_only_valid_macros(tmp_path):
+    args = _args(tmp_path)
+    ckpt = imitate.run(args)
+    rows = load_checkpoint(ckpt)["log"]
+    assert [r["epoch"] for r in rows] == list(range(1, 9))
+    assert rows[-1]["train_loss"] < 0.7 * rows[0]["train_loss"]
+    with np.load(tmp_path / "data_round0.npz") as z:
+        # Only decisions with a choice are kept; the label is always one the mask allows.
+        assert (z["mask"].sum(axis=1) > 1).all()
+        assert z["mask"][np.arange(len(z["action"])), z["action"]].all()
+        assert set(z["seed"].tolist()) <= set(range(100_000, 100_006))
+    env = make_env("learned", "laptop")
+    team = make_team("learned", env, checkpoint=str(ckpt))
+    chosen = []
+
+    def check(agent, obs, view, action):
+        assert view is None  # the student acts on its observation alone
+        assert obs["action_mask"][action] == 1
+        chosen.append(action)
+
+    run_episode(env, team, seed=20_000, recorder=check)
+    assert chosen
+
+
+def test_the_student_reads_only_the_observation_the_teacher_sees_its_view(tmp_path):
+    seen = []
+
+    class Spy(imitate.Labeled):
+        def act(self, obs, view):
+            seen.append(view is not None)
+            return super().act(obs, view)
+
+    args = _args(tmp_path, episodes=1)
+    meta = imitate.student_meta(args)
+    env = make_env("del", "laptop", macro_max_time=args.macro_max_time)
+    teachers = make_team("del", env)
+    sink: list = []
+    team = {a: Spy(a, env.spec, teachers[a], meta["obs_keys"], sink) for a in env.possible_agents}
+    run_episode(env, team, seed=123_456)
+    assert any(seen)  # the teacher got its AgentView at decisions
+    x, _, _ = sink[0]
+    assert x.shape == (meta["obs_dim"],)  # the sample is the flattened observation only
+
+
+def test_dagger_rounds_record_student_driven_episodes_labelled_by_the_teacher(tmp_path):
+    args = _args(tmp_path, episodes=4, epochs=2, dagger_rounds=1)
+    imitate.run(args)
+    with np.load(tmp_path / "data_round1.npz") as z:
+        assert len(z["action"]) > 0
+        assert set(z["seed"].tolist()) <= set(range(100_004, 100_008))
+        assert z["mask"][np.arange(len(z["action"])), z["action"]].all()
+    record = load_checkpoint(tmp_path / "bc.pt")["imitation"]
+    assert record["train_seeds"] == [100_000, 100_008] and record["rounds"] == 2
+
+
+def test_an_interrupted_run_resumes_to_the_uninterrupted_weights(tmp_path, monkeypatch):
+    whole = imitate.run(_args(tmp_path / "whole", epochs=4))
+    real = imitate.train_epoch
+    calls = {"n": 0}
+
+    def dies_at_third(*a, **kw):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+        return real(*a, **kw)
+
+    monkeypatch.setattr(imitate, "train_epoch", dies_at_third)
+    with pytest.raises(KeyboardInterrupt):
+        imitate.run(_args(tmp_path / "cut", epochs=4))
+    assert load_checkpoint(tmp_path / "cut" / "bc.pt")["epoch"] == 2
+    monkeypatch.setattr(imitate, "train_epoch", real)
+    resumed = imitate.run(_args(tmp_path / "cut", epochs=4))
+    a, b = load_checkpoint(whole)["actor"], load_checkpoint(resumed)["actor"]
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_training_seeds_overlapping_held_out_ones_are_refused(tmp_path):
+    bad = _args(tmp_path, seed_start=10_040, eval_episodes=50)
+    problems = imitate.arg_problems(bad)
+    assert any("overlap the held-out seeds 10000..10049" in p for p in problems), problems
+    assert any("--teacher 'ideal'" in p for p in imitate.arg_problems(
+        _args(tmp_path, teacher="ideal")))
+    ckpt = imitate.run(_args(tmp_path, seed_start=10_000, epochs=1))  # eval off: allowed
+    margs = imitate.mappo.Args(eval_episodes=5, eval_seed=10_003, baselines=())
+    with pytest.raises(ValueError, match="overlap the held-out seeds 10003..10007"):
+        imitate.mappo.evaluate(margs, ckpt, tmp_path)
+
+
+def _mappo_smoke(out: Path, *extra: str) -> subprocess.CompletedProcess:
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    return subprocess.run([sys.executable, str(ROOT / "train" / "mappo.py"), "--preset", "smoke",
+                           "--frames-per-batch", "100", "--eval-episodes", "0", "--no-progress",
+                           "--out-dir", str(out), *extra], cwd=ROOT, env=env, text=True,
+                          capture_output=True, timeout=300)
+
+
+def test_mappo_starts_from_the_cloned_actor_and_critic_warmup_keeps_it(tmp_path):
+    # smoke's actor is 32 units x 1 layer: clone one that fits.
+    bc = imitate.run(_args(tmp_path / "bc", epochs=2))
+    run = _mappo_smoke(tmp_path / "ft", "--init-actor", str(bc), "--critic-warmup", "3")
+    assert run.returncode == 0, run.stdout + run.stderr
+    final = load_checkpoint(tmp_path / "ft" / "final.pt")
+    start = load_checkpoint(bc)["actor"]
+    # Three iterations, all critic-only: the actor is the cloned one, bit for bit.
+    assert all(torch.equal(start[k], final["actor"][k]) for k in start)
+    assert final["policy"]["warm_start"]["imitation"]["teacher"] == "del"
+    # With the warm-up over after one iteration, PPO moves the actor.
+    run = _mappo_smoke(tmp_path / "ft1", "--init-actor", str(bc), "--critic-warmup", "1")
+    assert run.returncode == 0, run.stdout + run.stderr
+    moved = load_checkpoint(tmp_path / "ft1" / "final.pt")["actor"]
+    assert any(not torch.equal(start[k], moved[k]) for k in start)
+
+
+def test_mappo_refuses_an_actor_built_for_another_network(tmp_path):
+    bc = imitate.run(_args(tmp_path / "bc", epochs=1, hidden=16))
+    run = _mappo_smoke(tmp_path / "ft", "--init-actor", str(bc))
+    assert run.returncode != 0
+    assert "does not fit this run: hidden: 16 (checkpoint) vs 32 (this run)" in run.stderr

@@ -1,0 +1,428 @@
+"""Behaviour cloning (and DAgger) of a scripted macro planner into the MAPPO actor.
+
+    python train/imitate.py --scenario laptop --teacher del --out-dir runs/bc_laptop
+    python train/imitate.py --scenario laptop --dagger-rounds 2 --out-dir runs/dagger_laptop
+    python train/mappo.py --preset laptop --init-actor runs/bc_laptop/bc.pt --critic-warmup 3
+
+**Data.** The teacher (a scripted macro policy, default ``del``) plays
+``--episodes`` episodes on training map seeds ``--seed-start`` … (never the
+held-out evaluation seeds: an overlap is refused). At each of its robots'
+decisions with more than one valid macro, one sample is kept: the robot's
+*observation only* (flattened as the actor reads it), its ``action_mask`` and the
+teacher's macro. The teacher may read its ``AgentView``; the student never does.
+
+**DAgger** (``--dagger-rounds R``). After round 0, each further round plays
+``--episodes`` new episodes (new seeds) in which the *student* (the current
+actor, greedy over the mask) drives with probability ``1 - beta`` per decision
+(``--dagger-beta``), while the teacher, run beside it on the same observations and
+views, labels every decision. The data of all rounds is pooled and the actor
+trained on for ``--epochs`` more epochs.
+
+**Model and loss.** The MLP of ``train/mappo.py`` (``build_mlp``, ``--hidden``,
+``--layers``), cross-entropy of the masked logits against the teacher's macro.
+10 % of the round-0 episodes (by seed) are held out for a validation loss and
+accuracy per epoch.
+
+**Output** (``--out-dir``): ``data_round<r>.npz`` (written when a round is
+recorded), ``bc.pt`` (after every epoch: a checkpoint in ``train/mappo.py``'s
+format, so ``learned`` plays it and ``mappo.py --init-actor`` fine-tunes from it;
+its ``imitation`` entry records the teacher and the training seeds), ``log.csv``,
+and ``eval.csv`` (the greedy student against the teacher and baselines on held-out
+seeds). **Resumable:** rerun the same command and it continues after the last
+recorded round and the last finished epoch (the minibatch order of epoch e is
+seeded from ``(seed, round, e)``), giving the run an uninterrupted one gives.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import importlib.util
+import math
+import os
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script from anywhere
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+from torch import nn  # noqa: E402
+
+from epizoo.policies import base  # noqa: E402
+from epizoo.policies.learned import build_mlp, load_checkpoint, save_atomic  # noqa: E402
+
+torch.set_num_threads(1)
+
+
+def _load_mappo():
+    """``train/mappo.py`` as a module (the env, the policy record and the evaluation)."""
+    if "epizoo_train_mappo" in sys.modules:
+        return sys.modules["epizoo_train_mappo"]
+    path = Path(__file__).resolve().with_name("mappo.py")
+    spec = importlib.util.spec_from_file_location("epizoo_train_mappo", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+mappo = _load_mappo()
+
+
+@dataclass
+class ImitateArgs:
+    """Every knob of an imitation run."""
+
+    scenario: str = "laptop"
+    """Scenario preset of gossip-v0 (macro mode)."""
+    overrides: dict[str, Any] = field(default_factory=dict)
+    """Scenario field overrides (``--override n_robots=4``)."""
+    macro_max_time: float = 30.0
+    """Seconds after which a running macro ends (as in ``train/mappo.py``)."""
+    teacher: str = "del"
+    """Scripted macro policy to imitate (its scenario must be the student's: not ``ideal``)."""
+    episodes: int = 1000
+    """Teacher (round 0) or DAgger (later rounds) episodes recorded per round."""
+    seed_start: int = 100_000
+    """First training map seed; round r uses the next ``episodes`` seeds after round r-1."""
+    dagger_rounds: int = 0
+    """DAgger rounds after round 0 (the student drives, the teacher labels)."""
+    dagger_beta: float = 0.0
+    """Probability, per decision, that the teacher rather than the student drives."""
+    epochs: int = 30
+    """Training epochs after each round."""
+    batch_size: int = 256
+    """Samples per minibatch."""
+    lr: float = 1e-3
+    """Adam learning rate."""
+    hidden: int = 128
+    """Units per hidden layer (the actor of ``train/mappo.py``)."""
+    layers: int = 2
+    """Hidden layers."""
+    seed: int = 0
+    """Seed of the initial weights and the minibatch order."""
+    out_dir: str = "runs/bc"
+    """Data, ``bc.pt``, ``log.csv`` and ``eval.csv`` go here."""
+    eval_episodes: int = 50
+    """Held-out map seeds to evaluate the greedy student on (0: skip)."""
+    eval_seed: int = 10_000
+    """First held-out map seed."""
+    baselines: tuple[str, ...] = ("del", "greedy_frontier")
+    """Scripted policies evaluated on the same held-out seeds."""
+
+
+def parse_args(argv: list[str] | None = None) -> ImitateArgs:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    docs = _field_docs()
+    for f in dataclasses.fields(ImitateArgs):
+        flag = "--" + f.name.replace("_", "-")
+        if f.name == "overrides":
+            p.add_argument("--override", action="append", default=[], metavar="FIELD=VALUE",
+                           help="scenario field override (repeatable), VALUE a Python literal")
+        elif f.name == "baselines":
+            p.add_argument(flag, nargs="*", default=list(f.default), help=docs.get(f.name))
+        else:
+            p.add_argument(flag, type=type(f.default), default=f.default,
+                           help=f"{docs.get(f.name, '')} (default: {f.default})")
+    ns = p.parse_args(argv)
+    import ast
+
+    overrides = {}
+    for item in ns.override:
+        key, _, val = item.partition("=")
+        try:
+            overrides[key] = ast.literal_eval(val)
+        except (ValueError, SyntaxError):
+            overrides[key] = val
+    values = {f.name: getattr(ns, f.name) for f in dataclasses.fields(ImitateArgs)
+              if f.name != "overrides"}
+    args = ImitateArgs(**{**values, "overrides": overrides,
+                          "baselines": tuple(values["baselines"])})
+    problems = arg_problems(args)
+    if problems:
+        p.error("\n  ".join(problems))
+    return args
+
+
+def arg_problems(args: ImitateArgs) -> list[str]:
+    """Every invalid value, naming the flag, the value and what is allowed."""
+    out = []
+    for name, lo in (("episodes", 1), ("epochs", 0), ("batch_size", 1), ("hidden", 1),
+                     ("layers", 0), ("dagger_rounds", 0), ("eval_episodes", 0)):
+        if getattr(args, name) < lo:
+            out.append(f"--{name.replace('_', '-')} {getattr(args, name)!r}; allowed: >= {lo}")
+    if not (0.0 <= args.dagger_beta <= 1.0):
+        out.append(f"--dagger-beta {args.dagger_beta!r}; allowed: 0 <= beta <= 1")
+    if not (math.isfinite(args.lr) and args.lr > 0):
+        out.append(f"--lr {args.lr!r}; allowed: a finite value > 0")
+    if not args.macro_max_time > 0:
+        out.append(f"--macro-max-time {args.macro_max_time!r}; allowed: seconds > 0")
+    macro = [n for n in base.names() if base.policy_class(n).action_mode == "macro"
+             and not base.policy_class(n).scenario_overrides
+             and base.policy_class(n).env_id == "epizoo/gossip-v0"
+             and n not in ("learned", "sb3", "sb3_maskable")]
+    if args.teacher not in macro:
+        out.append(f"--teacher {args.teacher!r}; allowed: {macro} (macro policies that play "
+                   "the student's own scenario)")
+    unknown = [b for b in args.baselines if b not in base.names() or b in ("learned", "sb3")]
+    if unknown:
+        out.append(f"--baselines {unknown}: unknown; allowed: "
+                   f"{[n for n in base.names() if n not in ('learned', 'sb3')]}")
+    train_seeds = train_seed_range(args)
+    held = range(args.eval_seed, args.eval_seed + args.eval_episodes)
+    if args.eval_episodes and overlap(train_seeds, held):
+        out.append(f"training seeds {train_seeds.start}..{train_seeds.stop - 1} overlap the "
+                   f"held-out seeds {held.start}..{held.stop - 1}; allowed: disjoint ranges "
+                   "(move --seed-start or --eval-seed)")
+    return out
+
+
+def train_seed_range(args: ImitateArgs) -> range:
+    """Every map seed a run records on, all rounds."""
+    return range(args.seed_start, args.seed_start + args.episodes * (args.dagger_rounds + 1))
+
+
+def overlap(a: range, b: range) -> bool:
+    return max(a.start, b.start) < min(a.stop, b.stop)
+
+
+def _field_docs() -> dict[str, str]:
+    import inspect
+
+    docs, last = {}, None
+    for line in inspect.getsource(ImitateArgs).splitlines():
+        s = line.strip()
+        if ":" in s and "=" in s and not s.startswith(('"', "#")):
+            last = s.split(":")[0]
+        elif s.startswith('"""') and last:
+            docs[last], last = s.strip('"'), None
+    return docs
+
+
+# ---------------------------------------------------------------------------- data
+def student_meta(args: ImitateArgs) -> dict[str, Any]:
+    """The ``policy`` record ``train/mappo.py`` writes for this scenario and actor size."""
+    margs = mappo.Args(scenario=mappo.ScenarioConfig(preset=args.scenario,
+                                                     overrides=dict(args.overrides),
+                                                     macro_max_time=args.macro_max_time),
+                       hidden=args.hidden, layers=args.layers)
+    probe = mappo.env_fn(margs)()
+    try:
+        return mappo.policy_meta(probe, margs)
+    finally:
+        probe.close()
+
+
+def flat(obs: dict[str, np.ndarray], keys: list[str]) -> np.ndarray:
+    """One robot's observation as the actor reads it (``flatten_obs``'s order), float32."""
+    return np.concatenate([np.asarray(obs[k], dtype=np.float32).ravel() for k in keys])
+
+
+class Labeled(base.Policy):
+    """A teacher policy that records its own decisions, and (DAgger) lets a student drive.
+
+    ``act`` always asks the teacher (so its internal state follows the episode);
+    when the mask offers a choice, the sample ``(observation, mask, teacher macro)``
+    is appended to ``sink``; the action returned is the teacher's, or with
+    probability ``1 - beta`` the student's greedy masked argmax.
+    """
+
+    action_mode = "macro"
+
+    def __init__(self, agent: str, spec: Any, teacher: base.Policy, keys: list[str],
+                 sink: list, student: nn.Module | None = None, beta: float = 1.0) -> None:
+        super().__init__(agent, spec)
+        self.teacher, self.keys, self.sink = teacher, keys, sink
+        self.student, self.beta = student, beta
+        self.needs_view = teacher.needs_view
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        self.teacher.reset(seed)
+
+    def act(self, obs: dict[str, np.ndarray], view: Any) -> int:
+        label = int(self.teacher.act(obs, view))
+        mask = np.asarray(obs["action_mask"]).astype(bool)
+        if mask.sum() <= 1:
+            return label
+        x = flat(obs, self.keys)
+        self.sink.append((x, mask, label))
+        if self.student is None or self.rng.random() < self.beta:
+            return label
+        with torch.no_grad():
+            logits = self.student(torch.from_numpy(x)).numpy()
+        return int(np.argmax(np.where(mask, logits, -np.inf)))
+
+
+def record(args: ImitateArgs, meta: dict[str, Any], seeds: range,
+           student: nn.Module | None) -> dict[str, np.ndarray]:
+    """Play ``seeds`` with the teacher (or the student driving, DAgger) and keep its labels."""
+    env = base.make_env(args.teacher, args.scenario, macro_max_time=args.macro_max_time,
+                        **args.overrides)
+    sink: list = []
+    teachers = base.make_team(args.teacher, env)
+    team = {a: Labeled(a, env.spec, teachers[a], meta["obs_keys"], sink, student,
+                       1.0 if student is None else args.dagger_beta)
+            for a in env.possible_agents}
+    ep_of, success = [], []
+    for s in seeds:
+        before = len(sink)
+        m = base.run_episode(env, team, seed=s)
+        ep_of += [s] * (len(sink) - before)
+        success.append(m["success"])
+    x, mask, y = zip(*sink, strict=True) if sink else ((), (), ())
+    return {"obs": np.asarray(x, dtype=np.float32).reshape(len(sink), meta["obs_dim"]),
+            "mask": np.asarray(mask, dtype=bool).reshape(len(sink), meta["n_actions"]),
+            "action": np.asarray(y, dtype=np.int64), "seed": np.asarray(ep_of, dtype=np.int64),
+            "episode_success": np.asarray(success, dtype=bool)}
+
+
+def save_npz(path: Path, data: dict[str, np.ndarray]) -> None:
+    save_atomic(path, lambda f: np.savez_compressed(f, **data))
+
+
+# ---------------------------------------------------------------------------- training
+def masked_ce(net: nn.Module, x: torch.Tensor, mask: torch.Tensor, y: torch.Tensor
+              ) -> tuple[torch.Tensor, torch.Tensor]:
+    """(mean cross-entropy of the masked logits, accuracy of their argmax)."""
+    logits = net(x).masked_fill(~mask, -1e9)
+    loss = nn.functional.cross_entropy(logits, y)
+    return loss, (logits.argmax(-1) == y).float().mean()
+
+
+def epoch_seed(seed: int, rnd: int, epoch: int) -> int:
+    return int(np.random.SeedSequence([seed, rnd, epoch]).generate_state(1)[0])
+
+
+def train_epoch(net, optim, data: dict[str, torch.Tensor], args: ImitateArgs, rnd: int,
+                epoch: int) -> float:
+    g = torch.Generator().manual_seed(epoch_seed(args.seed, rnd, epoch))
+    perm = torch.randperm(len(data["y"]), generator=g)
+    total, n = 0.0, 0
+    for idx in perm.split(args.batch_size):
+        loss, _ = masked_ce(net, data["x"][idx], data["mask"][idx], data["y"][idx])
+        optim.zero_grad()
+        loss.backward()
+        optim.step()
+        total += loss.item() * len(idx)
+        n += len(idx)
+    return total / max(n, 1)
+
+
+def split(pooled: dict[str, np.ndarray], held_seeds: set[int]) -> tuple[dict, dict]:
+    val = np.isin(pooled["seed"], sorted(held_seeds))
+
+    def pick(sel):
+        return {"x": torch.from_numpy(pooled["obs"][sel]),
+                "mask": torch.from_numpy(pooled["mask"][sel]),
+                "y": torch.from_numpy(pooled["action"][sel])}
+    return pick(~val), pick(val)
+
+
+def save_bc(path: Path, *, args: ImitateArgs, meta, net, optim, rnd: int, epoch: int,
+            rows: list[dict[str, Any]], n_samples: int) -> None:
+    seeds = train_seed_range(args)
+    state = {"args": asdict(args), "policy": meta, "actor": net.state_dict(),
+             "optimizer": optim.state_dict(), "round": rnd, "epoch": epoch, "log": rows,
+             "imitation": {"teacher": args.teacher, "train_seeds": [seeds.start, seeds.stop],
+                           "rounds": rnd + 1, "samples": n_samples}}
+    save_atomic(path, lambda f: torch.save(state, f))
+
+
+LOG_FIELDS = ["round", "epoch", "samples", "train_loss", "val_loss", "val_accuracy", "seconds"]
+
+
+def run(args: ImitateArgs) -> Path:
+    out = Path(args.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    meta = student_meta(args)
+    torch.manual_seed(args.seed)
+    net = build_mlp(meta["obs_dim"], meta["n_actions"], args.hidden, args.layers)
+    optim = torch.optim.Adam(net.parameters(), lr=args.lr)
+    ckpt_path = out / "bc.pt"
+    done_round, done_epoch, rows = 0, 0, []
+    if ckpt_path.exists():  # resume: same args, continue after the last finished epoch
+        ck = load_checkpoint(ckpt_path)
+        if ck.get("args") != asdict(args):
+            raise SystemExit(f"imitate.py: {ckpt_path} was written by a run with other "
+                             f"arguments ({ck.get('args')}); use another --out-dir")
+        net.load_state_dict(ck["actor"])
+        optim.load_state_dict(ck["optimizer"])
+        done_round, done_epoch, rows = ck["round"], ck["epoch"], list(ck["log"])
+        print(f"resuming after round {done_round}, epoch {done_epoch}", flush=True)
+    rounds: list[dict[str, np.ndarray]] = []
+    seeds0 = range(args.seed_start, args.seed_start + args.episodes)
+    held = set(seeds0[::10])  # every tenth round-0 episode: validation
+    for rnd in range(args.dagger_rounds + 1):
+        path = out / f"data_round{rnd}.npz"
+        seeds = range(seeds0.start + rnd * args.episodes, seeds0.stop + rnd * args.episodes)
+        if path.exists():
+            with np.load(path) as z:
+                rounds.append({k: z[k] for k in z.files})
+        else:
+            t = time.perf_counter()
+            data = record(args, meta, seeds, None if rnd == 0 else net.eval())
+            save_npz(path, data)
+            rounds.append(data)
+            print(f"round {rnd}: {len(data['action'])} decisions from {len(seeds)} episodes "
+                  f"(seeds {seeds.start}..{seeds.stop - 1}; {data['episode_success'].mean():.0%}"
+                  f" succeeded) in {time.perf_counter() - t:.0f} s", flush=True)
+        pooled = {k: np.concatenate([r[k] for r in rounds]) for k in ("obs", "mask", "action",
+                                                                        "seed")}
+        train_set, val_set = split(pooled, held)
+        first = done_epoch + 1 if rnd == done_round and rows else 1
+        if rnd < done_round:
+            continue
+        for epoch in range(first, args.epochs + 1):
+            t = time.perf_counter()
+            net.train()
+            tl = train_epoch(net, optim, train_set, args, rnd, epoch)
+            net.eval()
+            with torch.no_grad():
+                vl, va = (masked_ce(net, val_set["x"], val_set["mask"], val_set["y"])
+                          if len(val_set["y"]) else (torch.tensor(math.nan),) * 2)
+            row = {"round": rnd, "epoch": epoch, "samples": len(train_set["y"]),
+                   "train_loss": tl, "val_loss": float(vl), "val_accuracy": float(va),
+                   "seconds": time.perf_counter() - t}
+            rows.append(row)
+            save_bc(ckpt_path, args=args, meta=meta, net=net, optim=optim, rnd=rnd,
+                    epoch=epoch, rows=rows, n_samples=len(pooled["action"]))
+            print(f"[round {rnd} epoch {epoch:>3}/{args.epochs}] train loss {tl:.4f} | "
+                  f"val loss {float(vl):.4f} | val accuracy {float(va):.3f}", flush=True)
+        done_round, done_epoch = rnd + 1, 0
+        if args.epochs == 0:  # nothing trained: still leave a playable checkpoint
+            save_bc(ckpt_path, args=args, meta=meta, net=net, optim=optim, rnd=rnd,
+                    epoch=0, rows=rows, n_samples=len(pooled["action"]))
+    with (out / "log.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, LOG_FIELDS)
+        w.writeheader()
+        w.writerows(rows)
+    return ckpt_path
+
+
+def evaluate(args: ImitateArgs, checkpoint: Path) -> list[dict[str, Any]]:
+    """The greedy student against the baselines on held-out seeds (``train/mappo.py``'s)."""
+    margs = mappo.Args(scenario=mappo.ScenarioConfig(preset=args.scenario,
+                                                     overrides=dict(args.overrides),
+                                                     macro_max_time=args.macro_max_time),
+                       eval_episodes=args.eval_episodes, eval_seed=args.eval_seed,
+                       baselines=args.baselines)
+    return mappo.evaluate(margs, checkpoint, Path(args.out_dir))
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parse_args(argv)
+    ckpt = run(args)
+    print(f"wrote {ckpt}", flush=True)
+    if args.eval_episodes > 0:
+        evaluate(args, ckpt)
+
+
+if __name__ == "__main__":
+    main()
