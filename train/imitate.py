@@ -119,7 +119,7 @@ class ImitateArgs:
 
 def parse_args(argv: list[str] | None = None) -> ImitateArgs:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    docs = _field_docs()
+    docs = mappo._field_docs(ImitateArgs)
     for f in dataclasses.fields(ImitateArgs):
         flag = "--" + f.name.replace("_", "-")
         if f.name == "overrides":
@@ -176,7 +176,7 @@ def arg_problems(args: ImitateArgs) -> list[str]:
                    f"{[n for n in base.names() if n not in ('learned', 'sb3')]}")
     train_seeds = train_seed_range(args)
     held = range(args.eval_seed, args.eval_seed + args.eval_episodes)
-    if args.eval_episodes and overlap(train_seeds, held):
+    if args.eval_episodes and mappo.seeds_overlap(train_seeds, held):
         out.append(f"training seeds {train_seeds.start}..{train_seeds.stop - 1} overlap the "
                    f"held-out seeds {held.start}..{held.stop - 1}; allowed: disjoint ranges "
                    "(move --seed-start or --eval-seed)")
@@ -188,30 +188,17 @@ def train_seed_range(args: ImitateArgs) -> range:
     return range(args.seed_start, args.seed_start + args.episodes * (args.dagger_rounds + 1))
 
 
-def overlap(a: range, b: range) -> bool:
-    return max(a.start, b.start) < min(a.stop, b.stop)
-
-
-def _field_docs() -> dict[str, str]:
-    import inspect
-
-    docs, last = {}, None
-    for line in inspect.getsource(ImitateArgs).splitlines():
-        s = line.strip()
-        if ":" in s and "=" in s and not s.startswith(('"', "#")):
-            last = s.split(":")[0]
-        elif s.startswith('"""') and last:
-            docs[last], last = s.strip('"'), None
-    return docs
-
-
 # ---------------------------------------------------------------------------- data
+def mappo_args(args: ImitateArgs, **fields: Any):
+    """``train/mappo.py``'s ``Args`` for this run's scenario (plus ``fields``)."""
+    scenario = mappo.ScenarioConfig(preset=args.scenario, overrides=dict(args.overrides),
+                                    macro_max_time=args.macro_max_time)
+    return mappo.Args(scenario=scenario, **fields)
+
+
 def student_meta(args: ImitateArgs) -> dict[str, Any]:
     """The ``policy`` record ``train/mappo.py`` writes for this scenario and actor size."""
-    margs = mappo.Args(scenario=mappo.ScenarioConfig(preset=args.scenario,
-                                                     overrides=dict(args.overrides),
-                                                     macro_max_time=args.macro_max_time),
-                       hidden=args.hidden, layers=args.layers)
+    margs = mappo_args(args, hidden=args.hidden, layers=args.layers)
     probe = mappo.env_fn(margs)()
     try:
         return mappo.policy_meta(probe, margs)
@@ -373,12 +360,12 @@ def run(args: ImitateArgs) -> Path:
             print(f"round {rnd}: {len(data['action'])} decisions from {len(seeds)} episodes "
                   f"(seeds {seeds.start}..{seeds.stop - 1}; {data['episode_success'].mean():.0%}"
                   f" succeeded) in {time.perf_counter() - t:.0f} s", flush=True)
+        if rnd < done_round:
+            continue  # trained before the interruption
         pooled = {k: np.concatenate([r[k] for r in rounds]) for k in ("obs", "mask", "action",
                                                                         "seed")}
         train_set, val_set = split(pooled, held)
-        first = done_epoch + 1 if rnd == done_round and rows else 1
-        if rnd < done_round:
-            continue
+        first = done_epoch + 1 if rnd == done_round else 1
         for epoch in range(first, args.epochs + 1):
             t = time.perf_counter()
             net.train()
@@ -408,10 +395,7 @@ def run(args: ImitateArgs) -> Path:
 
 def evaluate(args: ImitateArgs, checkpoint: Path) -> list[dict[str, Any]]:
     """The greedy student against the baselines on held-out seeds (``train/mappo.py``'s)."""
-    margs = mappo.Args(scenario=mappo.ScenarioConfig(preset=args.scenario,
-                                                     overrides=dict(args.overrides),
-                                                     macro_max_time=args.macro_max_time),
-                       eval_episodes=args.eval_episodes, eval_seed=args.eval_seed,
+    margs = mappo_args(args, eval_episodes=args.eval_episodes, eval_seed=args.eval_seed,
                        baselines=args.baselines)
     return mappo.evaluate(margs, checkpoint, Path(args.out_dir))
 

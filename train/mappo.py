@@ -321,11 +321,12 @@ def arg_problems(args: Args) -> list[str]:
 
 
 @functools.cache
-def _field_docs() -> dict[str, str]:
-    """Field docstrings (the string literal under each field) for ``--help``."""
+def _field_docs(cls: type | None = None) -> dict[str, str]:
+    """Field docstrings (the string literal under each field) of dataclass ``cls``
+    (default ``Args``) for ``--help``; ``train/imitate.py`` reads its own through this."""
     import inspect
 
-    src = inspect.getsource(Args).splitlines()
+    src = inspect.getsource(Args if cls is None else cls).splitlines()
     docs, last = {}, None
     for line in src:
         s = line.strip()
@@ -662,7 +663,7 @@ def warm_start(actor_mlp: nn.Module, meta: dict[str, Any], path: str) -> dict[st
             if _plain(theirs.get(k)) != _plain(meta[k])]
     if "scenario" in theirs:
         diff += [f"scenario {d}" for d in scenario_differences(theirs["scenario"],
-                                                              _Spec(meta["scenario"]))]
+                                                              meta["scenario"])]
     if diff:
         raise ValueError(f"--init-actor {path!r} does not fit this run: " + "; ".join(diff))
     actor_mlp.load_state_dict(ckpt["actor"])
@@ -675,16 +676,6 @@ def _plain(x):
     if isinstance(x, dict):
         return {k: _plain(v) for k, v in x.items()}
     return [_plain(v) for v in x] if isinstance(x, (list, tuple)) else x
-
-
-class _Spec:
-    """The ``to_dict()`` face of a resolved scenario record (for ``scenario_differences``)."""
-
-    def __init__(self, record: dict[str, Any]) -> None:
-        self._record = record
-
-    def to_dict(self) -> dict[str, Any]:
-        return self._record
 
 
 def args_from_checkpoint(path: str, argv: list[str] | None) -> Args:
@@ -715,6 +706,11 @@ def recorded_train_seeds(ckpt: dict[str, Any]) -> range | None:
     return range(int(lo), int(hi))
 
 
+def seeds_overlap(a: range, b: range) -> bool:
+    """Whether two seed ranges share a seed."""
+    return max(a.start, b.start) < min(a.stop, b.stop)
+
+
 def evaluate(args: Args, checkpoint: Path, out: Path) -> list[dict[str, Any]]:
     """Learned policy vs scripted baselines on held-out map seeds (``run_episode``).
 
@@ -731,7 +727,7 @@ def evaluate(args: Args, checkpoint: Path, out: Path) -> list[dict[str, Any]]:
     s = args.scenario
     seeds = range(args.eval_seed, args.eval_seed + args.eval_episodes)
     used = recorded_train_seeds(load_checkpoint(checkpoint))
-    if used is not None and max(used.start, seeds.start) < min(used.stop, seeds.stop):
+    if used is not None and seeds_overlap(used, seeds):
         raise ValueError(f"checkpoint {str(checkpoint)!r} was trained on map seeds "
                          f"{used.start}..{used.stop - 1}, which overlap the held-out seeds "
                          f"{seeds.start}..{seeds.stop - 1}; allowed: disjoint (--eval-seed)")

@@ -108,8 +108,9 @@ def training_record(spec: Any, obs_shapes: dict[str, tuple[int, ...]], n_actions
 
 
 def scenario_differences(trained: dict[str, Any], spec: Any) -> list[str]:
-    """``field: trained -> here`` for every scenario field that differs (the name aside)."""
-    here = spec.to_dict()
+    """``field: trained -> here`` for every scenario field that differs (the name aside);
+    ``spec`` is a scenario or its ``to_dict()`` record."""
+    here = spec if isinstance(spec, dict) else spec.to_dict()
     out = []
     for section, fields_ in trained.items():
         if section == "name" or not isinstance(fields_, dict):
