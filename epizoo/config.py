@@ -435,9 +435,10 @@ def _check_fields(s: Scenario) -> None:
                 _check_value(f.name, value, _kind_of(default, f.name))
 
 
-def _check_range(name: str, rng: tuple, lo: float) -> None:
+def _check_range(name: str, rng: tuple, lo: float, lo_name: str = "") -> None:
+    bound = f"{lo_name}={lo!r}" if lo_name else repr(lo)
     _check(len(rng) == 2 and lo <= rng[0] <= rng[1],
-           f"{name}={rng!r}; allowed: (low, high) with {lo!r} <= low <= high")
+           f"{name}={rng!r}; allowed: (low, high) with {bound} <= low <= high")
 
 
 def _check_costs(s: Scenario, H: int, W: int) -> None:
@@ -473,11 +474,15 @@ def validate(s: Scenario) -> None:
     _check(w.crop_cells % 2 == 1, f"crop_cells={w.crop_cells!r}; allowed: an odd int in "
            f"{RANGES['crop_cells']}")
     _check_range("n_obstacles", w.n_obstacles, 0)
-    _check_range("obstacle_size", w.obstacle_size, w.cell_size)
+    _check_range("obstacle_size", w.obstacle_size, w.cell_size, "cell_size")
     if w.layout is not None:
         _check(len(w.layout) >= 3 and all(len(row) == len(w.layout[0]) for row in w.layout),
                f"layout of {len(w.layout)} rows of lengths {sorted({len(r) for r in w.layout})}; "
                "allowed: at least 3 rows, all of the same length")
+    if w.layout is None:  # before rounding: a tiny cell_size makes the count overflow
+        cells = (w.height / w.cell_size) * (w.width / w.cell_size)
+        _check(cells <= MAX_CELLS, f"a map of {cells:.6g} cells (width, height, cell_size = "
+               f"{w.width}, {w.height}, {w.cell_size}); allowed: at most {MAX_CELLS} cells")
     H, W = s.grid_shape()
     _check(H >= 3 and W >= 3, f"a map of {H}x{W} cells (width, height, cell_size = "
            f"{w.width}, {w.height}, {w.cell_size}); allowed: at least 3x3 cells")
