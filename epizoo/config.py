@@ -97,6 +97,14 @@ class RobotSpec:
 
     n_robots: int = 3
     """Team size."""
+    max_robots: int | None = None
+    """Largest team the observation layout serves (``>= n_robots``). When set, every
+    per-teammate axis of the observations (``team``, ``links``, ``beliefs``, ``empathy``,
+    ``beliefs2``, the told-bits of ``tasks``), the macro ids (``GOSSIP(j)`` for j <
+    max_robots, then ``TASK(k)``) and the state are laid out for ``max_robots`` robots,
+    the rows past ``n_robots`` zero and marked absent by the ``present`` key, and task
+    requirements are divided by ``max_robots``: one policy plays every team size up to it.
+    ``None``: laid out for ``n_robots`` (no ``present`` key)."""
     kinds: tuple[str, ...] = ("ugv",)
     """Kinds assigned to robots in order, cycling (``("uav", "ugv")`` alternates)."""
     ugv_speed: float = 2.0
@@ -199,6 +207,12 @@ class Scenario:
         """The kind of each robot, ``robot_0`` first."""
         k = self.robots.kinds
         return tuple(k[i % len(k)] for i in range(self.robots.n_robots))
+
+    def team_slots(self) -> int:
+        """Robots the observation and action layout is built for: ``max_robots`` if set,
+        else ``n_robots``."""
+        r = self.robots
+        return r.n_robots if r.max_robots is None else r.max_robots
 
     def grid_shape(self) -> tuple[int, int]:
         """(H, W) cells of the map."""
@@ -345,7 +359,8 @@ RANGES: dict[str, str] = {
     "n_obstacles": "[0, 1e4]", "obstacle_size": "(0, 1e4]", "home": "[0, 1e4]",
     "home_radius": "(0, 1e4]", "dt": "(0, 1e3]", "max_time": "(0, 1e7]",
     "coverage_target": "(0, 1]", "crop_cells": "[3, 1001]",
-    "n_robots": "[1, 64]", "ugv_speed": "(0, 1e3]", "uav_speed": "(0, 1e3]",
+    "n_robots": "[1, 64]", "max_robots": "[1, 64]",
+    "ugv_speed": "(0, 1e3]", "uav_speed": "(0, 1e3]",
     "noise_std": "[0, 1e3]", "sensing_radius": "(0, 1e4]", "comm_radius": "[0, inf]",
     "n_tasks": "[0, 256]", "max_tasks": "[1, 256]", "required_robots": "[1, 64]",
     "total_required_max": "[1, 1e4]", "task_radius": "(0, 1e4]", "work": "[0, 1e7]",
@@ -357,7 +372,7 @@ RANGES: dict[str, str] = {
 }
 PAIRS = ("n_obstacles", "obstacle_size", "home", "required_robots", "fault_window")
 """Tuple fields that are exactly (low, high) or (x, y); the other tuples are non-empty lists."""
-OPTIONAL = {"layout": str, "total_required_max": int, "map_seed": int}
+OPTIONAL = {"layout": str, "total_required_max": int, "map_seed": int, "max_robots": int}
 """Fields whose default is None, and the type of their value (each row, for ``layout``)."""
 MAX_CELLS = 1_000_000
 """Largest map, in cells (every robot holds its own copy)."""
@@ -512,6 +527,9 @@ def validate(s: Scenario) -> None:
                f"total_required_max={t.total_required_max!r} is below {n_layout_tasks} tasks "
                f"(n_tasks) x {t.required_robots[0]} robots (required_robots low); allowed: "
                "at least their product")
+    _check(r.max_robots is None or r.max_robots >= r.n_robots,
+           f"max_robots={r.max_robots!r} is below n_robots={r.n_robots!r}; allowed: None "
+           "or an int >= n_robots")
     _check(0 <= f.n_faults <= r.n_robots,
            f"n_faults={f.n_faults!r}; allowed: [0, n_robots={r.n_robots}]")
     _check(0 <= f.fault_window[0] <= f.fault_window[1] <= 1,

@@ -658,9 +658,11 @@ def warm_start(actor_mlp: nn.Module, meta: dict[str, Any], path: str) -> dict[st
 
     ckpt = load_checkpoint(path)
     theirs = ckpt["policy"]
+    padded = theirs.get("scenario", {}).get("robots", {}).get("max_robots") is not None
+    keys = ("obs_keys", "obs_shapes", "n_actions", *(() if padded else ("n_agents",)),
+            "hidden", "layers")  # a padded (max_robots) actor fits every team size
     diff = [f"{k}: {theirs.get(k)!r} (checkpoint) vs {meta[k]!r} (this run)"
-            for k in ("obs_keys", "obs_shapes", "n_actions", "n_agents", "hidden", "layers")
-            if _plain(theirs.get(k)) != _plain(meta[k])]
+            for k in keys if _plain(theirs.get(k)) != _plain(meta[k])]
     if "scenario" in theirs:
         diff += [f"scenario {d}" for d in scenario_differences(theirs["scenario"],
                                                               meta["scenario"])]

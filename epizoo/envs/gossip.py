@@ -17,7 +17,7 @@ obs, infos = env.reset(seed=0)
 |---|---|
 | API | Parallel (AEC through `env()`) |
 | Agents | `robot_0 … robot_{N-1}`; all act every step and end together |
-| Actions | `primitive`: `Discrete(9)`; `waypoint`: `Box(2)`; `macro`: `Discrete(4 + N + max_tasks)` |
+| Actions | `primitive`: `Discrete(9)`; `waypoint`: `Box(2)`; `macro`: `Discrete(4 + N + max_tasks)` (`4 + max_robots + max_tasks` when set) |
 | Observations | `Dict` (below), identical layout for every agent |
 | State | `Box(0, 1, (S,))` true global state, centralized critics only |
 
@@ -43,6 +43,16 @@ obs, infos = env.reset(seed=0)
 - `beliefs2` (N, N, 3), only with `belief_order=2`: where I believe j believes
   k is (second order, (4.1)): dx, dy, age.
 - `action_mask` (n_macros,) int8, only in `macro` mode.
+- `present` (M,), only with `max_robots=M` set: 1 for the robots of this team, 0 for
+  the padding rows.
+
+**Variable team size** (`max_robots=M`, a scenario field, `M >= n_robots`): every
+per-teammate axis above (`team`, `links`, `beliefs`, `empathy`, `beliefs2`, the
+told-bits of `tasks`) has M rows, the rows past N zero; task requirements are divided
+by M instead of N; `GOSSIP(j)` ids run over j < M (those of absent robots never
+valid) and `TASK(k)` is `4 + M + k`; `state()` has M robot rows. The spaces are
+then the same for every N <= M, so one policy trains and plays on all of them; with
+the same actions (TASK ids shifted) the episode is the unpadded one, bit for bit.
 
 `observation_level="belief"` (default) fills `beliefs`/`empathy`/`beliefs2`
 from the robot's own particles; `"oracle"` — an ablation, NOT decentralized —
@@ -130,6 +140,8 @@ streams, beliefs, running macros): the copy continues the episode bit for bit.
 - v0 (no version bump): a running macro also ends when its robot learns that a task
   is done (it sees it done, or is told), so a robot exploring when the last task
   finishes can decide again at once.
+- v0 (issue 14, no version bump: without `max_robots` nothing changes): the
+  `max_robots` scenario field pads observations, masks, macro ids and the state.
 """
 
 from __future__ import annotations
@@ -452,7 +464,8 @@ class GossipEnv(ParallelEnv, EzPickle):
             raise ValueError(f"no action for active agent(s) {missing}")
         if self.action_mode == "macro":
             mask = self._mask  # the very mask the agents were shown
-            names = macro_names(self.world.n_robots, self.spec.tasks.max_tasks)
+            names = macro_names(self.world.n_robots, self.spec.tasks.max_tasks,
+                                self.spec.team_slots())
             return [act.validate_macro(mask[i], names, a, actions[a])
                     for i, a in enumerate(self.possible_agents)]
         space = self.action_spaces[self.possible_agents[0]]

@@ -1,7 +1,8 @@
 """Macro-actions: the robot "statuses" of the dissertation (L915, L1837) as options.
 
 Action ids: ``0 CONTINUE, 1 EXPLORE, 2 HOME, 3 MEET``, then ``GOSSIP(j)`` for
-every robot j, then ``TASK(k)`` for every task slot k of the robot's own
+every robot j (every j < ``max_robots`` when the scenario sets it; absent robots'
+ids are never valid), then ``TASK(k)`` for every task slot k of the robot's own
 ``tasks`` observation. Each macro picks a goal from the robot's *own*
 knowledge and drives there with the waypoint controller (the path it follows
 is the plan it announces):
@@ -47,24 +48,37 @@ TRACK_EVERY = 2.0  # s: how often a catch-up target is refreshed (each refresh r
 
 @dataclass(frozen=True)
 class MacroIds:
-    """The action ids of ``Discrete(4 + N + max_tasks)``: the one place they are computed.
+    """The action ids of ``Discrete(4 + S + max_tasks)``: the one place they are computed.
 
     ``CONTINUE, EXPLORE, HOME, MEET`` are 0..3, ``GOSSIP(j)`` is ``4 + j`` and
-    ``TASK(k)`` (slot k of the robot's own ``tasks`` observation) is ``4 + N + k``.
+    ``TASK(k)`` (slot k of the robot's own ``tasks`` observation) is ``4 + S + k``, where
+    ``S`` (``team_slots``) is the scenario's ``max_robots`` when set, else ``n_robots``:
+    the ids of ``GOSSIP(j)`` for ``n_robots <= j < S`` exist but are never valid.
     """
 
     n_robots: int
     max_tasks: int
+    team_slots: int | None = None
+
+    @classmethod
+    def for_scenario(cls, spec) -> MacroIds:
+        """The ids of a scenario's macro action space."""
+        return cls(spec.robots.n_robots, spec.tasks.max_tasks, spec.team_slots())
+
+    @property
+    def slots(self) -> int:
+        """Gossip ids: ``team_slots``, or ``n_robots`` without padding."""
+        return self.n_robots if self.team_slots is None else self.team_slots
 
     @property
     def n_macros(self) -> int:
-        return len(FIXED) + self.n_robots + self.max_tasks
+        return len(FIXED) + self.slots + self.max_tasks
 
     def gossip(self, j: int) -> int:
         return len(FIXED) + int(j)
 
     def task(self, slot: int) -> int:
-        return len(FIXED) + self.n_robots + int(slot)
+        return len(FIXED) + self.slots + int(slot)
 
     def decode(self, action: int) -> tuple[str, int]:
         """``(family, argument)``: ``("HOME", 0)``, ``("GOSSIP", j)``, ``("TASK", slot)`` ..."""
@@ -73,17 +87,17 @@ class MacroIds:
             raise ValueError(f"macro {action!r}; allowed: 0..{self.n_macros - 1}")
         if a < len(FIXED):
             return FIXED[a], 0
-        if a < len(FIXED) + self.n_robots:
+        if a < len(FIXED) + self.slots:
             return "GOSSIP", a - len(FIXED)
-        return "TASK", a - len(FIXED) - self.n_robots
+        return "TASK", a - len(FIXED) - self.slots
 
     def names(self) -> list[str]:
-        return [*FIXED, *(f"GOSSIP({j})" for j in range(self.n_robots)),
+        return [*FIXED, *(f"GOSSIP({j})" for j in range(self.slots)),
                 *(f"TASK({k})" for k in range(self.max_tasks))]
 
 
-def macro_names(n_robots: int, max_tasks: int) -> list[str]:
-    return MacroIds(n_robots, max_tasks).names()
+def macro_names(n_robots: int, max_tasks: int, team_slots: int | None = None) -> list[str]:
+    return MacroIds(n_robots, max_tasks, team_slots).names()
 
 
 # -- one handler per macro family: goal, per-step steering, end condition, mask --------
@@ -217,7 +231,7 @@ class MacroController:
         self.tracking_mode = tracking
         n = world.n_robots
         self.n, self.max_tasks, self.max_time = n, max_tasks, macro_max_time
-        self.ids = MacroIds(n, max_tasks)
+        self.ids = MacroIds(n, max_tasks, world.scenario.team_slots())
         self.n_macros = self.ids.n_macros
         self.waypoint = WaypointController(world)
         self.macro = np.zeros(n, dtype=np.int64)  # 0: none running

@@ -30,10 +30,14 @@ TASK_STATE_FIELDS = ("x", "y", "need_ugv", "need_uav", "progress", "done", "exis
 _ONE_HOT_KIND = np.eye(len(KINDS))  # row k: the one-hot code of robot kind k
 _ONE_HOT_KIND.flags.writeable = False
 # Bounds per key; shapes come from a sample observation (STYLE.md).
+# The teammate axes of each (N, ...) block (after the observer axis 0), padded to max_robots.
+_TEAM_AXES = {"team": (1,), "links": (1,), "beliefs": (1,), "empathy": (1,),
+              "beliefs2": (1, 2)}
 _BOUNDS: dict[str, tuple[float, float]] = {
     "self": (0.0, 1.0), "map": (-1.0, 1.0), "team": (-1.0, 1.0),
     "tasks": (-1.0, 1.0), "links": (0.0, 1.0), "beliefs": (-1.0, 1.0),
     "empathy": (-1.0, 1.0), "beliefs2": (-1.0, 1.0), "action_mask": (0, 1),
+    "present": (0.0, 1.0),
 }
 
 
@@ -56,6 +60,8 @@ class ObservationEncoder:
         s = world.scenario
         self.level = level
         self.n = world.n_robots
+        self.slots = s.team_slots()  # rows per teammate axis (max_robots, if set)
+        self.padded = s.robots.max_robots is not None
         self.max_tasks = s.tasks.max_tasks
         H, W = world.occupancy.shape
         self.extent = np.array([W, H], dtype=float) * world.cell_size  # metres (x, y)
@@ -100,9 +106,30 @@ class ObservationEncoder:
             blocks["team"][..., :2] = clip(
                 (world.positions[None] - world.positions[:, None]) / self.extent, -1, 1)
             blocks["team"][..., 2] = 0.0
+        if self.padded:
+            blocks = self._pad(blocks)
         if mask is not None:
             blocks["action_mask"] = mask
         return blocks
+
+    def _pad(self, blocks: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Teammate axes padded with zero rows to ``max_robots``, and the ``present`` key."""
+        extra = self.slots - self.n
+        out = {}
+        for key, value in blocks.items():
+            axes = _TEAM_AXES.get(key, ())
+            if key == "tasks" and value.shape[-1] > len(TASK_FIELDS):
+                axes = (value.ndim - 1,)  # the told-bits, one column per teammate
+            if axes and extra:
+                width = [(0, 0)] * value.ndim
+                for a in axes:
+                    width[a] = (0, extra)
+                value = np.pad(value, width)
+            out[key] = value
+        present = np.zeros((self.n, self.slots), dtype=np.float32)
+        present[:, :self.n] = 1.0
+        out["present"] = present
+        return out
 
     def _self(self, world: World) -> np.ndarray:
         kind = _ONE_HOT_KIND[world.kinds]
@@ -137,7 +164,7 @@ class ObservationEncoder:
         rows = slots[holder, task]
         seen = world.task_progress_seen[holder, task]
         rel = (t.pos[task] - world.positions[holder]) / self.extent
-        block = np.column_stack([rel, t.requirement[task] / self.n, seen,
+        block = np.column_stack([rel, t.requirement[task] / self.slots, seen,
                                  np.ones_like(seen), seen >= 1.0])
         out[holder, rows] = block
         return out
@@ -149,14 +176,17 @@ class ObservationEncoder:
 
     # -- centralized state ------------------------------------------------------
     def state(self, world: World) -> np.ndarray:
-        """True global state (for centralized critics only), flat float32 in [0, 1]."""
+        """True global state (for centralized critics only), flat float32 in [0, 1]; with
+        ``max_robots`` the robot rows past ``n_robots`` are zero."""
         kinds = _ONE_HOT_KIND[world.kinds]
         robots = np.column_stack([world.positions / self.extent, kinds, world.factor,
                                   world.at_home()])
+        if self.slots > self.n:
+            robots = np.vstack([robots, np.zeros((self.slots - self.n, robots.shape[1]))])
         tasks = np.zeros((self.max_tasks, len(TASK_STATE_FIELDS)))
         t = world.tasks
         if t.n:
-            tasks[:t.n] = np.column_stack([t.pos / self.extent, t.requirement / self.n,
+            tasks[:t.n] = np.column_stack([t.pos / self.extent, t.requirement / self.slots,
                                            t.progress(), t.done, np.ones(t.n)])
         clock = [world.time / self.max_time, world.coverage()]
         flat = np.concatenate([robots.ravel(), tasks.ravel(), clock,

@@ -93,6 +93,7 @@ class ConventionRollout:
         self.prior_free = s.world.prior == "free"
         self.work = s.tasks.work if s.tasks.progress == "simultaneous" else s.tasks.work / 2
         self.max_tasks = int(s.tasks.max_tasks)
+        self.team_slots = s.team_slots()  # the macro ids' layout (max_robots)
         self.map = np.array(record.known, dtype=np.int8, copy=True)  # believed map
         self.swept = np.full(self.map.shape, -1, dtype=np.int64)  # who the rollout says sensed it
         self._claims: np.ndarray | None = None
@@ -214,7 +215,7 @@ class ConventionRollout:
             return  # no macro known (waypoint mode): everyone explores by the convention
         from epizoo.envs.macros import MacroIds  # macro ids (HOME, TASK(k)...)
 
-        ids = MacroIds(self.n, self.max_tasks)
+        ids = MacroIds(self.n, self.max_tasks, self.team_slots)
         for i in range(self.n):
             family = ids.decode(int(macro[i]))[0]
             if family == "TASK":  # a task bundle told at the sync

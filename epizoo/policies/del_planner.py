@@ -116,7 +116,7 @@ class DELPlanner(Policy):
         self.hetero = len(set(self.kinds.tolist())) > 1
         self.hyp = np.asarray(spec.faults.hypotheses, dtype=float)
         self.n_tasks = spec.task_count()
-        self.ids = MacroIds(self.n, spec.tasks.max_tasks)
+        self.ids = MacroIds.for_scenario(spec)
 
     def reset(self, seed: int | None = None) -> None:
         super().reset(seed)

@@ -109,13 +109,20 @@ def training_record(spec: Any, obs_shapes: dict[str, tuple[int, ...]], n_actions
 
 def scenario_differences(trained: dict[str, Any], spec: Any) -> list[str]:
     """``field: trained -> here`` for every scenario field that differs (the name aside);
-    ``spec`` is a scenario or its ``to_dict()`` record."""
+    ``spec`` is a scenario or its ``to_dict()`` record.
+
+    A policy trained with ``max_robots`` set plays any team size up to it (its layout
+    does not depend on ``n_robots``): ``n_robots`` is then not compared, ``max_robots``
+    is (and a scenario's own check keeps ``n_robots <= max_robots``)."""
     here = spec if isinstance(spec, dict) else spec.to_dict()
     out = []
+    padded = trained.get("robots", {}).get("max_robots") is not None
     for section, fields_ in trained.items():
         if section == "name" or not isinstance(fields_, dict):
             continue
         for k, v in fields_.items():
+            if padded and k == "n_robots":
+                continue  # any size fits the padded layout
             now = here.get(section, {}).get(k, "<absent>")
             if now != v:
                 out.append(f"{k}: {v!r} -> {now!r}")
@@ -189,7 +196,8 @@ class LearnedPolicy(Policy):
         ckpt = load_checkpoint(path)
         meta = ckpt["policy"]
         what = f"checkpoint {str(path)!r}"
-        if meta["n_agents"] != spec.robots.n_robots:
+        padded = _trained_scenario(ckpt).get("robots", {}).get("max_robots") is not None
+        if meta["n_agents"] != spec.robots.n_robots and not padded:
             raise ValueError(f"{what} was trained with {meta['n_agents']} robots; "
                              f"this team has {spec.robots.n_robots}")
         check_scenario(what, _trained_scenario(ckpt), spec)

@@ -93,3 +93,16 @@ def test_set_seed_replays() -> None:
     rb = b.rollout(15, break_when_any_done=False)
     for k, v in leaves(ra).items():
         torch.testing.assert_close(leaves(rb)[k], v, rtol=0, atol=0, msg=str(k))
+
+
+@pytest.mark.parametrize("mode", ["macro", "primitive"])
+def test_specs_check_padded_to_max_robots(mode: str) -> None:
+    """One layout for every team size: a team of 2 laid out for 4 passes the spec check."""
+    env = GossipTorchEnv("multi_task", 2, action_mode=mode, seed=0,
+                         **{**SMALL, "n_robots": 2, "max_robots": 4})
+    check_env_specs(env)
+    obs = env.observation_spec[GROUP, "observation"]
+    assert obs["team"].shape[-2:] == (4, 5) and obs["present"].shape[-1] == 4
+    td = env.reset()
+    assert td[GROUP, "observation", "present"][..., :2].all()
+    assert not td[GROUP, "observation", "present"][..., 2:].any()
