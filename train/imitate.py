@@ -91,6 +91,13 @@ class ImitateArgs:
     """Teacher (round 0) or DAgger (later rounds) episodes recorded per round."""
     seed_start: int = 100_000
     """First training map seed; round r uses the next ``episodes`` seeds after round r-1."""
+    team_sizes: tuple[int, ...] = ()
+    """Team sizes to record and evaluate, the episodes of a round cycling through them, for
+    one actor of every size: needs ``--override max_robots=M`` with M >= each size (the
+    padded layout). Empty: the scenario's own ``n_robots``."""
+    workers: int = 1
+    """Processes recording a round's episodes (contiguous seed chunks, pooled in seed
+    order: the data does not depend on it)."""
     dagger_rounds: int = 0
     """DAgger rounds after round 0 (the student drives, the teacher labels)."""
     dagger_beta: float = 0.0
@@ -127,6 +134,8 @@ def parse_args(argv: list[str] | None = None) -> ImitateArgs:
                            help="scenario field override (repeatable), VALUE a Python literal")
         elif f.name == "baselines":
             p.add_argument(flag, nargs="*", default=list(f.default), help=docs.get(f.name))
+        elif f.name == "team_sizes":
+            p.add_argument(flag, nargs="*", type=int, default=[], help=docs.get(f.name))
         else:
             p.add_argument(flag, type=type(f.default), default=f.default,
                            help=f"{docs.get(f.name, '')} (default: {f.default})")
@@ -143,7 +152,8 @@ def parse_args(argv: list[str] | None = None) -> ImitateArgs:
     values = {f.name: getattr(ns, f.name) for f in dataclasses.fields(ImitateArgs)
               if f.name != "overrides"}
     args = ImitateArgs(**{**values, "overrides": overrides,
-                          "baselines": tuple(values["baselines"])})
+                          "baselines": tuple(values["baselines"]),
+                          "team_sizes": tuple(values["team_sizes"])})
     problems = arg_problems(args)
     if problems:
         p.error("\n  ".join(problems))
@@ -154,7 +164,8 @@ def arg_problems(args: ImitateArgs) -> list[str]:
     """Every invalid value, naming the flag, the value and what is allowed."""
     out = []
     for name, lo in (("episodes", 1), ("epochs", 0), ("batch_size", 1), ("hidden", 1),
-                     ("layers", 0), ("dagger_rounds", 0), ("eval_episodes", 0)):
+                     ("layers", 0), ("dagger_rounds", 0), ("eval_episodes", 0),
+                     ("workers", 1)):
         if getattr(args, name) < lo:
             out.append(f"--{name.replace('_', '-')} {getattr(args, name)!r}; allowed: >= {lo}")
     if not (0.0 <= args.dagger_beta <= 1.0):
@@ -174,6 +185,7 @@ def arg_problems(args: ImitateArgs) -> list[str]:
     if unknown:
         out.append(f"--baselines {unknown}: unknown; allowed: "
                    f"{[n for n in base.names() if n not in ('learned', 'sb3')]}")
+    out += size_problems(args)
     train_seeds = train_seed_range(args)
     held = range(args.eval_seed, args.eval_seed + args.eval_episodes)
     if args.eval_episodes and mappo.seeds_overlap(train_seeds, held):
@@ -181,6 +193,35 @@ def arg_problems(args: ImitateArgs) -> list[str]:
                    f"held-out seeds {held.start}..{held.stop - 1}; allowed: disjoint ranges "
                    "(move --seed-start or --eval-seed)")
     return out
+
+
+def size_problems(args: ImitateArgs) -> list[str]:
+    """``--team-sizes`` against the scenario's ``max_robots`` (the layout they share)."""
+    if not args.team_sizes:
+        return []
+    from epizoo.config import make_scenario
+
+    try:
+        spec = make_scenario(args.scenario, **args.overrides)
+    except (TypeError, ValueError) as e:
+        return [f"--scenario {args.scenario!r} with --override {args.overrides}: {e}"]
+    top = spec.robots.max_robots
+    bad = [n for n in args.team_sizes if not 1 <= n <= (top or 0)]
+    if top is None and len(set(args.team_sizes)) > 1:
+        return [f"--team-sizes {list(args.team_sizes)} need one observation layout; allowed: "
+                f"add --override max_robots=M with M >= {max(args.team_sizes)}"]
+    if top is not None and bad:
+        return [f"--team-sizes {bad}; allowed: 1..max_robots={top}"]
+    return []
+
+
+def sizes(args: ImitateArgs) -> tuple[int, ...]:
+    """The team sizes a run records (the scenario's own size if none are given)."""
+    if args.team_sizes:
+        return args.team_sizes
+    from epizoo.config import make_scenario
+
+    return (make_scenario(args.scenario, **args.overrides).robots.n_robots,)
 
 
 def train_seed_range(args: ImitateArgs) -> range:
@@ -201,9 +242,12 @@ def student_meta(args: ImitateArgs) -> dict[str, Any]:
     margs = mappo_args(args, hidden=args.hidden, layers=args.layers)
     probe = mappo.env_fn(margs)()
     try:
-        return mappo.policy_meta(probe, margs)
+        meta = mappo.policy_meta(probe, margs)
     finally:
         probe.close()
+    if args.team_sizes:  # one padded layout, trained on these sizes (any size <= max fits)
+        meta["team_sizes"] = list(args.team_sizes)
+    return meta
 
 
 def flat(obs: dict[str, np.ndarray], keys: list[str]) -> np.ndarray:
@@ -249,25 +293,59 @@ class Labeled(base.Policy):
 
 def record(args: ImitateArgs, meta: dict[str, Any], seeds: range,
            student: nn.Module | None) -> dict[str, np.ndarray]:
-    """Play ``seeds`` with the teacher (or the student driving, DAgger) and keep its labels."""
-    env = base.make_env(args.teacher, args.scenario, macro_max_time=args.macro_max_time,
-                        **args.overrides)
+    """Play ``seeds`` with the teacher (or the student driving, DAgger) and keep its labels.
+
+    With ``--workers W > 1`` the seeds are cut into W contiguous chunks played in
+    parallel and pooled in seed order, so the data is the same for any W."""
+    state = None if student is None else {k: v.clone() for k, v in student.state_dict().items()}
+    cuts = np.linspace(seeds.start, seeds.stop, min(args.workers, len(seeds)) + 1).astype(int)
+    chunks = [(args, meta, range(a, b), seeds.start, state) for a, b in zip(cuts, cuts[1:],
+                                                                          strict=False)]
+    if len(chunks) == 1:
+        parts = [_record_chunk(*chunks[0])]
+    else:
+        import multiprocessing as mp
+
+        with mp.get_context("spawn").Pool(len(chunks)) as pool:
+            parts = pool.starmap(_record_chunk, chunks)
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+def _record_chunk(args: ImitateArgs, meta: dict[str, Any], seeds: range, first: int,
+                  student_state: dict | None) -> dict[str, np.ndarray]:
+    """:func:`record` of one chunk of seeds (``first``: the round's first seed, which fixes
+    each episode's team size: ``sizes[(seed - first) % len(sizes)]``)."""
+    torch.set_num_threads(1)
+    student = None
+    if student_state is not None:
+        student = build_mlp(meta["obs_dim"], meta["n_actions"], args.hidden, args.layers)
+        student.load_state_dict(student_state)
+        student.eval()
+    team_sizes = sizes(args)
     sink: list = []
-    teachers = base.make_team(args.teacher, env)
-    team = {a: Labeled(a, env.spec, teachers[a], meta["obs_keys"], sink, student,
-                       1.0 if student is None else args.dagger_beta)
-            for a in env.possible_agents}
-    ep_of, success = [], []
+    ep_of, success, size_of = [], [], []
+    teams = {}
     for s in seeds:
+        n = team_sizes[(s - first) % len(team_sizes)]
+        if n not in teams:
+            env = base.make_env(args.teacher, args.scenario, macro_max_time=args.macro_max_time,
+                                **{**args.overrides, "n_robots": n})
+            teachers = base.make_team(args.teacher, env)
+            teams[n] = env, {a: Labeled(a, env.spec, teachers[a], meta["obs_keys"], sink,
+                                        student, 1.0 if student is None else args.dagger_beta)
+                             for a in env.possible_agents}
+        env, team = teams[n]
         before = len(sink)
         m = base.run_episode(env, team, seed=s)
         ep_of += [s] * (len(sink) - before)
         success.append(m["success"])
+        size_of.append(n)
     x, mask, y = zip(*sink, strict=True) if sink else ((), (), ())
     return {"obs": np.asarray(x, dtype=np.float32).reshape(len(sink), meta["obs_dim"]),
             "mask": np.asarray(mask, dtype=bool).reshape(len(sink), meta["n_actions"]),
             "action": np.asarray(y, dtype=np.int64), "seed": np.asarray(ep_of, dtype=np.int64),
-            "episode_success": np.asarray(success, dtype=bool)}
+            "episode_success": np.asarray(success, dtype=bool),
+            "episode_robots": np.asarray(size_of, dtype=np.int64)}
 
 
 def save_npz(path: Path, data: dict[str, np.ndarray]) -> None:
@@ -322,6 +400,13 @@ def save_bc(path: Path, *, args: ImitateArgs, meta, net, optim, rnd: int, epoch:
     save_atomic(path, lambda f: torch.save(state, f))
 
 
+def same_run(record: dict[str, Any] | None) -> dict[str, Any] | None:
+    """The arguments that define a run's results (``workers`` does not)."""
+    if record is None:
+        return None
+    return {k: v for k, v in record.items() if k != "workers"}
+
+
 LOG_FIELDS = ["round", "epoch", "samples", "train_loss", "val_loss", "val_accuracy", "seconds"]
 
 
@@ -336,7 +421,7 @@ def run(args: ImitateArgs) -> Path:
     done_round, done_epoch, rows = 0, 0, []
     if ckpt_path.exists():  # resume: same args, continue after the last finished epoch
         ck = load_checkpoint(ckpt_path)
-        if ck.get("args") != asdict(args):
+        if same_run(ck.get("args")) != same_run(asdict(args)):
             raise SystemExit(f"imitate.py: {ckpt_path} was written by a run with other "
                              f"arguments ({ck.get('args')}); use another --out-dir")
         net.load_state_dict(ck["actor"])
@@ -394,10 +479,22 @@ def run(args: ImitateArgs) -> Path:
 
 
 def evaluate(args: ImitateArgs, checkpoint: Path) -> list[dict[str, Any]]:
-    """The greedy student against the baselines on held-out seeds (``train/mappo.py``'s)."""
-    margs = mappo_args(args, eval_episodes=args.eval_episodes, eval_seed=args.eval_seed,
-                       baselines=args.baselines)
-    return mappo.evaluate(margs, checkpoint, Path(args.out_dir))
+    """The greedy student against the baselines on held-out seeds (``train/mappo.py``'s),
+    at each team size; ``eval.csv`` gets an ``n_robots`` column."""
+    rows = []
+    for n in sizes(args):
+        overrides = {**args.overrides, "n_robots": n}
+        margs = mappo_args(dataclasses.replace(args, overrides=overrides),
+                           eval_episodes=args.eval_episodes, eval_seed=args.eval_seed,
+                           baselines=args.baselines)
+        print(f"\nteam of {n}:", flush=True)
+        rows += [{"n_robots": n, **r}
+                 for r in mappo.evaluate(margs, checkpoint, Path(args.out_dir))]
+    with (Path(args.out_dir) / "eval.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    return rows
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -158,3 +158,51 @@ def test_mappo_refuses_an_actor_built_for_another_network(tmp_path):
     run = _mappo_smoke(tmp_path / "ft", "--init-actor", str(bc))
     assert run.returncode != 0
     assert "does not fit this run: hidden: 16 (checkpoint) vs 32 (this run)" in run.stderr
+
+
+def test_one_actor_learns_several_team_sizes_and_plays_each(tmp_path):
+    """--team-sizes: one padded layout (max_robots), episodes cycling through the sizes;
+    the checkpoint plays every size up to max_robots and refuses another layout."""
+    args = _args(tmp_path, episodes=4, epochs=2, team_sizes=(2, 3),
+                 overrides={"max_robots": 4})
+    ckpt = imitate.run(args)
+    with np.load(tmp_path / "data_round0.npz") as z:
+        assert z["episode_robots"].tolist() == [2, 3, 2, 3]
+        # the layout is the same for both sizes: one flat width, 4 + 4 + 2 macros
+        assert z["mask"].shape[1] == 4 + 4 + 2
+    meta = load_checkpoint(ckpt)["policy"]
+    assert meta["team_sizes"] == [2, 3]
+    for n in (2, 3, 4):  # 4 was never recorded: the layout still fits it
+        env = make_env("learned", "laptop", n_robots=n, max_robots=4)
+        m = run_episode(env, make_team("learned", env, checkpoint=str(ckpt)), seed=20_000)
+        assert m["decisions"] > 0
+    env = make_env("learned", "laptop", n_robots=3, max_robots=5)
+    with pytest.raises(ValueError, match=r"max_robots: 4 -> 5"):
+        make_team("learned", env, checkpoint=str(ckpt))
+    env = make_env("learned", "laptop", n_robots=3)
+    with pytest.raises(ValueError, match=r"max_robots: 4 -> None"):
+        make_team("learned", env, checkpoint=str(ckpt))
+
+
+def test_team_sizes_need_a_padded_layout_named_in_the_error():
+    problems = imitate.arg_problems(_args(Path("x"), team_sizes=(3, 5)))
+    assert any("max_robots=M with M >= 5" in p for p in problems)
+    problems = imitate.arg_problems(_args(Path("x"), team_sizes=(3, 6),
+                                          overrides={"max_robots": 5}))
+    assert any("--team-sizes [6]; allowed: 1..max_robots=5" in p for p in problems)
+
+
+def test_parallel_recording_gives_the_same_data(tmp_path):
+    """--workers 2 (spawned processes, seed chunks) records exactly what one process does."""
+    flags = ["--scenario", "laptop", "--episodes", "4", "--epochs", "0", "--eval-episodes",
+             "0", "--hidden", "32", "--layers", "1"]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    for w in (1, 2):
+        subprocess.run([sys.executable, str(ROOT / "train" / "imitate.py"), *flags,
+                        "--workers", str(w), "--out-dir", str(tmp_path / f"w{w}")],
+                       check=True, env=env, capture_output=True, timeout=600)
+    with np.load(tmp_path / "w1" / "data_round0.npz") as a, \
+            np.load(tmp_path / "w2" / "data_round0.npz") as b:
+        assert a.files == b.files
+        for k in a.files:
+            assert np.array_equal(a[k], b[k]), k
