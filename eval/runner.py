@@ -22,6 +22,7 @@ import contextlib
 import fcntl
 import json
 import math
+import multiprocessing
 import os
 import platform
 import socket
@@ -282,8 +283,12 @@ def _watch_parent(parent: int) -> None:
 
 
 def _run_processes(jobs: list[Job], workers: int) -> Iterator[dict[str, Any]]:
+    # Spawned, not forked: the parent has built the study's policies (torch, for a learned
+    # one), and a child forked from a process whose OpenMP pool ran waits forever on its
+    # locks (seen: a `learned` study hung at 0 % CPU). Each worker imports epizoo once.
     pool = ProcessPoolExecutor(max_workers=workers, initializer=_watch_parent,
-                               initargs=(os.getpid(),))
+                               initargs=(os.getpid(),),
+                               mp_context=multiprocessing.get_context("spawn"))
     try:
         futures = {pool.submit(run_job, j) for j in jobs}
         while futures:

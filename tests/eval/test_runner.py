@@ -165,3 +165,21 @@ def test_a_second_run_on_the_same_results_is_refused_naming_the_holder(tmp_path)
     assert len({r["job_id"] for r in rows}) == len(rows)  # nobody ran a job twice
     again = run_study(parse_study(RESUME), out, workers=1, progress=False)  # lock released
     assert again.skipped == len(rows)
+
+
+def test_workers_run_a_learned_policy_after_the_parent_used_torch(tmp_path):
+    """Validating a study builds its policies in the parent (torch, for `learned`), with
+    the default thread count. Forked workers then hung on the parent's OpenMP locks
+    (0 % CPU, no row ever written); spawned ones run."""
+    pytest.importorskip("torch")
+    study = {"name": "learned_workers", "scenario": "laptop", "seeds": [10000, 10001],
+             "policies": [{"name": "learned", "params": {
+                 "checkpoint": str(ROOT / "docs/results/laptop_bc/bc.pt")}}, "del"]}
+    path = tmp_path / "study.yaml"
+    path.write_text(yaml.safe_dump(study))
+    env = {k: v for k, v in os.environ.items() if k != "OMP_NUM_THREADS"}
+    subprocess.run([sys.executable, "-m", "eval", "run", str(path), "--out", str(tmp_path),
+                    "--workers", "2", "--no-progress"], cwd=ROOT, env=env, check=True,
+                   timeout=240, capture_output=True)
+    rows = _rows(tmp_path / "learned_workers.jsonl")
+    assert len(rows) == 4 and not any(r["error"] for r in rows)
