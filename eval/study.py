@@ -286,6 +286,9 @@ def parse_study(data: Any, source: str = "<study>", base_dir: str = "",
     if n_jobs > MAX_JOBS:
         bad.add(f"{n_jobs} episodes (cells x policies x seeds x repetitions); allowed: at most "
                 f"{MAX_JOBS}")
+    if policies and seeds and build_policies:  # reads checkpoints (torch), like building
+        for msg in _seen_seeds(policies, seeds, reps):
+            bad.add(msg)
     if scenario_ok and cells is not None and policies and env_ok:
         study = Study(name, str(data.get("description", "")), scenario, overrides, cells,
                       seeds, reps, policies, env, None if max_time is None else float(max_time),
@@ -294,6 +297,23 @@ def parse_study(data: Any, source: str = "<study>", base_dir: str = "",
             bad.add(msg)
     bad.raise_any()
     return study
+
+
+def _seen_seeds(policies: list[PolicyEntry], seeds: list[int], reps: int) -> list[str]:
+    """A learned policy evaluated on map seeds it was trained on (as its checkpoint records)."""
+    from epizoo.policies import policy_class
+
+    episodes = {s + REPETITION_STRIDE * r for s in seeds for r in range(reps)}
+    out = []
+    for p in policies:
+        used = policy_class(p.name).training_seeds(p.policy_params())
+        clash = sorted(s for s in episodes if used is not None and s in used)
+        if clash:
+            out.append(f"policy {p.display!r} was trained on map seeds {used.start}.."
+                       f"{used.stop - 1}, and the study's episodes {clash[:5]}"
+                       f"{' ...' if len(clash) > 5 else ''} are among them; allowed: held-out "
+                       "seeds outside that range")
+    return out
 
 
 def _no_unknown(d: dict, allowed: tuple[str, ...], where: str) -> None:

@@ -89,6 +89,7 @@ from epizoo.policies.learned import (  # noqa: E402
     build_mlp,
     flatten_obs,
     load_checkpoint,
+    recorded_train_seeds,
     save_atomic,
     training_record,
 )
@@ -697,17 +698,6 @@ def args_from_checkpoint(path: str, argv: list[str] | None) -> Args:
 
 
 # ---------------------------------------------------------------------------- evaluation
-def recorded_train_seeds(ckpt: dict[str, Any]) -> range | None:
-    """The explicit map seeds a checkpoint's actor was trained on (``train/imitate.py``
-    records them; a MAPPO run fine-tuned from one keeps that record), else None (MAPPO's
-    own resets draw 63-bit seeds from the iteration seeds)."""
-    record = ckpt.get("imitation") or ckpt["policy"].get("warm_start", {}).get("imitation")
-    if not record:
-        return None
-    lo, hi = record["train_seeds"]
-    return range(int(lo), int(hi))
-
-
 def seeds_overlap(a: range, b: range) -> bool:
     """Whether two seed ranges share a seed."""
     return max(a.start, b.start) < min(a.stop, b.stop)

@@ -72,6 +72,12 @@ class Policy(ABC):
         """The tunable parameters (name -> default) this policy accepts."""
         return {}
 
+    @classmethod
+    def training_seeds(cls, params: dict[str, Any]) -> range | None:
+        """The map seeds this policy (with ``params``) was trained on, if it records them,
+        so a benchmark can refuse to evaluate it on them; ``None`` for scripted policies."""
+        return None
+
     def reset(self, seed: int | None = None) -> None:
         """Forget the last episode; ``seed`` seeds any randomness the policy uses."""
         self.rng = np.random.default_rng(seed)

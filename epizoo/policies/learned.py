@@ -129,6 +129,17 @@ def scenario_differences(trained: dict[str, Any], spec: Any) -> list[str]:
     return out
 
 
+def recorded_train_seeds(ckpt: dict[str, Any]) -> range | None:
+    """The explicit map seeds a checkpoint's actor was trained on (``train/imitate.py``
+    records them; a MAPPO run fine-tuned from one keeps that record), else None (MAPPO's
+    own resets draw 63-bit seeds from the iteration seeds)."""
+    record = ckpt.get("imitation") or ckpt["policy"].get("warm_start", {}).get("imitation")
+    if not record:
+        return None
+    lo, hi = record["train_seeds"]
+    return range(int(lo), int(hi))
+
+
 def check_scenario(what: str, trained: dict[str, Any], spec: Any) -> None:
     """Refuse a team whose scenario differs from the one ``what`` was trained on."""
     diff = scenario_differences(trained, spec)
@@ -212,6 +223,14 @@ class LearnedPolicy(Policy):
     @classmethod
     def parameters(cls) -> dict[str, Any]:
         return {"checkpoint": None}
+
+    @classmethod
+    def training_seeds(cls, params: dict[str, Any]) -> range | None:
+        """The map seeds the checkpoint records (``train/imitate.py``), else ``None``."""
+        path = params.get("checkpoint")
+        if not path or not Path(path).is_file():
+            return None  # the policy's own constructor names the missing file
+        return recorded_train_seeds(load_checkpoint(path))
 
     @classmethod
     def load(cls, checkpoint: str, agent: str, spec: Any) -> LearnedPolicy:

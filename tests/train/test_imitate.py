@@ -206,3 +206,19 @@ def test_parallel_recording_gives_the_same_data(tmp_path):
         assert a.files == b.files
         for k in a.files:
             assert np.array_equal(a[k], b[k]), k
+
+
+def test_a_study_refuses_held_out_seeds_the_checkpoint_was_trained_on(tmp_path):
+    """The benchmark harness reads the checkpoint's recorded training seeds (item 4)."""
+    from eval.study import StudyError, parse_study
+
+    ckpt = imitate.run(_args(tmp_path, episodes=2, epochs=0))  # seeds 100000, 100001
+
+    def study(seeds):
+        return {"name": "t", "scenario": "laptop", "seeds": seeds,
+                "policies": [{"name": "learned", "params": {"checkpoint": str(ckpt)}}, "del"]}
+
+    with pytest.raises(StudyError, match=r"'learned' was trained on map seeds 100000..100001, "
+                                         r"and the study's episodes \[100001\]"):
+        parse_study(study([5, 100001]))
+    assert parse_study(study([5, 100002])).seeds == [5, 100002]
