@@ -90,7 +90,7 @@ class ImitateArgs:
     episodes: int = 1000
     """Teacher (round 0) or DAgger (later rounds) episodes recorded per round."""
     seed_start: int = 100_000
-    """First training map seed; round r uses the next ``episodes`` seeds after round r-1."""
+    """First training map seed; each round uses the seeds right after the previous round's."""
     team_sizes: tuple[int, ...] = ()
     """Team sizes to record and evaluate, the episodes of a round cycling through them, for
     one actor of every size: needs ``--override max_robots=M`` with M >= each size (the
@@ -100,6 +100,8 @@ class ImitateArgs:
     order: the data does not depend on it)."""
     dagger_rounds: int = 0
     """DAgger rounds after round 0 (the student drives, the teacher labels)."""
+    dagger_episodes: int = 0
+    """Episodes recorded per DAgger round (0: ``--episodes``)."""
     dagger_beta: float = 0.0
     """Probability, per decision, that the teacher rather than the student drives."""
     epochs: int = 30
@@ -164,7 +166,8 @@ def arg_problems(args: ImitateArgs) -> list[str]:
     """Every invalid value, naming the flag, the value and what is allowed."""
     out = []
     for name, lo in (("episodes", 1), ("epochs", 0), ("batch_size", 1), ("hidden", 1),
-                     ("layers", 0), ("dagger_rounds", 0), ("eval_episodes", 0),
+                     ("layers", 0), ("dagger_rounds", 0), ("dagger_episodes", 0),
+                     ("eval_episodes", 0),
                      ("workers", 1)):
         if getattr(args, name) < lo:
             out.append(f"--{name.replace('_', '-')} {getattr(args, name)!r}; allowed: >= {lo}")
@@ -226,7 +229,15 @@ def sizes(args: ImitateArgs) -> tuple[int, ...]:
 
 def train_seed_range(args: ImitateArgs) -> range:
     """Every map seed a run records on, all rounds."""
-    return range(args.seed_start, args.seed_start + args.episodes * (args.dagger_rounds + 1))
+    return range(args.seed_start, round_seeds(args, args.dagger_rounds).stop)
+
+
+def round_seeds(args: ImitateArgs, rnd: int) -> range:
+    """The map seeds of round ``rnd``: ``--episodes`` for round 0, then ``--dagger-episodes``
+    (default ``--episodes``) per DAgger round, consecutive."""
+    per = args.dagger_episodes or args.episodes
+    start = args.seed_start + (0 if rnd == 0 else args.episodes + (rnd - 1) * per)
+    return range(start, start + (args.episodes if rnd == 0 else per))
 
 
 # ---------------------------------------------------------------------------- data
@@ -429,11 +440,10 @@ def run(args: ImitateArgs) -> Path:
         done_round, done_epoch, rows = ck["round"], ck["epoch"], list(ck["log"])
         print(f"resuming after round {done_round}, epoch {done_epoch}", flush=True)
     rounds: list[dict[str, np.ndarray]] = []
-    seeds0 = range(args.seed_start, args.seed_start + args.episodes)
-    held = set(seeds0[::10])  # every tenth round-0 episode: validation
+    held = set(round_seeds(args, 0)[::10])  # every tenth round-0 episode: validation
     for rnd in range(args.dagger_rounds + 1):
         path = out / f"data_round{rnd}.npz"
-        seeds = range(seeds0.start + rnd * args.episodes, seeds0.stop + rnd * args.episodes)
+        seeds = round_seeds(args, rnd)
         if path.exists():
             with np.load(path) as z:
                 rounds.append({k: z[k] for k in z.files})
