@@ -222,3 +222,12 @@ def test_a_study_refuses_held_out_seeds_the_checkpoint_was_trained_on(tmp_path):
                                          r"and the study's episodes \[100001\]"):
         parse_study(study([5, 100001]))
     assert parse_study(study([5, 100002])).seeds == [5, 100002]
+
+
+def test_dagger_rounds_can_be_smaller_than_round_zero():
+    args = _args(Path("x"), episodes=10, dagger_rounds=2, dagger_episodes=3)
+    assert [imitate.round_seeds(args, r) for r in range(3)] == [
+        range(100_000, 100_010), range(100_010, 100_013), range(100_013, 100_016)]
+    assert imitate.train_seed_range(args) == range(100_000, 100_016)
+    same = _args(Path("x"), episodes=10, dagger_rounds=1)  # 0: rounds as big as round 0
+    assert imitate.round_seeds(same, 1) == range(100_010, 100_020)
