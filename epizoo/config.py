@@ -494,9 +494,9 @@ def validate(s: Scenario) -> None:
         _check(len(w.layout) >= 3 and all(len(row) == len(w.layout[0]) for row in w.layout),
                f"layout of {len(w.layout)} rows of lengths {sorted({len(r) for r in w.layout})}; "
                "allowed: at least 3 rows, all of the same length")
-    if w.layout is None:  # before rounding: a tiny cell_size makes the count overflow
+    if w.layout is None:  # a tiny cell_size makes the cell count overflow before rounding
         cells = (w.height / w.cell_size) * (w.width / w.cell_size)
-        _check(cells <= MAX_CELLS, f"a map of {cells:.6g} cells (width, height, cell_size = "
+        _check(math.isfinite(cells), f"a map of {cells:.6g} cells (width, height, cell_size = "
                f"{w.width}, {w.height}, {w.cell_size}); allowed: at most {MAX_CELLS} cells")
     H, W = s.grid_shape()
     _check(H >= 3 and W >= 3, f"a map of {H}x{W} cells (width, height, cell_size = "

@@ -25,7 +25,10 @@ The blocks follow the env's own key order, each flattened in C order::
 
     self (8) | map (H*W or crop²) | team (N*5) | tasks (max_tasks*(7+N)) | links (N)
     | beliefs (N*|B|*4) | empathy (N*3) | beliefs2 (N*N*3, only with belief_order=2)
-    | any other key, sorted | action_mask (n_macros, 0/1 as float32)
+    | any other key, sorted (``present (N)`` with ``max_robots``)
+    | action_mask (n_macros, 0/1 as float32)
+
+N is the scenario's ``max_robots`` when it sets one (the padded layout), else ``n_robots``.
 
 ``laptop`` in macro mode (3 robots, 20x20 cells, 2 task slots, 3 speed
 hypotheses): 8 + 400 + 15 + 20 + 3 + 36 + 9 + 9 = 500 values, the last 9 the mask.

@@ -14,6 +14,10 @@ Backends: ``process`` (default; ``workers`` worker processes, all cores by
 default; ``workers=1`` runs in the calling process) and ``ray`` (the same
 jobs as Ray tasks; ``ray.init(address=...)``, local when no address is
 given; Ray is the optional extra ``dist``, imported only here and only then).
+``process`` workers are *spawned*: each imports epizoo afresh, so a policy that a
+calling script registers at run time is unknown to them (register it in an
+importable module), and a script calling :func:`run_study` with ``workers > 1``
+needs the ``if __name__ == "__main__":`` guard.
 """
 
 from __future__ import annotations

@@ -306,11 +306,15 @@ def _seen_seeds(policies: list[PolicyEntry], seeds: list[int], reps: int) -> lis
     episodes = {s + REPETITION_STRIDE * r for s in seeds for r in range(reps)}
     out = []
     for p in policies:
-        used = policy_class(p.name).training_seeds(p.policy_params())
+        try:
+            used = policy_class(p.name).training_seeds(p.policy_params())
+        except (TypeError, ValueError):
+            continue  # an unreadable checkpoint: building the policy names the problem
         clash = sorted(s for s in episodes if used is not None and s in used)
         if clash:
             out.append(f"policy {p.display!r} was trained on map seeds {used.start}.."
-                       f"{used.stop - 1}, and the study's episodes {clash[:5]}"
+                       f"{used.stop - 1}, and the study's episode seeds (seed + "
+                       f"{REPETITION_STRIDE} x repetition) {clash[:5]}"
                        f"{' ...' if len(clash) > 5 else ''} are among them; allowed: held-out "
                        "seeds outside that range")
     return out

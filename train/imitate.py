@@ -11,16 +11,24 @@ decisions with more than one valid macro, one sample is kept: the robot's
 *observation only* (flattened as the actor reads it), its ``action_mask`` and the
 teacher's macro. The teacher may read its ``AgentView``; the student never does.
 
+**Team sizes** (``--team-sizes 3 5 8`` with ``--override max_robots=8``): the
+episodes of a round cycle through the sizes, all on the padded layout of
+``max_robots`` (``epizoo.config.RobotSpec.max_robots``), so one actor learns every
+size; ``eval.csv`` then has one block of rows per size. ``--workers W`` records a
+round in W spawned processes (contiguous seed chunks, pooled in seed order: the data
+does not depend on W; it needs this file run as a script).
+
 **DAgger** (``--dagger-rounds R``). After round 0, each further round plays
-``--episodes`` new episodes (new seeds) in which the *student* (the current
-actor, greedy over the mask) drives with probability ``1 - beta`` per decision
-(``--dagger-beta``), while the teacher, run beside it on the same observations and
-views, labels every decision. The data of all rounds is pooled and the actor
-trained on for ``--epochs`` more epochs.
+``--dagger-episodes`` (default ``--episodes``) new episodes (new seeds) in which
+the *student* (the current actor, greedy over the mask) drives with probability
+``1 - beta`` per decision (``--dagger-beta``), while the teacher, run beside it on
+the same observations and views, labels every decision. The data of all rounds is
+pooled and the actor trained on for ``--epochs`` more epochs.
 
 **Model and loss.** The MLP of ``train/mappo.py`` (``build_mlp``, ``--hidden``,
 ``--layers``), cross-entropy of the masked logits against the teacher's macro.
-10 % of the round-0 episodes (by seed) are held out for a validation loss and
+Every tenth round-0 episode (every eleventh when the number of team sizes shares a
+factor with 10, so that every size is held out) is kept for a validation loss and
 accuracy per epoch.
 
 **Output** (``--out-dir``): ``data_round<r>.npz`` (written when a round is
@@ -38,7 +46,9 @@ from __future__ import annotations
 import argparse
 import csv
 import dataclasses
+import importlib.machinery
 import importlib.util
+import itertools
 import math
 import os
 import sys
@@ -88,7 +98,8 @@ class ImitateArgs:
     teacher: str = "del"
     """Scripted macro policy to imitate (its scenario must be the student's: not ``ideal``)."""
     episodes: int = 1000
-    """Teacher (round 0) or DAgger (later rounds) episodes recorded per round."""
+    """Teacher episodes recorded in round 0 (and per DAgger round, unless
+    ``--dagger-episodes`` is given)."""
     seed_start: int = 100_000
     """First training map seed; each round uses the seeds right after the previous round's."""
     team_sizes: tuple[int, ...] = ()
@@ -171,6 +182,8 @@ def arg_problems(args: ImitateArgs) -> list[str]:
                      ("workers", 1)):
         if getattr(args, name) < lo:
             out.append(f"--{name.replace('_', '-')} {getattr(args, name)!r}; allowed: >= {lo}")
+    if args.seed_start < 0:
+        out.append(f"--seed-start {args.seed_start!r}; allowed: >= 0")
     if not (0.0 <= args.dagger_beta <= 1.0):
         out.append(f"--dagger-beta {args.dagger_beta!r}; allowed: 0 <= beta <= 1")
     if not (math.isfinite(args.lr) and args.lr > 0):
@@ -199,23 +212,23 @@ def arg_problems(args: ImitateArgs) -> list[str]:
 
 
 def size_problems(args: ImitateArgs) -> list[str]:
-    """``--team-sizes`` against the scenario's ``max_robots`` (the layout they share)."""
+    """``--team-sizes`` against the layout they share (``max_robots``) and the scenario."""
     if not args.team_sizes:
         return []
     from epizoo.config import make_scenario
 
-    try:
-        spec = make_scenario(args.scenario, **args.overrides)
-    except (TypeError, ValueError) as e:
-        return [f"--scenario {args.scenario!r} with --override {args.overrides}: {e}"]
-    top = spec.robots.max_robots
-    bad = [n for n in args.team_sizes if not 1 <= n <= (top or 0)]
+    given = {k: v for k, v in args.overrides.items() if k != "n_robots"}
+    top = given.get("max_robots")
     if top is None and len(set(args.team_sizes)) > 1:
         return [f"--team-sizes {list(args.team_sizes)} need one observation layout; allowed: "
                 f"add --override max_robots=M with M >= {max(args.team_sizes)}"]
-    if top is not None and bad:
-        return [f"--team-sizes {bad}; allowed: 1..max_robots={top}"]
-    return []
+    out = []
+    for n in sorted(set(args.team_sizes)):
+        try:
+            make_scenario(args.scenario, **{**given, "n_robots": n})
+        except (TypeError, ValueError) as e:
+            out.append(f"--team-sizes {n}: {e}")
+    return out
 
 
 def sizes(args: ImitateArgs) -> tuple[int, ...]:
@@ -225,6 +238,21 @@ def sizes(args: ImitateArgs) -> tuple[int, ...]:
     from epizoo.config import make_scenario
 
     return (make_scenario(args.scenario, **args.overrides).robots.n_robots,)
+
+
+def layout_overrides(args: ImitateArgs) -> dict[str, Any]:
+    """The overrides the actor's layout is probed with: the largest team size when sizes
+    are given (one layout serves all of them; unpadded, there is only one)."""
+    if not args.team_sizes:
+        return dict(args.overrides)
+    return {**args.overrides, "n_robots": max(args.team_sizes)}
+
+
+def validation_episodes(args: ImitateArgs) -> set[int]:
+    """The round-0 seeds held out for validation: every tenth episode, or every s-th with s
+    the first step >= 10 sharing no factor with the number of sizes (so each is held)."""
+    step = next(k for k in itertools.count(10) if math.gcd(k, len(sizes(args))) == 1)
+    return set(round_seeds(args, 0)[::step])
 
 
 def train_seed_range(args: ImitateArgs) -> range:
@@ -243,7 +271,7 @@ def round_seeds(args: ImitateArgs, rnd: int) -> range:
 # ---------------------------------------------------------------------------- data
 def mappo_args(args: ImitateArgs, **fields: Any):
     """``train/mappo.py``'s ``Args`` for this run's scenario (plus ``fields``)."""
-    scenario = mappo.ScenarioConfig(preset=args.scenario, overrides=dict(args.overrides),
+    scenario = mappo.ScenarioConfig(preset=args.scenario, overrides=layout_overrides(args),
                                     macro_max_time=args.macro_max_time)
     return mappo.Args(scenario=scenario, **fields)
 
@@ -309,16 +337,25 @@ def record(args: ImitateArgs, meta: dict[str, Any], seeds: range,
     With ``--workers W > 1`` the seeds are cut into W contiguous chunks played in
     parallel and pooled in seed order, so the data is the same for any W."""
     state = None if student is None else {k: v.clone() for k, v in student.state_dict().items()}
-    cuts = np.linspace(seeds.start, seeds.stop, min(args.workers, len(seeds)) + 1).astype(int)
-    chunks = [(args, meta, range(a, b), seeds.start, state) for a, b in zip(cuts, cuts[1:],
-                                                                          strict=False)]
+    k = min(args.workers, len(seeds))
+    cuts = [seeds.start + len(seeds) * i // k for i in range(k + 1)]  # exact integers
+    chunks = [(args, meta, range(a, b), seeds.start, state)
+              for a, b in zip(cuts, cuts[1:], strict=False)]
     if len(chunks) == 1:
         parts = [_record_chunk(*chunks[0])]
+    elif _record_chunk.__module__ != "__main__" and importlib.machinery.PathFinder.find_spec(
+            _record_chunk.__module__, sys.path) is None:
+        raise ValueError(f"--workers {args.workers}: spawned workers re-import this file by its "
+                         f"module name {_record_chunk.__module__!r}, which is not importable; "
+                         "allowed: run train/imitate.py as a script, or --workers 1")
     else:
         import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
 
-        with mp.get_context("spawn").Pool(len(chunks)) as pool:
-            parts = pool.starmap(_record_chunk, chunks)
+        # An executor, not a Pool: a worker that dies breaks it with an error (a Pool
+        # would respawn it forever).
+        with ProcessPoolExecutor(len(chunks), mp_context=mp.get_context("spawn")) as pool:
+            parts = list(pool.map(_record_chunk, *zip(*chunks, strict=True)))
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
@@ -412,10 +449,12 @@ def save_bc(path: Path, *, args: ImitateArgs, meta, net, optim, rnd: int, epoch:
 
 
 def same_run(record: dict[str, Any] | None) -> dict[str, Any] | None:
-    """The arguments that define a run's results (``workers`` does not)."""
+    """The arguments that define a run's results (``workers`` does not); fields added
+    since a record was written take their defaults (what that run did)."""
     if record is None:
         return None
-    return {k: v for k, v in record.items() if k != "workers"}
+    full = {**asdict(ImitateArgs()), **record}
+    return {k: v for k, v in full.items() if k != "workers"}
 
 
 LOG_FIELDS = ["round", "epoch", "samples", "train_loss", "val_loss", "val_accuracy", "seconds"]
@@ -440,7 +479,7 @@ def run(args: ImitateArgs) -> Path:
         done_round, done_epoch, rows = ck["round"], ck["epoch"], list(ck["log"])
         print(f"resuming after round {done_round}, epoch {done_epoch}", flush=True)
     rounds: list[dict[str, np.ndarray]] = []
-    held = set(round_seeds(args, 0)[::10])  # every tenth round-0 episode: validation
+    held = validation_episodes(args)
     for rnd in range(args.dagger_rounds + 1):
         path = out / f"data_round{rnd}.npz"
         seeds = round_seeds(args, rnd)

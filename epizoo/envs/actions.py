@@ -59,7 +59,9 @@ def validate_macro(mask: np.ndarray, names: list[str], agent: str, action: Any) 
     ok = a.shape == () and np.issubdtype(a.dtype, np.integer) and 0 <= a < len(mask)
     if not ok or not mask[int(a)]:
         allowed = [f"{k}={names[k]}" for k in np.flatnonzero(mask)]
-        raise ValueError(f"macro {action!r} for {agent} is not valid now; allowed: {allowed}")
+        what = f" ({names[int(a)]})" if ok and "absent" in names[int(a)] else ""
+        raise ValueError(f"macro {action!r} for {agent} is not valid now{what}; "
+                         f"allowed: {allowed}")
     return int(a)
 
 

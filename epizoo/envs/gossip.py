@@ -53,6 +53,10 @@ by M instead of N; `GOSSIP(j)` ids run over j < M (those of absent robots never
 valid) and `TASK(k)` is `4 + M + k`; `state()` has M robot rows. The spaces are
 then the same for every N <= M, so one policy trains and plays on all of them; with
 the same actions (TASK ids shifted) the episode is the unpadded one, bit for bit.
+A padding row is all zeros (in `team`: at my position, age 0, speed factor 0, not
+linked), which a policy can only tell from a real one by `present`; in `state()` a
+padding robot row is zero, its kind one-hot included. `present` is there whenever
+`max_robots` is set, also when it equals N.
 
 `observation_level="belief"` (default) fills `beliefs`/`empathy`/`beliefs2`
 from the robot's own particles; `"oracle"` — an ablation, NOT decentralized —

@@ -60,6 +60,11 @@ class MacroIds:
     max_tasks: int
     team_slots: int | None = None
 
+    def __post_init__(self) -> None:
+        if self.team_slots is not None and self.team_slots < self.n_robots:
+            raise ValueError(f"team_slots={self.team_slots!r} is below n_robots="
+                             f"{self.n_robots!r}; allowed: None or >= n_robots")
+
     @classmethod
     def for_scenario(cls, spec) -> MacroIds:
         """The ids of a scenario's macro action space."""
@@ -92,7 +97,9 @@ class MacroIds:
         return "TASK", a - len(FIXED) - self.slots
 
     def names(self) -> list[str]:
-        return [*FIXED, *(f"GOSSIP({j})" for j in range(self.slots)),
+        return [*FIXED, *(f"GOSSIP({j})" if j < self.n_robots else
+                          f"GOSSIP({j}): robot_{j} is absent (a padding row of max_robots="
+                          f"{self.slots}, n_robots={self.n_robots})" for j in range(self.slots)),
                 *(f"TASK({k})" for k in range(self.max_tasks))]
 
 

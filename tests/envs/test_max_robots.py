@@ -127,7 +127,9 @@ def test_gossip_to_an_absent_robot_is_refused_by_name():
     env = make("macro", M)
     env.reset(seed=0)
     absent = FIXED + N  # GOSSIP(3): robot_3 is not in this team of 3
-    with pytest.raises(ValueError, match=r"macro 7 for robot_0 is not valid now; allowed"):
+    with pytest.raises(ValueError, match=r"macro 7 for robot_0 is not valid now \(GOSSIP\(3\): "
+                                         r"robot_3 is absent \(a padding row of max_robots=5, "
+                                         r"n_robots=3\)\); allowed"):
         env.step({a: absent for a in env.agents})
 
 

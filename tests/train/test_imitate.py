@@ -189,7 +189,7 @@ def test_team_sizes_need_a_padded_layout_named_in_the_error():
     assert any("max_robots=M with M >= 5" in p for p in problems)
     problems = imitate.arg_problems(_args(Path("x"), team_sizes=(3, 6),
                                           overrides={"max_robots": 5}))
-    assert any("--team-sizes [6]; allowed: 1..max_robots=5" in p for p in problems)
+    assert any("--team-sizes 6: max_robots=5 is below n_robots=6" in p for p in problems)
 
 
 def test_parallel_recording_gives_the_same_data(tmp_path):
@@ -219,7 +219,7 @@ def test_a_study_refuses_held_out_seeds_the_checkpoint_was_trained_on(tmp_path):
                 "policies": [{"name": "learned", "params": {"checkpoint": str(ckpt)}}, "del"]}
 
     with pytest.raises(StudyError, match=r"'learned' was trained on map seeds 100000..100001, "
-                                         r"and the study's episodes \[100001\]"):
+                                         r"and the study's episode seeds .*\[100001\]"):
         parse_study(study([5, 100001]))
     assert parse_study(study([5, 100002])).seeds == [5, 100002]
 
@@ -231,3 +231,10 @@ def test_dagger_rounds_can_be_smaller_than_round_zero():
     assert imitate.train_seed_range(args) == range(100_000, 100_016)
     same = _args(Path("x"), episodes=10, dagger_rounds=1)  # 0: rounds as big as round 0
     assert imitate.round_seeds(same, 1) == range(100_010, 100_020)
+
+
+def test_parallel_recording_from_an_unimportable_module_is_refused_with_the_reason(tmp_path):
+    args = _args(tmp_path, episodes=2, workers=2)  # loaded by path: workers cannot import it
+    with pytest.raises(ValueError, match=r"not importable; allowed: run train/imitate.py as a "
+                                         r"script, or --workers 1"):
+        imitate.record(args, imitate.student_meta(args), range(100_000, 100_002), None)
