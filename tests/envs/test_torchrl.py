@@ -130,3 +130,14 @@ def test_200_frames_of_a_uniform_masked_policy_across_resets():
     assert (td["robot", "info", "mission_time"][ends + 1] == 0.0).all()
     assert deciding[ends + 1].all()
     assert not td["next", "robot", "mask"][done].any()
+
+
+def test_a_padded_env_passes_the_wrappers_spec_check():
+    """max_robots: a team of 3 laid out for 5 (issue 14, item 2) through PettingZooWrapper."""
+    pz_env = pettingzoo.make("parallel", "epizoo/gossip-v0", action_mode="macro",
+                             max_time=120.0, **{**SMALL, "max_robots": 5})
+    env = PettingZooWrapper(pz_env, use_mask=True, return_state=True, seed=0)
+    obs = env.observation_spec["robot", "observation"]
+    assert obs["present"].shape == (N_ROBOTS, 5) and obs["links"].shape == (N_ROBOTS, 5)
+    assert env.full_action_spec["robot", "action"].space.n == 4 + 5 + SMALL["max_tasks"]
+    check_env_specs(env, seed=0, break_when_any_done="both")
