@@ -120,11 +120,13 @@ class ObservationEncoder:
             axes = _TEAM_AXES.get(key, ())
             if key == "tasks" and value.shape[-1] > len(TASK_FIELDS):
                 axes = (value.ndim - 1,)  # the told-bits, one column per teammate
-            if axes and extra:
-                width = [(0, 0)] * value.ndim
+            if axes and extra:  # zeros, then the block in its corner (np.pad: ~4x slower)
+                shape = list(value.shape)
                 for a in axes:
-                    width[a] = (0, extra)
-                value = np.pad(value, width)
+                    shape[a] += extra
+                grown = np.zeros(shape, dtype=value.dtype)
+                grown[tuple(slice(0, k) for k in value.shape)] = value
+                value = grown
             out[key] = value
         present = np.zeros((self.n, self.slots), dtype=np.float32)
         present[:, :self.n] = 1.0
