@@ -655,11 +655,11 @@ def warm_start(actor_mlp: nn.Module, meta: dict[str, Any], path: str) -> dict[st
     Refuses (``ValueError`` naming both) a checkpoint whose actor was built for other
     observations, macros, network sizes or another scenario.
     """
-    from epizoo.policies.learned import scenario_differences
+    from epizoo.policies.learned import scenario_differences, trained_padded
 
     ckpt = load_checkpoint(path)
     theirs = ckpt["policy"]
-    padded = theirs.get("scenario", {}).get("robots", {}).get("max_robots") is not None
+    padded = trained_padded(theirs.get("scenario", {}))
     keys = ("obs_keys", "obs_shapes", "n_actions", *(() if padded else ("n_agents",)),
             "hidden", "layers")  # a padded (max_robots) actor fits every team size
     diff = [f"{k}: {theirs.get(k)!r} (checkpoint) vs {meta[k]!r} (this run)"

@@ -107,6 +107,12 @@ def training_record(spec: Any, obs_shapes: dict[str, tuple[int, ...]], n_actions
             "n_actions": int(n_actions)}
 
 
+def trained_padded(scenario: dict[str, Any]) -> bool:
+    """Whether a checkpoint's scenario record has ``max_robots`` set (its actor then fits
+    every team size up to it)."""
+    return scenario.get("robots", {}).get("max_robots") is not None
+
+
 def scenario_differences(trained: dict[str, Any], spec: Any) -> list[str]:
     """``field: trained -> here`` for every scenario field that differs (the name aside);
     ``spec`` is a scenario or its ``to_dict()`` record.
@@ -116,7 +122,7 @@ def scenario_differences(trained: dict[str, Any], spec: Any) -> list[str]:
     is (and a scenario's own check keeps ``n_robots <= max_robots``)."""
     here = spec if isinstance(spec, dict) else spec.to_dict()
     out = []
-    padded = trained.get("robots", {}).get("max_robots") is not None
+    padded = trained_padded(trained)
     for section, fields_ in trained.items():
         if section == "name" or not isinstance(fields_, dict):
             continue
@@ -207,7 +213,7 @@ class LearnedPolicy(Policy):
         ckpt = load_checkpoint(path)
         meta = ckpt["policy"]
         what = f"checkpoint {str(path)!r}"
-        padded = _trained_scenario(ckpt).get("robots", {}).get("max_robots") is not None
+        padded = trained_padded(_trained_scenario(ckpt))
         if meta["n_agents"] != spec.robots.n_robots and not padded:
             raise ValueError(f"{what} was trained with {meta['n_agents']} robots; "
                              f"this team has {spec.robots.n_robots}")
