@@ -30,9 +30,9 @@ def adjacency(positions: np.ndarray, radius: float) -> np.ndarray:
 def components(adj: np.ndarray) -> np.ndarray:
     """(N,) component label of each robot: the lowest index of its component.
 
-    Small teams use boolean matrix squaring (transitive closure in
-    ceil(log2 N) products), which beats building a sparse graph by an order
-    of magnitude at N <= 64; larger teams use scipy's csgraph.
+    Small teams take a breadth-first search over Python lists (a few microseconds
+    at N <= 64, where building any array graph costs more than the search);
+    larger teams use scipy's csgraph.
     """
     n = len(adj)
     if not adj.any():
@@ -42,19 +42,27 @@ def components(adj: np.ndarray) -> np.ndarray:
         first = np.full(labels.max() + 1, n)
         np.minimum.at(first, labels, np.arange(n))
         return first[labels]
-    reach = (adj | np.eye(n, dtype=bool)).astype(np.int64)
-    for _ in range(max(1, int(np.ceil(np.log2(n))))):
-        nxt = np.minimum(reach @ reach, 1)
-        if np.array_equal(nxt, reach):
-            break
-        reach = nxt
-    return np.argmax(reach > 0, axis=1)
+    rows = adj.tolist()
+    out = [-1] * n
+    for root in range(n):  # ascending: each component is labelled by its lowest member
+        if out[root] >= 0:
+            continue
+        out[root], todo = root, [root]
+        while todo:
+            row = rows[todo.pop()]
+            for j in range(n):
+                if row[j] and out[j] < 0:
+                    out[j] = root
+                    todo.append(j)
+    return np.array(out)
 
 
 def groups(labels: np.ndarray) -> list[np.ndarray]:
     """Members of every component with two or more robots, lowest label first."""
-    counts = np.bincount(labels, minlength=len(labels))
-    return [np.flatnonzero(labels == lab) for lab in np.flatnonzero(counts > 1)]
+    members: dict[int, list[int]] = {}
+    for i, lab in enumerate(labels.tolist()):
+        members.setdefault(lab, []).append(i)
+    return [np.array(members[lab]) for lab in sorted(members) if len(members[lab]) > 1]
 
 
 def merge_latest(times: np.ndarray, values: list[np.ndarray], members: np.ndarray) -> None:

@@ -98,13 +98,15 @@ class Sensor:
             for i in range(n):
                 mask[i] = _visible_window(mask[i], rows[i], cols[i], P, positions[i],
                                           self.truth_p, cs)
-        idx = np.arange(n)[:, None, None]
-        win = self.known_p[idx, R, C]
-        gained = (mask & (win == UNKNOWN)).sum(axis=(1, 2))
-        self.known_p[idx, R, C] = np.where(mask, self.truth_p[R, C], win)
-        self.sensed_p[idx, R, C] |= mask
-        hit = np.broadcast_to(R, mask.shape)[mask], np.broadcast_to(C, mask.shape)[mask]
-        self.covered_p[hit] = True
+        # Only the sensed cells, as flat index lists: gathering and scattering them costs
+        # less than rewriting each whole window (and unlike a masked ``|=`` over the
+        # windows, overlapping robots' cells cannot overwrite one another).
+        who, a, b = np.nonzero(mask)
+        r, c = rows[who, a], cols[who, b]
+        gained = np.bincount(who[self.known_p[who, r, c] == UNKNOWN], minlength=n)
+        self.known_p[who, r, c] = self.truth_p[r, c]
+        self.sensed_p[who, r, c] = True
+        self.covered_p[r, c] = True
         return gained
 
 

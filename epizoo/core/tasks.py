@@ -33,6 +33,8 @@ class Tasks:
 
     def progress(self) -> np.ndarray:
         """Fraction of each task's work done, in [0, 1]."""
+        if self.work.min(initial=1.0) > 0:  # the usual case: no zero-work task to guard
+            return clip(1.0 - self.remaining / self.work, 0.0, 1.0)
         with np.errstate(divide="ignore", invalid="ignore"):
             frac = 1.0 - self.remaining / self.work
         return np.where(self.work > 0, clip(frac, 0.0, 1.0), self.done.astype(float))
@@ -102,6 +104,8 @@ def advance_tasks(tasks: Tasks, counts: np.ndarray, mode: str, dt: float,
     else:
         rate = counts.sum(axis=1).astype(float)
     active = ~tasks.done & (rate > 0)
+    if not active.any():
+        return active  # nothing drains: no task completes (all False)
     tasks.remaining[active] -= rate[active] * dt
     newly = active & (tasks.remaining <= 1e-9)
     tasks.remaining[newly] = 0.0

@@ -90,6 +90,10 @@ class World:
             self._sensor.known, self._sensor.sensed_by, self._sensor.covered)
         self._free = ~self.occupancy
         self.free_cells = int((~self.occupancy).sum())
+        # Fixed for the episode, so built once rather than every step.
+        self._ugv = np.flatnonzero(self.kinds == UGV)
+        self._map_max = np.array([_W, _H]) * self.cell_size - 1e-6
+        self._eye = np.eye(n, dtype=bool)
         self.task_known = np.zeros((n, t), dtype=bool)
         if self.scenario.tasks.known_a_priori:
             self.task_known[:] = True
@@ -231,6 +235,8 @@ class World:
         return {"newly_done": newly, "new_contacts": new_contacts, "cells_gained": gained}
 
     def _apply_faults(self) -> None:
+        if len(self.faults.time) == 0:
+            return
         due = self.faults.time <= self.time + 1e-12
         for r, f in zip(self.faults.robot[due], self.faults.factor[due], strict=False):
             self.factor[r] = min(self.factor[r], f)
@@ -244,11 +250,9 @@ class World:
         the remaining displacement (axis-separated sliding, so grazing a
         corner does not pin it in place).
         """
-        H, W = self.occupancy.shape
-        hi = np.array([W, H]) * self.cell_size - 1e-6
-        target = clip(start + disp, 0.0, hi)  # the map's walls
+        target = clip(start + disp, 0.0, self._map_max)  # the map's walls
         out = target.copy()
-        ugv = np.flatnonzero(self.kinds == UGV)
+        ugv = self._ugv
         if len(ugv) == 0:
             return out
         # A sample count fixed per world, not taken from this step's longest move: a
@@ -306,8 +310,9 @@ class World:
         self.task_progress_seen = np.where(see_task, prog[None, :], self.task_progress_seen)
         self.sees = sensing.within(self.positions, self.positions, r)
         np.fill_diagonal(self.sees, False)
-        self.sees = self.in_sight(self.sees, np.broadcast_to(self.positions[None], (n, n, 2)))
-        holder, subject = np.nonzero(self.sees | np.eye(self.n_robots, dtype=bool))
+        if self.scenario.world.line_of_sight:
+            self.sees = self.in_sight(self.sees, np.broadcast_to(self.positions[None], (n, n, 2)))
+        holder, subject = np.nonzero(self.sees | self._eye)
         self.kb_time[holder, subject] = self.time
         self.kb_pos[holder, subject] = self.positions[subject]
         own = np.arange(self.n_robots)

@@ -35,17 +35,18 @@ def belief_blocks(world: World, epi: EpistemicState, level: str, extent: np.ndar
         age = np.zeros((n, n))
         emp, emp_age = np.broadcast_to(here, (n, n, 2)), np.zeros((n, n))
     else:
-        belief, alive = p.belief, p.alive().astype(float)
+        belief, alive = p.belief, ~p.refuted
         age = world.time - world.kb_time
         emp, emp_age = p.tracked_empathy(world), p.empathy_age
-    rel = (belief - here[:, :, None, :]) / extent
-    out = {
-        "beliefs": np.concatenate([rel, alive[..., None],
-                                   np.broadcast_to((age / max_time)[..., None, None],
-                                                   (n, n, h, 1))], axis=-1),
-        "empathy": np.concatenate([(emp - here) / extent, (emp_age / max_time)[..., None]],
-                                  axis=-1),
-    }
+    # Fields written into one buffer per block (concatenating broadcast views costs more).
+    beliefs = np.empty((n, n, h, 4))
+    np.divide(belief - here[:, :, None, :], extent, out=beliefs[..., :2])
+    beliefs[..., 2] = alive
+    beliefs[..., 3] = (age / max_time)[..., None]
+    empathy = np.empty((n, n, 3))
+    np.divide(emp - here, extent, out=empathy[..., :2])
+    np.divide(emp_age, max_time, out=empathy[..., 2])
+    out = {"beliefs": beliefs, "empathy": empathy}
     if epi.belief_order == 2:
         if level == "oracle":
             sec = np.broadcast_to(world.positions[None, None], (n, n, n, 2))
@@ -56,7 +57,8 @@ def belief_blocks(world: World, epi: EpistemicState, level: str, extent: np.ndar
                                           (sec_age / max_time)[..., None]], axis=-1)
     if level == "minimal":
         out = {k: np.zeros_like(v) for k, v in out.items()}
-    return {k: clip(v, -1.0, 1.0).astype(np.float32) for k, v in out.items()}
+    return {k: clip(v, -1.0, 1.0, out=np.empty(v.shape, dtype=np.float32))
+            for k, v in out.items()}
 
 
 def told_bits(world: World, epi: EpistemicState, slots: np.ndarray,

@@ -506,8 +506,8 @@ class GossipEnv(ParallelEnv, EzPickle):
 
     def _infos(self, agents: list[str], success: bool,
                duration: float) -> dict[str, dict[str, float]]:
-        rows = self._info_arrays(success, duration)
-        return {a: {k: float(v[self._index[a]]) for k, v in rows.items()} for a in agents}
+        columns = {k: v.tolist() for k, v in self._info_arrays(success, duration).items()}
+        return {a: {k: v[self._index[a]] for k, v in columns.items()} for a in agents}
 
     def _info_arrays(self, success: bool, duration: float) -> dict[str, np.ndarray]:
         """The numeric infos of every robot, ``(N,)`` float64 each (module docstring)."""
@@ -515,7 +515,7 @@ class GossipEnv(ParallelEnv, EzPickle):
         n = w.n_robots
         team = {
             "coverage": w.coverage(),
-            "tasks_done": float(w.tasks.done.sum()),
+            "tasks_done": float(np.count_nonzero(w.tasks.done)),
             "tasks_total": float(w.tasks.n),
             "mission_time": float(w.time),
             "success": float(success),
@@ -525,7 +525,9 @@ class GossipEnv(ParallelEnv, EzPickle):
                    else np.zeros(n))
         deciding = (self._controller.deciding if self.action_mode == "macro"
                     else np.ones(n, dtype=bool))
-        rows = {k: np.full(n, v, dtype=np.float64) for k, v in team.items()}
+        # One (6, N) block for the team-wide values (np.full per key is slow Python).
+        block = np.repeat(np.array(list(team.values()), dtype=np.float64)[:, None], n, axis=1)
+        rows = dict(zip(team, block, strict=True))
         # Copies: a caller's edit must never reach the world's own counters.
         rows.update(distance=np.array(w.distance, dtype=np.float64),
                     contacts=np.array(w.contacts, dtype=np.float64),

@@ -134,12 +134,17 @@ class ObservationEncoder:
         return out
 
     def _self(self, world: World) -> np.ndarray:
-        kind = _ONE_HOT_KIND[world.kinds]
-        t = np.full(self.n, world.time / self.max_time)
-        since_sync = (world.time - world.sync_time) / self.max_time
-        v = np.column_stack([world.positions / self.extent, kind, world.factor, t,
-                             since_sync, world.at_home()])
-        return clip(v, 0.0, 1.0).astype(np.float32)
+        # Columns written into one buffer (np.column_stack is slow Python on small rows);
+        # clipping into float32 rounds as clip-then-astype does.
+        k = _ONE_HOT_KIND.shape[1]
+        v = np.empty((self.n, 6 + k))
+        np.divide(world.positions, self.extent, out=v[:, :2])
+        v[:, 2:2 + k] = _ONE_HOT_KIND[world.kinds]
+        v[:, 2 + k] = world.factor
+        v[:, 3 + k] = world.time / self.max_time
+        np.divide(world.time - world.sync_time, self.max_time, out=v[:, 4 + k])
+        v[:, 5 + k] = world.at_home()
+        return clip(v, 0.0, 1.0, out=np.empty(v.shape, dtype=np.float32))
 
     def _maps(self, world: World) -> np.ndarray:
         if self.map_view == "full":
@@ -151,11 +156,13 @@ class ObservationEncoder:
                          for i, (r, c) in enumerate(cells)]).astype(np.float32)
 
     def _team(self, world: World, links: np.ndarray) -> np.ndarray:
-        rel = (world.kb_pos - world.positions[:, None, :]) / self.extent  # (N, N, 2)
-        age = (world.time - world.kb_time) / self.max_time
-        out = np.concatenate([rel, age[..., None], world.kb_factor[..., None],
-                              links[..., None]], axis=-1)
-        return clip(out, -1.0, 1.0).astype(np.float32)
+        out = np.empty((self.n, self.n, 5))
+        np.divide(world.kb_pos - world.positions[:, None, :], self.extent,
+                  out=out[..., :2])  # (N, N, 2) relative positions
+        np.divide(world.time - world.kb_time, self.max_time, out=out[..., 2])  # age
+        out[..., 3] = world.kb_factor
+        out[..., 4] = links
+        return clip(out, -1.0, 1.0, out=np.empty(out.shape, dtype=np.float32))
 
     def _tasks(self, world: World, slots: np.ndarray) -> np.ndarray:
         out = np.zeros((self.n, self.max_tasks, len(TASK_FIELDS)), dtype=np.float32)
@@ -165,9 +172,12 @@ class ObservationEncoder:
         t = world.tasks
         rows = slots[holder, task]
         seen = world.task_progress_seen[holder, task]
-        rel = (t.pos[task] - world.positions[holder]) / self.extent
-        block = np.column_stack([rel, t.requirement[task] / self.slots, seen,
-                                 np.ones_like(seen), seen >= 1.0])
+        block = np.empty((len(holder), len(TASK_FIELDS)))
+        np.divide(t.pos[task] - world.positions[holder], self.extent, out=block[:, :2])
+        np.divide(t.requirement[task], self.slots, out=block[:, 2:4])
+        block[:, 4] = seen
+        block[:, 5] = 1.0
+        block[:, 6] = seen >= 1.0
         out[holder, rows] = block
         return out
 

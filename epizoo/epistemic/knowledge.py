@@ -118,9 +118,13 @@ class Knowledge:
         self._record_sync(world)
 
     def empathy_source(self) -> tuple[np.ndarray, ...]:
-        """(time, pos, plan, arc, factor) of what each j last learned of i, indexed [i, j]."""
+        """(time, pos, plan, arc, factor) of what each j last learned of i, indexed [i, j]
+        (first order: read-only views of the snapshots, which keep only that entry)."""
+        if not self.second_order:
+            return (self.snap_time[:, :, 0], self.snap_pos[:, :, 0], self.snap_plan[:, :, 0],
+                    self.snap_arc[:, :, 0], self.snap_factor[:, :, 0])
         n = len(self.own_plan)
-        k = np.arange(n)[:, None] if self.second_order else np.zeros((n, 1), dtype=np.int64)
+        k = np.arange(n)[:, None]
         rows, cols = np.arange(n)[:, None], np.arange(n)[None, :]
         return (self.snap_time[rows, cols, k], self.snap_pos[rows, cols, k],
                 self.snap_plan[rows, cols, k], self.snap_arc[rows, cols, k],

@@ -40,7 +40,7 @@ import numpy as np
 from epizoo.core import planning
 from epizoo.core.world import World
 from epizoo.epistemic.knowledge import Knowledge, SyncRecord
-from epizoo.epistemic.plans import PlanBook
+from epizoo.epistemic.plans import NO_PLAN, PlanBook
 
 
 def rollout(plans: PlanBook, pos: np.ndarray, plan: np.ndarray, arc: np.ndarray,
@@ -49,6 +49,8 @@ def rollout(plans: PlanBook, pos: np.ndarray, plan: np.ndarray, arc: np.ndarray,
 
     ``speed`` is (S…, H) metres per second; ``age`` (S…) seconds.
     """
+    if plan.size == 0 or plan.max() == NO_PLAN:  # nothing announced (primitive mode)
+        return pos[..., None, :] + np.zeros((*speed.shape, 2))  # what moving by 0 gives
     ds = speed * np.maximum(age, 0.0)[..., None]
     return pos[..., None, :] + plans.displacement(plan, arc, ds)
 
@@ -71,17 +73,25 @@ class Particles:
         self.refuted = np.zeros((n, n, h), dtype=bool)
         self._last_time = world.kb_time.copy()
         self.n_refuted = np.zeros(n, dtype=np.int64)  # refutation events per observer
+        # Nominal speeds and hypotheses are public and fixed for the episode: the (holder,
+        # subject, hypothesis) speed tables are built once, not broadcast every step.
+        v = world.max_speed
+        self._belief_speed = np.ascontiguousarray(
+            np.broadcast_to(v[None, :, None] * self.hyp[None, None, :], (n, n, h)))
+        self._empathy_speed = np.ascontiguousarray(  # the subject is the holder i
+            np.broadcast_to(v[:, None, None] * self.hyp[None, None, :], (n, n, h)))
+        self._eye = np.arange(n)
+        self._off_diagonal = ~np.eye(n, dtype=bool)
         self.update(world)
 
     # -- per step -------------------------------------------------------------------
     def update(self, world: World) -> np.ndarray:
         """Recompute particles; return (N,) bool: robot i refuted a new hypothesis."""
-        kb, n = self.kb, world.n_robots
+        kb = self.kb
         age = world.time - world.kb_time
-        speed = world.max_speed[None, :, None] * self.hyp[None, None, :]  # (1, N, H)
         self.belief = rollout(kb.plans, world.kb_pos, kb.kb_plan, kb.kb_arc, age,
-                              np.broadcast_to(speed, (n, n, len(self.hyp))))
-        eye = np.arange(n)
+                              self._belief_speed)
+        eye = self._eye
         apart = world.labels[:, None] != world.labels[None, :]  # (N, N) disconnected pairs
         roll = None
         if self.rollout_of is not None and apart.any():
@@ -96,7 +106,7 @@ class Particles:
         before = self.refuted.sum(axis=(1, 2))
         d2 = ((self.belief - world.positions[:, None, None, :]) ** 2).sum(-1)
         covered = world.in_sight(d2 <= world.sensing_radius ** 2, self.belief)  # walls hide
-        unseen = ~world.sees & ~np.eye(n, dtype=bool)
+        unseen = ~world.sees & self._off_diagonal
         self.refuted |= covered & (unseen & ~fresh)[..., None]
         self.refuted |= inconsistent
         self._share_refutations(world, inconsistent)
@@ -130,20 +140,22 @@ class Particles:
         every outsider (the latest wins), so a refutation any member made of it holds
         for all; of a member, only what the fault they were told of rules out stays.
         """
-        for members in np.unique(world.labels):
-            m = np.flatnonzero(world.labels == members)
-            if len(m) < 2:
+        labels = world.labels.tolist()
+        groups: dict[int, list[int]] = {}
+        for i, lab in enumerate(labels):
+            groups.setdefault(lab, []).append(i)
+        for members in groups.values():
+            if len(members) < 2:
                 continue
+            m = np.array(members)  # ascending: m[0] is the lowest member
             union = self.refuted[m].any(axis=0)  # (N, H)
             union[m] = inconsistent[m[0], m]
             self.refuted[m] = union[None]
 
     def _empathy(self, world: World, roll: np.ndarray | None, apart: np.ndarray) -> None:
         t, pos, plan, arc, _ = self.kb.empathy_source()
-        n = world.n_robots
-        speed = world.max_speed[:, None, None] * self.hyp[None, None, :]  # subject is i
         self.empathy = rollout(self.kb.plans, pos, plan, arc, world.time - t,
-                               np.broadcast_to(speed, (n, n, len(self.hyp))))
+                               self._empathy_speed)
         if roll is not None:
             # What j believes of me, from my own record: j held at least the sync I know of
             # (it took part), and a later one it may hold is something I cannot know.
@@ -174,6 +186,8 @@ class Particles:
     def tracked_empathy(self, world: World) -> np.ndarray:
         """(N, N, 2): for robot i, where j believes i is under i's own fault hypothesis."""
         b = self.own_hypothesis(world)
+        if not b.any():  # nobody faulted: the nominal hypothesis for every robot
+            return self.empathy[:, :, 0].copy()
         n = world.n_robots
         return self.empathy[np.arange(n)[:, None], np.arange(n)[None, :], b[:, None]]
 
