@@ -18,10 +18,15 @@ def adjacency(positions: np.ndarray, radius: float) -> np.ndarray:
     ``r_c = 0`` means no communication at all, even for two robots pinned in
     the same map corner.
     """
-    n = len(positions)
+    d2 = ((positions[:, None, :] - positions[None, :, :]) ** 2).sum(-1)
+    return links_from_d2(d2, radius)
+
+
+def links_from_d2(d2: np.ndarray, radius: float) -> np.ndarray:
+    """:func:`adjacency` from the (N, N) squared distances ``d2`` (computed once a step)."""
+    n = len(d2)
     if radius <= 0:
         return np.zeros((n, n), dtype=bool)
-    d2 = ((positions[:, None, :] - positions[None, :, :]) ** 2).sum(-1)
     adj = d2 <= radius * radius
     np.fill_diagonal(adj, False)
     return adj

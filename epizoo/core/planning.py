@@ -20,6 +20,7 @@ and every path segment passes ``line_is_free``.
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -55,6 +56,7 @@ _SOBEL_EPS = 1e-6
 # segment that only grazes an obstacle (touches an edge or corner) is
 # reported blocked even if rounding puts it a hair outside.
 _TOUCH_EPS = 1e-9
+_SCALAR_COLUMNS = 24  # segments spanning at most this many columns: _line_free_scalar
 _SQRT2 = float(np.sqrt(2.0))
 
 
@@ -466,6 +468,8 @@ def _line_free(trav: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
     """:func:`line_is_free` on a traversable mask, endpoints in cells: every cell the
     segment touches is in the grid and traversable (read directly: one segment meets
     few cells, so this beats a prefix table over the whole map)."""
+    if abs(float(b[0]) - float(a[0])) <= _SCALAR_COLUMNS:
+        return _line_free_scalar(trav, float(a[0]), float(a[1]), float(b[0]), float(b[1]))
     cols, r_lo, r_hi = _touched_runs(a, b)
     h, w = trav.shape
     if cols[0] < 0 or cols[-1] >= w or r_lo.min() < 0 or r_hi.max() >= h:
@@ -474,6 +478,36 @@ def _line_free(trav: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
     starts = np.cumsum(count) - count
     rows = np.repeat(r_lo - starts, count) + np.arange(int(count.sum()))
     return bool(trav[rows, np.repeat(cols, count)].all())
+
+
+def _line_free_scalar(trav: np.ndarray, ax: float, ay: float, bx: float, by: float) -> bool:
+    """:func:`_line_free` column by column in Python floats: the per-column formulas of
+    :func:`_touched_runs` with the same floating-point operations in the same order (so
+    the same cells), which beats a dozen small array calls when few columns are spanned."""
+    eps = _TOUCH_EPS
+    if ax > bx:
+        ax, ay, bx, by = bx, by, ax, ay
+    first, last = math.ceil(ax - 1 - eps), math.floor(bx + eps)
+    h, w = trav.shape
+    if first < 0 or last >= w:
+        return False  # outside the grid counts as not traversable
+    dx = bx - ax
+    lo, hi = min(ay, by), max(ay, by)
+    for col in range(first, last + 1):
+        c = float(col)
+        xl = max(c - eps, ax)
+        xh = min(c + 1 + eps, bx)
+        if dx > 0:
+            yl, yh = ay + (by - ay) * ((xl - ax) / dx), ay + (by - ay) * ((xh - ax) / dx)
+        else:
+            yl, yh = ay, by
+        r_lo = math.ceil(max(min(yl, yh), lo) - 1 - eps)
+        r_hi = math.floor(min(max(yl, yh), hi) + eps)
+        if r_lo < 0 or r_hi >= h:
+            return False
+        if r_hi >= r_lo and not trav[r_lo:r_hi + 1, col].all():
+            return False
+    return True
 
 
 def _segments_free(blocked: np.ndarray, a: np.ndarray, bs: np.ndarray) -> np.ndarray:

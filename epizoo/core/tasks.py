@@ -78,13 +78,17 @@ def make_tasks(scenario: Scenario, positions: list[tuple[float, float]],
 
 
 def present_counts(tasks: Tasks, positions: np.ndarray, kinds: np.ndarray,
-                   radius: float) -> np.ndarray:
-    """(T, len(KINDS)) robots of each kind within ``radius`` of each task."""
+                   radius: float, onehot: np.ndarray | None = None) -> np.ndarray:
+    """(T, len(KINDS)) robots of each kind within ``radius`` of each task.
+
+    ``onehot``: ``np.eye(len(KINDS), dtype=np.int64)[kinds]``, if the caller keeps it.
+    """
     if tasks.n == 0:
         return np.zeros((0, len(KINDS)), dtype=np.int64)
     d2 = ((tasks.pos[:, None, :] - positions[None, :, :]) ** 2).sum(-1)
     inside = d2 <= radius * radius  # (T, N)
-    onehot = np.eye(len(KINDS), dtype=np.int64)[kinds]  # (N, K)
+    if onehot is None:
+        onehot = np.eye(len(KINDS), dtype=np.int64)[kinds]  # (N, K)
     return inside.astype(np.int64) @ onehot
 
 

@@ -12,6 +12,7 @@ by a merge with teammates in range.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -94,6 +95,10 @@ class World:
         self._ugv = np.flatnonzero(self.kinds == UGV)
         self._map_max = np.array([_W, _H]) * self.cell_size - 1e-6
         self._eye = np.eye(n, dtype=bool)
+        self._occupied = self.occupancy.tolist()  # rows of Python bools (:meth:`_slide`)
+        self._index = np.arange(n)
+        self._kind_onehot = np.eye(len(KINDS), dtype=np.int64)[self.kinds]  # present_counts
+        self._los = bool(w.line_of_sight)
         self.task_known = np.zeros((n, t), dtype=bool)
         if self.scenario.tasks.known_a_priori:
             self.task_known[:] = True
@@ -218,7 +223,7 @@ class World:
         scale = np.where(speed > limit, limit / np.maximum(speed, 1e-12), 1.0)
         disp = v * scale[:, None] * dt
         moving = (speed > 0) & (limit > 0)
-        std = self.scenario.robots.noise_std * np.sqrt(dt)
+        std = self.scenario.robots.noise_std * math.sqrt(dt)
         noise = self.rng.normal(0.0, std, size=disp.shape)
         disp = disp + noise * moving[:, None]  # actuation noise: a parked robot stays put
         old = self.positions.copy()
@@ -226,7 +231,8 @@ class World:
         self.distance += np.hypot(*(self.positions - old).T)
         self.time += dt
         self.steps += 1
-        counts = present_counts(self.tasks, self.positions, self.kinds, self.task_radius)
+        counts = present_counts(self.tasks, self.positions, self.kinds, self.task_radius,
+                                self._kind_onehot)
         newly = advance_tasks(self.tasks, counts, self.scenario.tasks.progress, dt, self.time)
         gained = self._observe()
         for hook in self.after_sensing:
@@ -261,13 +267,29 @@ class World:
         reach = max(r.ugv_speed, r.uav_speed) * self.scenario.world.dt + 6 * r.noise_std
         stop, hit = self._advance(start[ugv], target[ugv] - start[ugv], reach)
         for u in np.flatnonzero(hit):
-            p, rest = stop[u], target[ugv[u]] - stop[u]
-            for axis in (0, 1):
-                step = np.zeros((1, 2))
-                step[0, axis] = rest[axis]
-                p = self._advance(p[None], step)[0][0]
-            out[ugv[u]] = p
+            x, y = stop[u].tolist()
+            rx, ry = (target[ugv[u]] - stop[u]).tolist()
+            x, y = self._slide(x, y, rx, 0.0)
+            x, y = self._slide(x, y, 0.0, ry)
+            out[ugv[u], 0], out[ugv[u], 1] = x, y
         return out
+
+    def _slide(self, x: float, y: float, dx: float, dy: float) -> tuple[float, float]:
+        """:meth:`_advance` of the one segment (x, y) -> +(dx, dy) along one axis, in
+        Python floats: the same samples and floating-point operations (a blocked robot's
+        two slides cost one small array step each otherwise)."""
+        cs = self.cell_size
+        H, W = self.occupancy.shape
+        n = int(np.ceil(max(abs(dx), abs(dy), 0.0) / (0.25 * cs))) + 1
+        last = (x, y)
+        for s in unit_steps(n + 1)[1:].tolist():
+            px, py = x + dx * s, y + dy * s
+            row = min(max(int(py // cs), 0), H - 1)
+            col = min(max(int(px // cs), 0), W - 1)
+            if self._occupied[row][col]:
+                return last
+            last = (px, py)
+        return last
 
     def _advance(self, start: np.ndarray, seg: np.ndarray,
                  reach: float | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -303,33 +325,38 @@ class World:
         target = self.scenario.world.coverage_target
         if self.coverage_time != self.coverage_time and self._coverage >= target - 1e-12:
             self.coverage_time = float(self.time)  # nan != nan: not reached before
-        see_task = self.in_sight(sensing.within(self.positions, self.tasks.pos, r),
-                                 self.tasks.pos[None])
+        see_task = sensing.within(self.positions, self.tasks.pos, r)
+        if self._los:
+            see_task = self.in_sight(see_task, self.tasks.pos[None])
         self.task_known |= see_task
         prog = self.tasks.progress()
         self.task_progress_seen = np.where(see_task, prog[None, :], self.task_progress_seen)
-        self.sees = sensing.within(self.positions, self.positions, r)
+        # Squared distances between robots, shared with the links of _communicate.
+        self._pair_d2 = ((self.positions[:, None, :] - self.positions[None, :, :]) ** 2).sum(-1)
+        self.sees = self._pair_d2 <= r * r  # sensing.within's rule
         np.fill_diagonal(self.sees, False)
-        if self.scenario.world.line_of_sight:
+        if self._los:
             self.sees = self.in_sight(self.sees, np.broadcast_to(self.positions[None], (n, n, 2)))
         holder, subject = np.nonzero(self.sees | self._eye)
         self.kb_time[holder, subject] = self.time
         self.kb_pos[holder, subject] = self.positions[subject]
-        own = np.arange(self.n_robots)
+        own = self._index
         self.kb_factor[own, own] = self.factor  # a robot knows its own fault
         return gained
 
     def _communicate(self) -> np.ndarray:
         """Link by disc range, then merge everything inside each component."""
-        adj = comm.adjacency(self.positions, self.comm_radius)
+        adj = comm.links_from_d2(self._pair_d2, self.comm_radius)
         new_contacts = (adj & ~self.links).sum(axis=1)
         self.contacts += new_contacts
         self.links = adj
         self.labels = comm.components(adj)
         for members in comm.groups(self.labels):
-            self.known[members] = self.known[members].max(axis=0)
-            self.task_known[members] = self.task_known[members].any(axis=0)
-            self.task_progress_seen[members] = self.task_progress_seen[members].max(axis=0)
+            # The whole team as one component (often, near home): slices, not gathers.
+            rows = slice(None) if len(members) == self.n_robots else members
+            self.known[rows] = self.known[rows].max(axis=0)
+            self.task_known[rows] = self.task_known[rows].any(axis=0)
+            self.task_progress_seen[rows] = self.task_progress_seen[rows].max(axis=0)
             comm.merge_latest(self.kb_time, [self.kb_pos, self.kb_factor, *self.kb_extra],
                               members)
             self.sync_time[members] = self.sync_time[members].max()

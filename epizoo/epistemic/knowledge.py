@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from epizoo.core import comm
 from epizoo.core.world import World
 from epizoo.epistemic.plans import NO_PLAN, PlanBook
 
@@ -80,12 +81,10 @@ class Knowledge:
 
     def _write_own_rows(self, world: World) -> None:
         """Own plan into own KB row; sensed teammates re-anchored on the plan known for them."""
-        n = world.n_robots
-        for i in range(n):
-            pid = self.own_plan[i]
+        for i, pid in enumerate(self.own_plan.tolist()):
             self.kb_plan[i, i] = pid
             self.kb_arc[i, i] = (0.0 if pid == NO_PLAN
-                                 else self.plans.project(int(pid), world.positions[i]))
+                                 else self.plans.project(pid, world.positions[i]))
         for i, j in zip(*np.nonzero(world.sees), strict=True):
             pid = self.kb_plan[i, j]
             if pid != NO_PLAN:
@@ -111,10 +110,8 @@ class Knowledge:
         self.told[hi, hj] = world.task_known[hi]
         # What any member believes a teammate knows travels with the merge like the rest of
         # its knowledge (a known task stays known, so the union is exact).
-        for lab in np.unique(world.labels):
-            members = world.labels == lab
-            if members.sum() > 1:
-                self.told[members] = self.told[members].any(axis=0)
+        for members in comm.groups(world.labels):
+            self.told[members] = self.told[members].any(axis=0)
         self._record_sync(world)
 
     def empathy_source(self) -> tuple[np.ndarray, ...]:

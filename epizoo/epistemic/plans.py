@@ -29,6 +29,7 @@ class PlanBook:
         self._xy: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._segs: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._next = 0
+        self._length_of = np.zeros(64)  # plan length by id (ids are 0, 1, 2, ...)
 
     def add(self, points: np.ndarray) -> int:
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
@@ -38,6 +39,9 @@ class PlanBook:
         self._cum[pid] = np.concatenate([[0.0], np.cumsum(seg)])
         # Contiguous coordinate columns: np.interp would copy a strided column per call.
         self._xy[pid] = (np.ascontiguousarray(pts[:, 0]), np.ascontiguousarray(pts[:, 1]))
+        if pid >= len(self._length_of):
+            self._length_of = np.concatenate([self._length_of, np.zeros_like(self._length_of)])
+        self._length_of[pid] = self._cum[pid][-1]
         return pid
 
     def points(self, pid: int) -> np.ndarray:
@@ -83,15 +87,22 @@ class PlanBook:
         out = np.zeros((*ds.shape, 2))
         if plan.size == 0 or plan.max() == NO_PLAN:
             return out  # nobody announced anything (primitive mode): nothing moves
-        for pid in np.unique(plan):
-            if pid == NO_PLAN:
-                continue
-            sel = plan == pid
+        # Entries that cannot move are left at zero, which is exactly what the lookup
+        # gives them (the same position twice): no time elapsed (ds = 0, fresh news),
+        # or already at the plan's end (both arcs clamp to its last point).
+        ends = self._lengths(plan)
+        moving = (plan != NO_PLAN) & (arc0 < ends) & (ds > 0).any(axis=-1)
+        for pid in np.unique(plan[moving]):
+            sel = moving & (plan == pid)
             a0 = arc0[sel][:, None]
             # One lookup for the start and every hypothesis' end (column 0 is the start).
             both = self.at(int(pid), np.concatenate([a0, a0 + ds[sel]], axis=1))
             out[sel] = both[:, 1:] - both[:, :1]
         return out
+
+    def _lengths(self, plan: np.ndarray) -> np.ndarray:
+        """Each entry's plan length (inf for ``NO_PLAN``: never "at the end")."""
+        return np.where(plan == NO_PLAN, np.inf, self._length_of[plan])
 
     def prune(self, keep: set[int]) -> None:
         """Forget plans nobody references any more (memory stays bounded)."""

@@ -421,3 +421,33 @@ def test_batched_segment_test_equals_one_by_one():
         got = planning._segments_free(planning._blocked_prefix(trav), pts[0], pts[1:])
         want = [planning.line_is_free(trav, pts[0], b, 1.0) for b in pts[1:]]
         assert got.tolist() == want
+
+
+def _line_free_by_runs(trav: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
+    """The array form of _line_free: every cell of _touched_runs in the grid and free."""
+    cols, r_lo, r_hi = planning._touched_runs(a, b)
+    h, w = trav.shape
+    if cols[0] < 0 or cols[-1] >= w or r_lo.min() < 0 or r_hi.max() >= h:
+        return False
+    return all(trav[lo:hi + 1, c].all() for c, lo, hi in zip(cols, r_lo, r_hi, strict=True))
+
+
+def test_scalar_segment_test_equals_the_array_one():
+    """Short segments are tested column by column in Python floats; the cells (and so
+    the answer) must be those of the array formulas, borders and vertical lines too."""
+    rng = np.random.default_rng(11)
+    for k in range(6000):
+        h, w = rng.integers(1, 30, size=2)
+        trav = rng.random((h, w)) > 0.5 * rng.random()
+        if k % 2:
+            a = rng.integers(-1, max(h, w) + 1, size=2) + rng.choice([0.0, 0.5, 1e-10, -1e-10])
+            b = a + rng.integers(-9, 10, size=2) * rng.choice([1.0, 0.5, 1.0000001])
+        else:
+            a = rng.uniform(-1, max(h, w) + 1, size=2)
+            b = a + rng.normal(0, rng.choice([1.0, 6.0, 20.0]), size=2)
+        if rng.random() < 0.15:
+            b[0] = a[0]  # vertical
+        want = _line_free_by_runs(trav, a, b)
+        got = planning._line_free_scalar(trav, float(a[0]), float(a[1]), float(b[0]),
+                                         float(b[1]))
+        assert got == want, (trav.shape, a, b)
