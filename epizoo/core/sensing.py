@@ -62,6 +62,12 @@ class Sensor:
         self.sensed_p = np.zeros((n, H + 2 * P, W + 2 * P), dtype=bool)
         self.covered_p = np.zeros((H + 2 * P, W + 2 * P), dtype=bool)
         self.offsets = np.arange(self.K) - self.K // 2
+        Hp, Wp = self.inside_p.shape
+        self._plane = Hp * Wp  # cells of one padded map
+        # Flat offsets of a window's cells from its top-left cell, and of each robot's map.
+        self._window = (np.arange(self.K)[:, None] * Wp + np.arange(self.K)[None, :])
+        self._map_base = np.arange(n) * self._plane
+        self._interior = (P, P + H - self.K, P, P + W - self.K)  # top-left rows/cols inside
         self._link_views()
 
     def _link_views(self) -> None:
@@ -70,11 +76,13 @@ class Sensor:
         self.known = self.known_p[:, P:P + H, P:P + W]
         self.sensed_by = self.sensed_p[:, P:P + H, P:P + W]
         self.covered = self.covered_p[P:P + H, P:P + W]
+        self._flat = (self.known_p.reshape(-1), self.sensed_p.reshape(-1),
+                      self.covered_p.reshape(-1), self.truth_p.reshape(-1))
 
     def __getstate__(self) -> dict:
         # deepcopy/pickle copy a view as a separate array: rebuild the views instead.
         return {k: v for k, v in self.__dict__.items()
-                if k not in ("known", "sensed_by", "covered")}
+                if k not in ("known", "sensed_by", "covered", "_flat")}
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
@@ -93,7 +101,11 @@ class Sensor:
         dx = (cols - P + 0.5) * cs - positions[:, 0:1]
         R, C = rows[:, :, None], cols[:, None, :]
         mask = (dy[:, :, None] ** 2 + dx[:, None, :] ** 2 <= self.radius ** 2)
-        mask &= self.inside_p[R, C]
+        r_lo, r_hi, c_lo, c_hi = self._interior
+        top, left = rows[:, 0], cols[:, 0]
+        if not (top.min() >= r_lo and top.max() <= r_hi and left.min() >= c_lo
+                and left.max() <= c_hi):  # a window reaches past the map's edge
+            mask &= self.inside_p[R, C]
         if self.los:
             for i in range(n):
                 mask[i] = _visible_window(mask[i], rows[i], cols[i], P, positions[i],
@@ -101,12 +113,15 @@ class Sensor:
         # Only the sensed cells, as flat index lists: gathering and scattering them costs
         # less than rewriting each whole window (and unlike a masked ``|=`` over the
         # windows, overlapping robots' cells cannot overwrite one another).
-        who, a, b = np.nonzero(mask)
-        r, c = rows[who, a], cols[who, b]
-        gained = np.bincount(who[self.known_p[who, r, c] == UNKNOWN], minlength=n)
-        self.known_p[who, r, c] = self.truth_p[r, c]
-        self.sensed_p[who, r, c] = True
-        self.covered_p[r, c] = True
+        known, sensed, covered, truth = self._flat
+        cell = (top * self.inside_p.shape[1] + left)[:, None, None] + self._window
+        mine = (cell + self._map_base[:, None, None])[mask]  # in the stacked maps
+        cell = cell[mask]
+        unknown = known[mine] == UNKNOWN
+        gained = np.bincount(mine[unknown] // self._plane, minlength=n)
+        known[mine] = truth[cell]
+        sensed[mine] = True
+        covered[cell] = True
         return gained
 
 

@@ -506,34 +506,33 @@ class GossipEnv(ParallelEnv, EzPickle):
 
     def _infos(self, agents: list[str], success: bool,
                duration: float) -> dict[str, dict[str, float]]:
-        columns = {k: v.tolist() for k, v in self._info_arrays(success, duration).items()}
-        return {a: {k: v[self._index[a]] for k, v in columns.items()} for a in agents}
+        keys, table = self._info_table(success, duration)
+        rows = table.T.tolist()  # Python floats, one list per robot
+        return {a: dict(zip(keys, rows[self._index[a]], strict=True)) for a in agents}
 
     def _info_arrays(self, success: bool, duration: float) -> dict[str, np.ndarray]:
         """The numeric infos of every robot, ``(N,)`` float64 each (module docstring)."""
+        keys, table = self._info_table(success, duration)
+        return dict(zip(keys, table, strict=True))
+
+    def _info_table(self, success: bool, duration: float) -> tuple[tuple[str, ...], np.ndarray]:
+        """``(keys, (len(keys), N) float64)``: the infos, one row per key, in a new array
+        (a caller's edit must never reach the world's own counters)."""
         w = self.world
         n = w.n_robots
-        team = {
-            "coverage": w.coverage(),
-            "tasks_done": float(np.count_nonzero(w.tasks.done)),
-            "tasks_total": float(w.tasks.n),
-            "mission_time": float(w.time),
-            "success": float(success),
-            "duration": float(duration),
-        }
-        refuted = (self._epi.particles.n_refuted if self._epi.enabled
-                   else np.zeros(n))
-        deciding = (self._controller.deciding if self.action_mode == "macro"
-                    else np.ones(n, dtype=bool))
-        # One (6, N) block for the team-wide values (np.full per key is slow Python).
-        block = np.repeat(np.array(list(team.values()), dtype=np.float64)[:, None], n, axis=1)
-        rows = dict(zip(team, block, strict=True))
-        # Copies: a caller's edit must never reach the world's own counters.
-        rows.update(distance=np.array(w.distance, dtype=np.float64),
-                    contacts=np.array(w.contacts, dtype=np.float64),
-                    refuted=np.array(refuted, dtype=np.float64),
-                    decision=np.array(deciding, dtype=np.float64))
-        return rows
+        table = np.empty((len(_INFO_KEYS), n))
+        table[:6] = np.array([w.coverage(), float(np.count_nonzero(w.tasks.done)),
+                              float(w.tasks.n), float(w.time), float(success),
+                              float(duration)])[:, None]  # the team-wide ones
+        table[6] = w.distance
+        table[7] = w.contacts
+        table[8] = self._epi.particles.n_refuted if self._epi.enabled else 0.0
+        table[9] = self._controller.deciding if self.action_mode == "macro" else 1.0
+        return _INFO_KEYS, table
+
+
+_INFO_KEYS = ("coverage", "tasks_done", "tasks_total", "mission_time", "success", "duration",
+              "distance", "contacts", "refuted", "decision")
 
 
 def _check_args(action_mode: str, render_mode: str | None, max_cycles: int | None,

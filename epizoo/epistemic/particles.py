@@ -82,6 +82,7 @@ class Particles:
             np.broadcast_to(v[:, None, None] * self.hyp[None, None, :], (n, n, h)))
         self._eye = np.arange(n)
         self._off_diagonal = ~np.eye(n, dtype=bool)
+        self._own_key: bytes | None = None  # own_hypothesis's cache, by fault factors
         self.update(world)
 
     # -- per step -------------------------------------------------------------------
@@ -177,8 +178,11 @@ class Particles:
     # -- derived -----------------------------------------------------------------------
     def own_hypothesis(self, world: World) -> np.ndarray:
         """(N,) index of the hypothesis each robot knows it is in (its own fault)."""
-        gap = np.abs(self.hyp[None, :] - world.factor[:, None])
-        return np.argmin(gap, axis=1)
+        key = world.factor.tobytes()  # faults are rare: recomputed only when one happens
+        if key != self._own_key:
+            gap = np.abs(self.hyp[None, :] - world.factor[:, None])
+            self._own_key, self._own = key, np.argmin(gap, axis=1)
+        return self._own.copy()
 
     def alive(self) -> np.ndarray:
         return ~self.refuted
