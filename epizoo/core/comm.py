@@ -22,14 +22,18 @@ def adjacency(positions: np.ndarray, radius: float) -> np.ndarray:
     return links_from_d2(d2, radius)
 
 
-def links_from_d2(d2: np.ndarray, radius: float) -> np.ndarray:
-    """:func:`adjacency` from the (N, N) squared distances ``d2`` (computed once a step)."""
+def links_from_d2(d2: np.ndarray, radius: float,
+                  off_diagonal: np.ndarray | None = None) -> np.ndarray:
+    """:func:`adjacency` from the (N, N) squared distances ``d2`` (computed once a step);
+    ``off_diagonal``, if the caller keeps it, is ``~np.eye(N, dtype=bool)``."""
     n = len(d2)
     if radius <= 0:
         return np.zeros((n, n), dtype=bool)
     adj = d2 <= radius * radius
-    np.fill_diagonal(adj, False)
-    return adj
+    if off_diagonal is None:
+        np.fill_diagonal(adj, False)
+        return adj
+    return adj & off_diagonal
 
 
 def components(adj: np.ndarray) -> np.ndarray:

@@ -63,7 +63,8 @@ class Mission(ABC):
     def _time_and_tasks(self, world: World,
                         events: dict[str, np.ndarray]) -> tuple[float, float]:
         r = self.scenario.rewards
-        done_reward = float(world.tasks.reward[events["newly_done"]].sum())
+        newly = events["newly_done"]
+        done_reward = float(world.tasks.reward[newly].sum()) if newly.any() else 0.0
         return -r.time_penalty * self.scenario.world.dt, r.task_weight * done_reward
 
 

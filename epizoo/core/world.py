@@ -95,6 +95,7 @@ class World:
         self._ugv = np.flatnonzero(self.kinds == UGV)
         self._map_max = np.array([_W, _H]) * self.cell_size - 1e-6
         self._eye = np.eye(n, dtype=bool)
+        self._off_eye = ~self._eye
         self._occupied = self.occupancy.tolist()  # rows of Python bools (:meth:`_slide`)
         self._index = np.arange(n)
         self._kind_onehot = np.eye(len(KINDS), dtype=np.int64)[self.kinds]  # present_counts
@@ -308,8 +309,10 @@ class World:
         cols = clip((pts[..., 0] // cs).astype(int), 0, W - 1)
         blocked = self.occupancy[rows, cols]
         hit = blocked.any(axis=1)
-        first = np.argmax(blocked, axis=1)
         end = pts[:, -1].copy()
+        if not hit.any():
+            return end, hit
+        first = np.argmax(blocked, axis=1)
         for m in np.flatnonzero(hit):
             end[m] = pts[m, first[m] - 1] if first[m] > 0 else start[m]
         return end, hit
@@ -333,8 +336,7 @@ class World:
         self.task_progress_seen = np.where(see_task, prog[None, :], self.task_progress_seen)
         # Squared distances between robots, shared with the links of _communicate.
         self._pair_d2 = ((self.positions[:, None, :] - self.positions[None, :, :]) ** 2).sum(-1)
-        self.sees = self._pair_d2 <= r * r  # sensing.within's rule
-        np.fill_diagonal(self.sees, False)
+        self.sees = (self._pair_d2 <= r * r) & self._off_eye  # sensing.within's rule
         if self._los:
             self.sees = self.in_sight(self.sees, np.broadcast_to(self.positions[None], (n, n, 2)))
         holder, subject = np.nonzero(self.sees | self._eye)
@@ -346,7 +348,7 @@ class World:
 
     def _communicate(self) -> np.ndarray:
         """Link by disc range, then merge everything inside each component."""
-        adj = comm.links_from_d2(self._pair_d2, self.comm_radius)
+        adj = comm.links_from_d2(self._pair_d2, self.comm_radius, self._off_eye)
         new_contacts = (adj & ~self.links).sum(axis=1)
         self.contacts += new_contacts
         self.links = adj

@@ -65,6 +65,7 @@ class ObservationEncoder:
         self.max_tasks = s.tasks.max_tasks
         H, W = world.occupancy.shape
         self.extent = np.array([W, H], dtype=float) * world.cell_size  # metres (x, y)
+        self._off_diagonal = ~np.eye(self.n, dtype=bool)
         self.map_view = s.world.map_view
         self.crop = s.world.crop_cells
         self.max_time = s.world.max_time
@@ -95,12 +96,14 @@ class ObservationEncoder:
         links = self._links(world)
         blocks = {
             "self": self._self(world), "map": self._maps(world),
-            "team": self._team(world, links), "tasks": self._tasks(world, slots),
+            "team": self._team(world, links),
+            "tasks": self._tasks(world, slots, self.n if epi.enabled else 0),
             "links": links,
         }
         if epi.enabled:
-            told = told_bits(world, epi, slots, self.max_tasks)
-            blocks["tasks"] = np.concatenate([blocks["tasks"], told], axis=-1)
+            # The told-bits fill the task block's last N columns (written in place).
+            blocks["tasks"][..., len(TASK_FIELDS):] = told_bits(world, epi, slots,
+                                                                 self.max_tasks)
             blocks.update(belief_blocks(world, epi, self.level, self.extent, self.max_time))
         if self.level == "oracle":
             blocks["team"][..., :2] = clip(
@@ -164,8 +167,10 @@ class ObservationEncoder:
         out[..., 4] = links
         return clip(out, -1.0, 1.0, out=np.empty(out.shape, dtype=np.float32))
 
-    def _tasks(self, world: World, slots: np.ndarray) -> np.ndarray:
-        out = np.zeros((self.n, self.max_tasks, len(TASK_FIELDS)), dtype=np.float32)
+    def _tasks(self, world: World, slots: np.ndarray, extra: int = 0) -> np.ndarray:
+        """(N, max_tasks, len(TASK_FIELDS) + extra): the task fields, ``extra`` zero
+        columns after them (for the told-bits)."""
+        out = np.zeros((self.n, self.max_tasks, len(TASK_FIELDS) + extra), dtype=np.float32)
         holder, task = np.nonzero(slots >= 0)
         if len(holder) == 0:
             return out
@@ -178,12 +183,11 @@ class ObservationEncoder:
         block[:, 4] = seen
         block[:, 5] = 1.0
         block[:, 6] = seen >= 1.0
-        out[holder, rows] = block
+        out[holder, rows, :len(TASK_FIELDS)] = block
         return out
 
     def _links(self, world: World) -> np.ndarray:
-        linked = world.labels[:, None] == world.labels[None, :]
-        np.fill_diagonal(linked, False)
+        linked = (world.labels[:, None] == world.labels[None, :]) & self._off_diagonal
         return linked.astype(np.float32)
 
     # -- centralized state ------------------------------------------------------
