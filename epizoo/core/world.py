@@ -60,6 +60,7 @@ class World:
     sync_time: np.ndarray = field(init=False)  # (N,) last global sync each robot knows of
     links: np.ndarray = field(init=False)  # (N, N) bool direct links
     labels: np.ndarray = field(init=False)  # (N,) component labels
+    groups: list[np.ndarray] = field(init=False)  # members of each component of 2 or more
     sees: np.ndarray = field(init=False)  # (N, N) bool robot j within holder's r_s
     distance: np.ndarray = field(init=False)  # (N,) metres travelled
     contacts: np.ndarray = field(init=False)  # (N,) new-link events
@@ -353,7 +354,8 @@ class World:
         self.contacts += new_contacts
         self.links = adj
         self.labels = comm.components(adj)
-        for members in comm.groups(self.labels):
+        self.groups = comm.groups(self.labels)
+        for members in self.groups:
             # The whole team as one component (often, near home): slices, not gathers.
             rows = slice(None) if len(members) == self.n_robots else members
             self.known[rows] = self.known[rows].max(axis=0)

@@ -25,7 +25,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from epizoo.core import comm
 from epizoo.core.world import World
 from epizoo.epistemic.plans import NO_PLAN, PlanBook
 
@@ -110,7 +109,7 @@ class Knowledge:
         self.told[hi, hj] = world.task_known[hi]
         # What any member believes a teammate knows travels with the merge like the rest of
         # its knowledge (a known task stays known, so the union is exact).
-        for members in comm.groups(world.labels):
+        for members in world.groups:
             self.told[members] = self.told[members].any(axis=0)
         self._record_sync(world)
 

@@ -141,14 +141,7 @@ class Particles:
         every outsider (the latest wins), so a refutation any member made of it holds
         for all; of a member, only what the fault they were told of rules out stays.
         """
-        labels = world.labels.tolist()
-        groups: dict[int, list[int]] = {}
-        for i, lab in enumerate(labels):
-            groups.setdefault(lab, []).append(i)
-        for members in groups.values():
-            if len(members) < 2:
-                continue
-            m = np.array(members)  # ascending: m[0] is the lowest member
+        for m in world.groups:  # ascending members: m[0] is the lowest
             union = self.refuted[m].any(axis=0)  # (N, H)
             union[m] = inconsistent[m[0], m]
             self.refuted[m] = union[None]
