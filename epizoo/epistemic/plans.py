@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from epizoo.core.fastnp import clip
+from epizoo.core.fastnp import clip, interp
 
 NO_PLAN = -1
 
@@ -58,8 +58,8 @@ class PlanBook:
             return np.broadcast_to(pts[0], (*a.shape, 2)).copy()
         xs, ys = self._xy[pid]
         out = np.empty((*a.shape, 2))
-        out[..., 0] = np.interp(a, cum, xs)
-        out[..., 1] = np.interp(a, cum, ys)
+        out[..., 0] = interp(a, cum, xs, None, None)
+        out[..., 1] = interp(a, cum, ys, None, None)
         return out
 
     def project(self, pid: int, xy: np.ndarray) -> float:
