@@ -95,11 +95,16 @@ def cell_of(xy: np.ndarray, cell_size: float, shape: tuple[int, int]) -> np.ndar
     """
     _check_cell_size(cell_size)
     xy = np.asarray(xy, dtype=float)
-    col = np.floor(xy[..., 0] / cell_size).astype(np.intp)
-    row = np.floor(xy[..., 1] / cell_size).astype(np.intp)
-    row = clip(row, 0, shape[0] - 1)
-    col = clip(col, 0, shape[1] - 1)
-    return np.stack([row, col], axis=-1)
+    if xy.shape == (2,):  # one point (most calls): Python floats, the same floor and clip
+        x, y = xy.tolist()
+        if math.isfinite(x) and math.isfinite(y):
+            row = min(max(math.floor(y / cell_size), 0), shape[0] - 1)
+            col = min(max(math.floor(x / cell_size), 0), shape[1] - 1)
+            return np.array([row, col], dtype=np.intp)
+    out = np.empty(xy.shape, dtype=np.intp)
+    out[..., 1] = clip(np.floor(xy[..., 0] / cell_size).astype(np.intp), 0, shape[1] - 1)
+    out[..., 0] = clip(np.floor(xy[..., 1] / cell_size).astype(np.intp), 0, shape[0] - 1)
+    return out
 
 
 def center_of(cells: np.ndarray, cell_size: float) -> np.ndarray:
@@ -109,9 +114,10 @@ def center_of(cells: np.ndarray, cell_size: float) -> np.ndarray:
     """
     _check_cell_size(cell_size)
     cells = np.asarray(cells)
-    x = (cells[..., 1] + 0.5) * cell_size
-    y = (cells[..., 0] + 0.5) * cell_size
-    return np.stack([x, y], axis=-1).astype(float)
+    out = np.empty(cells.shape, dtype=float)
+    out[..., 0] = (cells[..., 1] + 0.5) * cell_size
+    out[..., 1] = (cells[..., 0] + 0.5) * cell_size
+    return out
 
 
 def frontier_mask(known: np.ndarray) -> np.ndarray:
