@@ -575,3 +575,134 @@ def _as_traversable(traversable: np.ndarray) -> np.ndarray:
     if trav.ndim != 2:
         raise ValueError(f"traversable must be 2-D (H, W), got shape {trav.shape}")
     return trav
+
+
+# -- searches shared by the questions of one step, and bounded ones (issue 13) ----------
+# A planner may ask one map for a distance field, then for a path from the same cell, and
+# often only about nearby cells. `_search` answers all of them from one remembered
+# search that stops at a distance bound, exactly (see there).
+
+
+def _scipy_heap_settles_by_value() -> bool:
+    """Whether scipy's dijkstra settles nodes in (distance, -index) order (scipy >= 1.16,
+    a binary heap of such pairs), so ties never depend on what else is in the heap."""
+    import scipy
+
+    return tuple(int(v) for v in scipy.__version__.split(".")[:2]) >= (1, 16)
+
+
+# On older scipy (a Fibonacci heap: ties follow the heap's shape) a bounded search keeps
+# exact distances but maybe not the full search's predecessors; paths then search fully.
+_BOUNDED_PATHS = _scipy_heap_settles_by_value()
+_SEARCH_GRAPHS = _Recent(16)  # directed grid graphs, by mask
+_SEARCHES = _Recent(64)  # [bound, distances, predecessors] by mask and source (never modified)
+
+
+def distance_field_within(traversable: np.ndarray, goal_cell: tuple[int, int],
+                          cell_size: float, limit: float) -> np.ndarray:
+    """:func:`distance_field` searched only as far as ``limit`` metres from ``goal_cell``.
+
+    Every cell within ``limit`` of the goal gets exactly :func:`distance_field`'s value;
+    a cell farther away gets that value too or ``np.inf``. Enough for a question about
+    the nearest of some cells: when the best answer found is within ``limit``, no cell
+    left at ``np.inf`` could have beaten it.
+    """
+    trav = _as_traversable(traversable)
+    _check_cell_size(cell_size)
+    goal = _check_in_grid(goal_cell, trav.shape, "goal_cell")
+    if not trav[goal]:
+        return np.full(trav.shape, np.inf)
+    src = int(np.ravel_multi_index(goal, trav.shape))
+    dist, _ = _search(trav, src, _cells_bound(limit, cell_size))
+    return dist.reshape(trav.shape) * cell_size
+
+
+def shortest_path_within(traversable: np.ndarray, start_xy: np.ndarray, goal_xy: np.ndarray,
+                         cell_size: float, limit: float) -> np.ndarray | None:
+    """:func:`shortest_path`, the same path, searching only ``limit`` metres around the
+    start when the goal lies within them (the whole grid otherwise).
+
+    The steps of :func:`shortest_path` (repeated here: that function is shared with
+    other work), on the search of :func:`_search`, which answers a path from a remembered
+    distance field of the same cell and mask without searching again.
+    """
+    trav = _as_traversable(traversable)
+    _check_cell_size(cell_size)
+    start_xy = np.asarray(start_xy, dtype=float).reshape(2)
+    goal_xy = np.asarray(goal_xy, dtype=float).reshape(2)
+    start, goal = (_cell_or_none(start_xy, cell_size, trav),
+                   _cell_or_none(goal_xy, cell_size, trav))
+    if start is None or goal is None:
+        return None
+    if _line_free(trav, start_xy / cell_size, goal_xy / cell_size):
+        return np.stack([start_xy, goal_xy])
+    src, dst = (int(np.ravel_multi_index(c, trav.shape)) for c in (start, goal))
+    bound = _cells_bound(limit, cell_size) if _BOUNDED_PATHS else np.inf
+    dist, pred = _search(trav, src, bound)
+    if not np.isfinite(dist[dst]) and bound < np.inf:
+        dist, pred = _search(trav, src, np.inf)
+    cells = _trace(pred, src, dst)
+    if cells is None:
+        return None
+    rc = np.stack(np.unravel_index(cells, trav.shape), axis=-1)
+    inner = center_of(rc[1:-1], cell_size).reshape(-1, 2)
+    raw = np.vstack([start_xy, inner, goal_xy])
+    return _smooth(raw, trav, cell_size)
+
+
+def _cells_bound(limit: float, cell_size: float) -> float:
+    """A search bound in cells covering every cell within ``limit`` metres: a distance of
+    ``d`` cells is ``d * cell_size`` metres rounded, so the bound is widened by far more
+    than that rounding."""
+    return float(limit) / cell_size * (1.0 + 1e-9)
+
+
+def _search(trav: np.ndarray, source: int, bound: float) -> tuple[np.ndarray, np.ndarray]:
+    """Distances (cells) and predecessors of dijkstra from flat cell ``source``, run only
+    as far as ``bound`` cells (``np.inf``: everywhere), remembered per mask and source so
+    a wider search answers a narrower question.
+
+    Exact within the bound: a node's distance is the same min of ``d(u) + w`` over its
+    neighbours whatever the search order, and the bounded search settles the nodes within
+    the bound as the full one does; with ``_BOUNDED_PATHS`` in the same order, so with the
+    same predecessors (the first settled neighbour that reaches the minimum). Every finite
+    distance it returns is exact (nothing beyond the bound is ever written).
+    """
+    entry = _SEARCHES.get((trav.shape, trav.tobytes(), source), lambda: [-1.0, None, None])
+    if entry[0] < bound:
+        graph = _SEARCH_GRAPHS.get((trav.shape, trav.tobytes()),
+                                   lambda: _build_search_graph(trav))
+        entry[1], entry[2] = dijkstra(graph, directed=True, indices=source,
+                                      return_predecessors=True, limit=bound)
+        entry[0] = bound
+    return entry[1], entry[2]
+
+
+def _build_search_graph(trav: np.ndarray) -> csr_matrix:
+    """:func:`_build_grid_graph` with every edge stored both ways, for ``directed=True``.
+
+    scipy's undirected dijkstra scans a node's row of the graph, then its row of the
+    transpose, which it rebuilds on every call (a third of a search on these grids). Row
+    u here lists the same neighbours in that order with the same weights: the higher ones
+    (right, down-left, down, down-right), then the lower ones ascending (up-left, up,
+    up-right, left); so a directed search performs the same operations.
+    """
+    h, w = trav.shape
+    block = trav[:-1, :-1] & trav[:-1, 1:] & trav[1:, :-1] & trav[1:, 1:]
+    has = np.zeros((h, w, 8), dtype=bool)
+    has[:, :-1, 0] = trav[:, :-1] & trav[:, 1:]
+    has[:-1, 1:, 1] = block
+    has[:-1, :, 2] = trav[:-1, :] & trav[1:, :]
+    has[:-1, :-1, 3] = block
+    has[1:, 1:, 4] = has[:-1, :-1, 3]  # each lower neighbour's edge to this cell
+    has[1:, :, 5] = has[:-1, :, 2]
+    has[1:, :-1, 6] = has[:-1, 1:, 1]
+    has[:, 1:, 7] = has[:, :-1, 0]
+    e = np.flatnonzero(has)  # cell * 8 + neighbour kind: rows in order, kinds in row order
+    cell, kind = e >> 3, e & 7
+    step = np.array([1, w - 1, w, w + 1, -w - 1, -w, -w + 1, -1])
+    cols = (cell + step[kind]).astype(np.int32)
+    indptr = np.zeros(h * w + 1, dtype=np.int32)
+    np.cumsum(np.bincount(cell, minlength=h * w), out=indptr[1:])
+    wts = np.array([1.0, _SQRT2, 1.0, _SQRT2, _SQRT2, 1.0, _SQRT2, 1.0])[kind]
+    return csr_matrix((wts, cols, indptr), shape=(h * w, h * w))
