@@ -61,7 +61,6 @@ import numbers
 from typing import Any, ClassVar
 
 import numpy as np
-from scipy import ndimage
 from scipy.spatial.distance import cdist
 
 from epizoo.config import KINDS
@@ -165,8 +164,10 @@ class HeuristicPlanner(Policy):
         mycell = tuple(planning.cell_of(pos, self.cs, self.shape))
         trav = view.known_map == rules.FREE
         trav[mycell] = True
-        self._dist = planning.distance_field(trav, mycell, self.cs)
-        self._reach = np.isfinite(self._dist)
+        # My distance field is searched only when a decision reads it (_field, _explore):
+        # most steps keep their target or stay at a task and need just where I can reach.
+        self._trav, self._mycell, self._dist = trav, mycell, None
+        self._reach = rules.reachable(trav, mycell)
         fcells = self._frontier_cells(view.known_map, self._reach)
         open_tasks = [(key, prog) for key, prog in tasks if prog < 1.0 - 1e-9]
         progress = dict(tasks)
@@ -237,10 +238,10 @@ class HeuristicPlanner(Policy):
     def _frontier_cells(self, known: np.ndarray, reach: np.ndarray) -> np.ndarray:
         """Reachable Sobel frontier cells; if none, known-free cells next to unknown ones
         (Sobel cancels on some symmetric layouts, which would stop exploring early)."""
-        mask = planning.frontier_mask(known) & reach
+        sobel, near = rules.frontier_masks(known)
+        mask = sobel & reach
         if not mask.any():
-            near = ndimage.binary_dilation(known == rules.UNKNOWN, np.ones((3, 3), bool))
-            mask = near & (known == rules.FREE) & reach
+            mask = near & reach
         return np.argwhere(mask)
 
     def _explore(self, view: Any, fcells: np.ndarray) -> np.ndarray:
@@ -263,10 +264,29 @@ class HeuristicPlanner(Policy):
         if is_frontier and t - self.target_t < 5.0:
             return self.target
         pts = planning.center_of(fcells, self.cs)
-        cost = rules.frontier_cost(pts, self._dist[fcells[:, 0], fcells[:, 1]], self.part_cents,
-                                   self.my_label, self.delta)
-        self.target, self.target_t = pts[int(np.argmin(cost))], t
+        self.target, self.target_t = pts[int(np.argmin(self._frontier_costs(fcells, pts)))], t
         return self.target
+
+    def _frontier_costs(self, fcells: np.ndarray, pts: np.ndarray) -> np.ndarray:
+        """(2.6) at each frontier cell, searching my map only as far as the cheapest needs.
+
+        A cell beyond the search bound gets cost inf here, and in truth a travel, so a
+        cost, above the bound: once the cheapest cost found is within the bound, the
+        first minimum is the one the full distance field gives. The bound starts at
+        twice the cheapest cost with open-grid (octile) travel, which walls only raise.
+        """
+        def cost(travel: np.ndarray) -> np.ndarray:
+            return rules.frontier_cost(pts, travel, self.part_cents, self.my_label, self.delta)
+
+        if self._dist is None:
+            dr, dc = np.abs(fcells - np.asarray(self._mycell)).T
+            octile = (np.maximum(dr, dc) + (math.sqrt(2.0) - 1.0) * np.minimum(dr, dc)) * self.cs
+            limit = 2.0 * float(cost(octile).min()) + 4.0 * self.cs
+            near = planning.distance_field_within(self._trav, self._mycell, self.cs, limit)
+            c = cost(near[fcells[:, 0], fcells[:, 1]])
+            if c.min() <= limit:
+                return c
+        return cost(self._field()[fcells[:, 0], fcells[:, 1]])
 
     # -- routes (2.9) -------------------------------------------------------------------
     def _speed(self, view: Any) -> float:
@@ -288,9 +308,16 @@ class HeuristicPlanner(Policy):
             return goal  # the env's controller plans p_k itself
         return rules.known_prefix(route.path, self._reach, self.cs)
 
+    def _field(self) -> np.ndarray:
+        """My known-free distance field of this step, searched on first use."""
+        if self._dist is None:
+            self._dist = planning.distance_field_within(self._trav, self._mycell, self.cs,
+                                                        math.inf)
+        return self._dist
+
     def _travel(self, goal: np.ndarray) -> float:
         c = planning.cell_of(goal, self.cs, self.shape)
-        d = self._dist[c[0], c[1]]
+        d = self._field()[c[0], c[1]]
         return float(d) if np.isfinite(d) else _BIG + float(np.hypot(*(goal - self.last_pos)))
 
     # -- rendezvous (2.8) ----------------------------------------------------------------

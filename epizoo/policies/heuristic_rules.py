@@ -20,6 +20,7 @@ The centroid auction and the explorer/task split (2.12) are
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy import ndimage
@@ -29,6 +30,7 @@ from epizoo.core import planning
 
 UNKNOWN, FREE, OCCUPIED = planning.UNKNOWN, planning.FREE, planning.OCCUPIED
 path_samples = planning.path_samples  # (S, 2) points every quarter cell along a polyline
+_SQRT2 = float(np.sqrt(2.0))
 
 
 def frontier_cost(points: np.ndarray, travel: np.ndarray, centroids: np.ndarray | None,
@@ -53,6 +55,39 @@ def frontier_cost(points: np.ndarray, travel: np.ndarray, centroids: np.ndarray 
     outside = np.argmin(d, axis=1) != mine
     cost[outside] += delta * d[outside, mine]
     return cost
+
+
+def reachable(trav: np.ndarray, cell: tuple[int, int]) -> np.ndarray:
+    """``trav`` cells 4-connected to ``cell`` (which must be one): where a path from it
+    exists, as the distance field's finite cells (see :func:`reachable_mask`), without
+    searching distances; the labelling is remembered per mask."""
+    labels = _labels(trav.shape, trav.tobytes())
+    return labels == labels[cell]
+
+
+@lru_cache(maxsize=32)
+def _labels(shape: tuple[int, int], raw: bytes) -> np.ndarray:
+    labels, _ = ndimage.label(np.frombuffer(raw, dtype=bool).reshape(shape))
+    labels.flags.writeable = False
+    return labels
+
+
+def frontier_masks(known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(sobel, near)`` (H, W) bool, remembered per map: the Sobel frontier cells
+    (:func:`epizoo.core.planning.frontier_mask`) and every known-free cell next to an
+    unknown one, the planner's fallback where Sobel cancels. Read-only."""
+    known = np.asarray(known)
+    return _frontier_masks(known.shape, known.dtype.str, known.tobytes())
+
+
+@lru_cache(maxsize=32)
+def _frontier_masks(shape: tuple[int, int], dtype: str,
+                    raw: bytes) -> tuple[np.ndarray, np.ndarray]:
+    known = np.frombuffer(raw, dtype=dtype).reshape(shape)
+    sobel = planning.frontier_mask(known)
+    near = ndimage.binary_dilation(known == UNKNOWN, np.ones((3, 3), bool)) & (known == FREE)
+    sobel.flags.writeable = near.flags.writeable = False
+    return sobel, near
 
 
 def reachable_mask(known: np.ndarray, cells: np.ndarray) -> np.ndarray:
@@ -159,23 +194,27 @@ def route_choice(known: np.ndarray, start: np.ndarray, goal: np.ndarray, cell_si
     start = np.asarray(start, dtype=float).reshape(2)
     goal = np.asarray(goal, dtype=float).reshape(2)
     sc = tuple(planning.cell_of(start, cell_size, shape))
+    gc = tuple(planning.cell_of(goal, cell_size, shape))
+    # Paths are searched this far first (twice the open-grid distance, plus a margin for
+    # a detour), the whole map only if the goal lies farther: most routes are short.
+    dr, dc = abs(sc[0] - gc[0]), abs(sc[1] - gc[1])
+    limit = (2.0 * (max(dr, dc) + (_SQRT2 - 1.0) * min(dr, dc)) + 8.0) * cell_size
     paths = []
     for trav in (known != OCCUPIED, known == FREE):
-        trav = trav.copy()
         trav[sc] = True
         g = goal
-        gc = tuple(planning.cell_of(goal, cell_size, shape))
         if not trav[gc]:
             g = planning.center_of(np.asarray(planning.nearest_traversable_cell(trav, gc)),
                                    cell_size)
-        paths.append(planning.shortest_path(trav, start, g, cell_size))
+        paths.append(planning.shortest_path_within(trav, start, g, cell_size, limit))
     pm_path, pk_path = paths
     p_m, p_k = _length(pm_path), _length(pk_path)
     n_unk = 0
     if pm_path is not None:
-        cells = np.unique(planning.cell_of(path_samples(pm_path, cell_size), cell_size, shape),
-                          axis=0)
-        n_unk = int((known[cells[:, 0], cells[:, 1]] == UNKNOWN).sum())
+        cells = planning.cell_of(path_samples(pm_path, cell_size), cell_size, shape)
+        crossed = np.zeros(shape, dtype=bool)  # each cell counted once
+        crossed[cells[:, 0], cells[:, 1]] = True
+        n_unk = int(np.count_nonzero(crossed & (known == UNKNOWN)))
     cost_m = p_m + gamma * n_unk * cell_size
     risky = bool(cost_m < p_k)
     return Route(risky, pm_path if risky else pk_path, p_m, n_unk, p_k,
