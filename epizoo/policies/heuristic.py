@@ -161,7 +161,7 @@ class HeuristicPlanner(Policy):
         self.prev_linked = all_linked
         self.routes = {k: v for k, v in self.routes.items() if t - v[0] < 1.0 - 1e-9}
 
-        mycell = tuple(planning.cell_of(pos, self.cs, self.shape))
+        mycell = rules.cell(pos, self.cs, self.shape)
         trav = view.known_map == rules.FREE
         trav[mycell] = True
         # My distance field is searched only when a decision reads it (_field, _explore):
@@ -249,7 +249,7 @@ class HeuristicPlanner(Policy):
         if self.stuck_ref is None or t - self.stuck_t >= 10.0:
             if (self.stuck_ref is not None and self.target is not None
                     and np.hypot(*(pos - self.stuck_ref)) < 1.0):
-                self.blacklist[tuple(planning.cell_of(self.target, self.cs, self.shape))] = t + 60
+                self.blacklist[rules.cell(self.target, self.cs, self.shape)] = t + 60
                 self.target = None
             self.stuck_ref, self.stuck_t = pos, t
         self.blacklist = {c: u for c, u in self.blacklist.items() if u > t}
@@ -259,7 +259,7 @@ class HeuristicPlanner(Policy):
                 fcells = fcells[~banned]
         is_frontier = False
         if self.target is not None:
-            tc = planning.cell_of(self.target, self.cs, self.shape)
+            tc = rules.cell(self.target, self.cs, self.shape)
             is_frontier = bool(((fcells == tc).all(axis=1)).any())
         if is_frontier and t - self.target_t < 5.0:
             return self.target
@@ -316,8 +316,7 @@ class HeuristicPlanner(Policy):
         return self._dist
 
     def _travel(self, goal: np.ndarray) -> float:
-        c = planning.cell_of(goal, self.cs, self.shape)
-        d = self._field()[c[0], c[1]]
+        d = self._field()[rules.cell(goal, self.cs, self.shape)]
         return float(d) if np.isfinite(d) else _BIG + float(np.hypot(*(goal - self.last_pos)))
 
     # -- rendezvous (2.8) ----------------------------------------------------------------

@@ -19,6 +19,7 @@ The centroid auction and the explorer/task split (2.12) are
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -31,6 +32,14 @@ from epizoo.core import planning
 UNKNOWN, FREE, OCCUPIED = planning.UNKNOWN, planning.FREE, planning.OCCUPIED
 path_samples = planning.path_samples  # (S, 2) points every quarter cell along a polyline
 _SQRT2 = float(np.sqrt(2.0))
+
+
+def cell(xy: np.ndarray, cell_size: float, shape: tuple[int, int]) -> tuple[int, int]:
+    """:func:`epizoo.core.planning.cell_of` of one point, as a ``(row, col)`` tuple: the
+    same division, floor and clip on Python floats (numpy's calls cost more than that)."""
+    col = min(max(math.floor(float(xy[0]) / cell_size), 0), shape[1] - 1)
+    row = min(max(math.floor(float(xy[1]) / cell_size), 0), shape[0] - 1)
+    return row, col
 
 
 def frontier_cost(points: np.ndarray, travel: np.ndarray, centroids: np.ndarray | None,
@@ -83,9 +92,25 @@ def frontier_masks(known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 @lru_cache(maxsize=32)
 def _frontier_masks(shape: tuple[int, int], dtype: str,
                     raw: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """Both masks from shifted slices of the padded map, exactly the ndimage filters'
+    answers: the Sobel responses on the {0, 0.5, 1} levels are sums of small multiples of
+    0.5, exact in floating point, so a magnitude above ``_SOBEL_EPS`` means a response
+    that is not zero; computed here on twice the levels in integers. ``reflect`` borders
+    repeat the edge cell, and the 3 x 3 dilation sees nothing unknown outside the grid."""
     known = np.frombuffer(raw, dtype=dtype).reshape(shape)
-    sobel = planning.frontier_mask(known)
-    near = ndimage.binary_dilation(known == UNKNOWN, np.ones((3, 3), bool)) & (known == FREE)
+    h, w = shape
+    level = np.where(known == UNKNOWN, 1, np.where(known == OCCUPIED, 2, 0)).astype(np.int8)
+    p = np.pad(level, 1, mode="edge")
+    dx, dy = p[:, 2:] - p[:, :-2], p[2:, :] - p[:-2, :]
+    gx = dx[:-2] + 2 * dx[1:-1] + dx[2:]
+    gy = dy[:, :-2] + 2 * dy[:, 1:-1] + dy[:, 2:]
+    u = np.pad(known == UNKNOWN, 1)
+    near_unknown = np.zeros(shape, dtype=bool)
+    for r in range(3):
+        for c in range(3):
+            near_unknown |= u[r:r + h, c:c + w]
+    near = near_unknown & (known == FREE)
+    sobel = near & ((gx != 0) | (gy != 0))
     sobel.flags.writeable = near.flags.writeable = False
     return sobel, near
 
@@ -193,21 +218,27 @@ def route_choice(known: np.ndarray, start: np.ndarray, goal: np.ndarray, cell_si
     shape = known.shape
     start = np.asarray(start, dtype=float).reshape(2)
     goal = np.asarray(goal, dtype=float).reshape(2)
-    sc = tuple(planning.cell_of(start, cell_size, shape))
-    gc = tuple(planning.cell_of(goal, cell_size, shape))
-    # Paths are searched this far first (twice the open-grid distance, plus a margin for
-    # a detour), the whole map only if the goal lies farther: most routes are short.
-    dr, dc = abs(sc[0] - gc[0]), abs(sc[1] - gc[1])
-    limit = (2.0 * (max(dr, dc) + (_SQRT2 - 1.0) * min(dr, dc)) + 8.0) * cell_size
-    paths = []
-    for trav in (known != OCCUPIED, known == FREE):
-        trav[sc] = True
-        g = goal
-        if not trav[gc]:
-            g = planning.center_of(np.asarray(planning.nearest_traversable_cell(trav, gc)),
-                                   cell_size)
-        paths.append(planning.shortest_path_within(trav, start, g, cell_size, limit))
-    pm_path, pk_path = paths
+    sc, gc = cell(start, cell_size, shape), cell(goal, cell_size, shape)
+    known_free = known == FREE
+    known_free[sc] = True
+    if planning.line_is_free(known_free, start, goal, cell_size):
+        # Both searches would return the segment: it is free of the known-free cells,
+        # so of the larger set of cells not known occupied, and its ends lie on them.
+        pm_path, pk_path = np.stack([start, goal]), np.stack([start, goal])
+    else:
+        # Searched this far first (twice the open-grid distance, plus a margin for a
+        # detour), the whole map only if the goal lies farther: most routes are short.
+        dr, dc = abs(sc[0] - gc[0]), abs(sc[1] - gc[1])
+        limit = (2.0 * (max(dr, dc) + (_SQRT2 - 1.0) * min(dr, dc)) + 8.0) * cell_size
+        paths = []
+        for trav in (known != OCCUPIED, known_free):
+            trav[sc] = True
+            g = goal
+            if not trav[gc]:
+                g = planning.center_of(np.asarray(planning.nearest_traversable_cell(trav, gc)),
+                                       cell_size)
+            paths.append(planning.shortest_path_within(trav, start, g, cell_size, limit))
+        pm_path, pk_path = paths
     p_m, p_k = _length(pm_path), _length(pk_path)
     n_unk = 0
     if pm_path is not None:

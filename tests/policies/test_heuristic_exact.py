@@ -1,0 +1,49 @@
+"""The heuristic planner's fast paths give what the general functions they stand for give.
+
+Each one exists only to be faster (issue 13); the planner's episodes must stay bit for
+bit what they were, so they are compared on random maps and points against the
+``epizoo.core.planning`` functions and scipy filters they replace.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import ndimage
+
+from epizoo.core import planning
+from epizoo.policies import heuristic_rules as rules
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_frontier_masks_are_the_sobel_frontier_and_the_cells_next_to_unknown(seed):
+    rng = np.random.default_rng(seed)
+    for _ in range(300):
+        h, w = (int(v) for v in rng.integers(1, 25, size=2))
+        known = rng.choice(np.array([-1, 0, 1], np.int8), size=(h, w), p=rng.dirichlet([1] * 3))
+        sobel, near = rules.frontier_masks(known)
+        np.testing.assert_array_equal(sobel, planning.frontier_mask(known))
+        want = ndimage.binary_dilation(known == rules.UNKNOWN, np.ones((3, 3), bool))
+        np.testing.assert_array_equal(near, want & (known == rules.FREE))
+
+
+def test_cell_is_cell_of():
+    rng = np.random.default_rng(0)
+    for cs in (1.0, 0.5, 0.3, 0.7):
+        pts = rng.uniform(-2.0, 20.0, size=(500, 2))
+        pts[:50] = np.round(pts[:50] / cs) * cs  # on cell borders
+        want = planning.cell_of(pts, cs, (13, 17))
+        got = np.array([rules.cell(p, cs, (13, 17)) for p in pts])
+        np.testing.assert_array_equal(got, want)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_reachable_is_where_the_distance_field_is_finite(seed):
+    rng = np.random.default_rng(seed)
+    for _ in range(100):
+        h, w = (int(v) for v in rng.integers(1, 25, size=2))
+        trav = rng.random((h, w)) > rng.uniform(0.0, 0.6)
+        cell = (int(rng.integers(h)), int(rng.integers(w)))
+        trav[cell] = True
+        np.testing.assert_array_equal(rules.reachable(trav, cell),
+                                      np.isfinite(planning.distance_field(trav, cell, 1.0)))
