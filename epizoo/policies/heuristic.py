@@ -129,7 +129,7 @@ class HeuristicPlanner(Policy):
         self.blacklist: dict[tuple[int, int], float] = {}
         self.stuck_ref, self.stuck_t = None, 0.0
         self.work, self.p0, self.reeval_t = 0.0, None, 0.0
-        self.routes: dict[tuple, tuple[float, rules.Route]] = {}
+        self.routes: dict[tuple, list] = {}  # goal -> _route_entry
         self.syncs = 0  # global + partial syncs this robot took part in (diagnostics)
         self.events: list[tuple] = []  # (time, what, details...) for diagnostics and tests
 
@@ -164,16 +164,16 @@ class HeuristicPlanner(Policy):
         mycell = rules.cell(pos, self.cs, self.shape)
         trav = view.known_map == rules.FREE
         trav[mycell] = True
-        # My distance field is searched only when a decision reads it (_field, _explore):
-        # most steps keep their target or stay at a task and need just where I can reach.
-        self._trav, self._mycell, self._dist = trav, mycell, None
-        self._reach = rules.reachable(trav, mycell)
-        fcells = self._frontier_cells(view.known_map, self._reach)
+        # What I can reach, my frontier and my distance field are worked out only when a
+        # decision reads them (_reachable, _frontier, _field): a robot at its task needs
+        # none of them, and most exploring steps keep their target.
+        self._known, self._trav, self._mycell = view.known_map, trav, mycell
+        self._reach = self._fcells = self._dist = None
         open_tasks = [(key, prog) for key, prog in tasks if prog < 1.0 - 1e-9]
         progress = dict(tasks)
 
         for key, prog in new:  # (2.10) on tasks I perceived myself while exploring
-            if (self.role == "explore" and prog < 1.0 - 1e-9 and len(fcells)
+            if (self.role == "explore" and prog < 1.0 - 1e-9 and len(self._frontier())
                     and self._finder(view, np.array(key))):
                 self._set_task(key, keep_schedule=True)
                 if self.allocate_tasks:
@@ -212,6 +212,7 @@ class HeuristicPlanner(Policy):
             if self._meeting_due(view):
                 return self._goto(view, self.xr)
             return self._goto(view, self.search_wps[0])
+        fcells = self._frontier()
         if len(fcells) == 0:  # my map is complete: finish known tasks, then home
             if open_tasks:
                 d = [self._travel(np.array(k)) for k, _ in open_tasks]
@@ -235,6 +236,18 @@ class HeuristicPlanner(Policy):
         return not lower
 
     # -- exploration (2.6)-(2.7) ----------------------------------------------------------
+    def _reachable(self) -> np.ndarray:
+        """Where I can plan to through known-free cells this step."""
+        if self._reach is None:
+            self._reach = rules.reachable(self._trav, self._mycell)
+        return self._reach
+
+    def _frontier(self) -> np.ndarray:
+        """My reachable frontier cells this step."""
+        if self._fcells is None:
+            self._fcells = self._frontier_cells(self._known, self._reachable())
+        return self._fcells
+
     def _frontier_cells(self, known: np.ndarray, reach: np.ndarray) -> np.ndarray:
         """Reachable Sobel frontier cells; if none, known-free cells next to unknown ones
         (Sobel cancels on some symmetric layouts, which would stop exploring early)."""
@@ -292,21 +305,32 @@ class HeuristicPlanner(Policy):
     def _speed(self, view: Any) -> float:
         return max(float(self.speeds[self.index] * view.speed_factor), 1e-3)
 
-    def _route(self, view: Any, goal: np.ndarray) -> rules.Route:
+    def _route_entry(self, view: Any, goal: np.ndarray) -> list:
+        """``[time, (map, position, goal), route or None, length bound or None]``: the
+        route to ``goal`` as of when it was first asked for (kept 1 s), worked out from
+        those inputs when first read, so a question answered without it costs nothing."""
         key = (round(float(goal[0]), 3), round(float(goal[1]), 3))
         if key not in self.routes:
-            r = rules.route_choice(view.known_map, view.position, goal, self.cs, self.gamma)
-            self.routes[key] = (view.time, r)
-        return self.routes[key][1]
+            self.routes[key] = [view.time, (view.known_map, view.position, goal), None, None]
+        return self.routes[key]
+
+    def _route(self, view: Any, goal: np.ndarray) -> rules.Route:
+        entry = self._route_entry(view, goal)
+        if entry[2] is None:
+            entry[2] = rules.route_choice(*entry[1], self.cs, self.gamma)
+        return entry[2]
 
     def _goto(self, view: Any, goal: np.ndarray) -> np.ndarray:
         goal = np.asarray(goal, dtype=float)
         if view.kind == _UAV:
             return goal
+        entry = self._route_entry(view, goal)
+        if entry[2] is None and rules.known_segment(*entry[1], self.cs):
+            return goal  # a known, not risky route: no need to work it out
         route = self._route(view, goal)
         if route.path is None or not route.risky:
             return goal  # the env's controller plans p_k itself
-        return rules.known_prefix(route.path, self._reach, self.cs)
+        return rules.known_prefix(route.path, self._reachable(), self.cs)
 
     def _field(self) -> np.ndarray:
         """My known-free distance field of this step, searched on first use."""
@@ -329,11 +353,22 @@ class HeuristicPlanner(Policy):
             if t <= self.S + self.heading * self.tau_e + self.wait:
                 return True
             self.heading = None
+        k = max(1, math.ceil((t - self.wait - self.S) / self.tau_e - 1e-9))
+        entry = self._route_entry(view, self.xr)
+        if entry[2] is None:
+            # Most of the time the meeting is far off: with the route's length at most
+            # the bound, travel is at most ``most`` (the same operations, rounded the same
+            # way, on a larger number), and leaving that late is still early for both
+            # meetings, so the answer is no without working out the route.
+            if entry[3] is None:
+                entry[3] = rules.route_length_bound(*entry[1], self.cs)
+            most = 1.2 * entry[3] / self._speed(view) + 2.0
+            if all(self.S + kk * self.tau_e - most > t for kk in (k, k + 1)):
+                return False
         route = self._route(view, self.xr)
         if route.path is None:
             return False
         travel = 1.2 * route.length / self._speed(view) + 2.0
-        k = max(1, math.ceil((t - self.wait - self.S) / self.tau_e - 1e-9))
         for kk in (k, k + 1):
             m = self.S + kk * self.tau_e
             if m - travel <= t <= m + self.wait - travel:

@@ -219,19 +219,14 @@ def route_choice(known: np.ndarray, start: np.ndarray, goal: np.ndarray, cell_si
     start = np.asarray(start, dtype=float).reshape(2)
     goal = np.asarray(goal, dtype=float).reshape(2)
     sc, gc = cell(start, cell_size, shape), cell(goal, cell_size, shape)
-    known_free = known == FREE
-    known_free[sc] = True
-    if planning.line_is_free(known_free, start, goal, cell_size):
+    if known_segment(known, start, goal, cell_size):
         # Both searches would return the segment: it is free of the known-free cells,
         # so of the larger set of cells not known occupied, and its ends lie on them.
         pm_path, pk_path = np.stack([start, goal]), np.stack([start, goal])
     else:
-        # Searched this far first (twice the open-grid distance, plus a margin for a
-        # detour), the whole map only if the goal lies farther: most routes are short.
-        dr, dc = abs(sc[0] - gc[0]), abs(sc[1] - gc[1])
-        limit = (2.0 * (max(dr, dc) + (_SQRT2 - 1.0) * min(dr, dc)) + 8.0) * cell_size
+        limit = _search_limit(sc, gc, cell_size)
         paths = []
-        for trav in (known != OCCUPIED, known_free):
+        for trav in (known != OCCUPIED, known == FREE):
             trav[sc] = True
             g = goal
             if not trav[gc]:
@@ -250,6 +245,54 @@ def route_choice(known: np.ndarray, start: np.ndarray, goal: np.ndarray, cell_si
     risky = bool(cost_m < p_k)
     return Route(risky, pm_path if risky else pk_path, p_m, n_unk, p_k,
                  float(min(cost_m, p_k)))
+
+
+def known_segment(known: np.ndarray, start: np.ndarray, goal: np.ndarray,
+                  cell_size: float) -> bool:
+    """Whether the segment start-goal crosses only known-free cells (and the start's):
+    then :func:`route_choice` takes that segment, known and not risky."""
+    known = np.asarray(known)
+    known_free = known == FREE
+    known_free[cell(start, cell_size, known.shape)] = True
+    return planning.line_is_free(known_free, np.asarray(start, dtype=float).reshape(2),
+                                 np.asarray(goal, dtype=float).reshape(2), cell_size)
+
+
+def route_length_bound(known: np.ndarray, start: np.ndarray, goal: np.ndarray,
+                       cell_size: float) -> float:
+    """An upper bound of ``route_choice(known, start, goal, ...).length`` (any ``gamma``),
+    ``inf`` when none comes cheaply; from one search, the one ``p_k`` would reuse.
+
+    Whenever ``p_k`` is finite the chosen route is no longer than it (the risky one is
+    taken only when ``p_m <= p_m + gamma n_unk < p_k``), and ``p_k``, a shortcut of the
+    grid path through the cell centres, is at most the grid distance between the end
+    cells plus the two ends' offsets from their centres, ``sqrt(2)/2`` cell each. The
+    margin covers rounding, which is relative and far smaller.
+    """
+    known = np.asarray(known)
+    start = np.asarray(start, dtype=float).reshape(2)
+    goal = np.asarray(goal, dtype=float).reshape(2)
+    sc, gc = cell(start, cell_size, known.shape), cell(goal, cell_size, known.shape)
+    h, w = known.shape
+    if not all(0 <= v / cell_size < n for v, n in ((start[0], w), (start[1], h),
+                                                   (goal[0], w), (goal[1], h))):
+        return np.inf  # an end off the grid: no p_k
+    if known_segment(known, start, goal, cell_size):
+        return float(np.hypot(*(goal - start))) * (1.0 + 1e-9)  # the segment itself
+    known_free = known == FREE
+    known_free[sc] = True
+    if not known_free[gc]:
+        return np.inf
+    dist = planning.distance_field_within(known_free, sc, cell_size,
+                                          _search_limit(sc, gc, cell_size))[gc]
+    return float(dist + _SQRT2 * cell_size) * (1.0 + 1e-9)
+
+
+def _search_limit(sc: tuple[int, int], gc: tuple[int, int], cell_size: float) -> float:
+    """How far a route's searches look first (twice the open-grid distance, plus a margin
+    for a detour); the whole map only if the goal lies farther: most routes are short."""
+    dr, dc = abs(sc[0] - gc[0]), abs(sc[1] - gc[1])
+    return (2.0 * (max(dr, dc) + (_SQRT2 - 1.0) * min(dr, dc)) + 8.0) * cell_size
 
 
 def known_prefix(path: np.ndarray, reachable: np.ndarray, cell_size: float) -> np.ndarray:

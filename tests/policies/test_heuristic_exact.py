@@ -47,3 +47,25 @@ def test_reachable_is_where_the_distance_field_is_finite(seed):
         trav[cell] = True
         np.testing.assert_array_equal(rules.reachable(trav, cell),
                                       np.isfinite(planning.distance_field(trav, cell, 1.0)))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_route_shortcuts_agree_with_the_route(seed):
+    """A known segment is the route, known and not risky; the length bound bounds it."""
+    rng = np.random.default_rng(seed)
+    for _ in range(60):
+        h, w = (int(v) for v in rng.integers(2, 25, size=2))
+        known = rng.choice(np.array([-1, 0, 1], np.int8), size=(h, w),
+                           p=rng.dirichlet([1, 4, 1]))
+        cs = float(rng.choice([1.0, 0.5]))
+        size = np.array([w, h]) * cs
+        for _ in range(5):
+            a, b = rng.uniform(0.0, size), rng.uniform(0.0, size)
+            gamma = float(rng.uniform(0.0, 2.0))
+            route = rules.route_choice(known, a, b, cs, gamma)
+            if rules.known_segment(known, a, b, cs):
+                assert not route.risky
+                np.testing.assert_array_equal(route.path, np.stack([a, b]))
+            bound = rules.route_length_bound(known, a, b, cs)
+            if np.isfinite(bound):
+                assert route.path is not None and route.length <= bound
