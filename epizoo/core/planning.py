@@ -612,9 +612,19 @@ def distance_field_within(traversable: np.ndarray, goal_cell: tuple[int, int],
     goal = _check_in_grid(goal_cell, trav.shape, "goal_cell")
     if not trav[goal]:
         return np.full(trav.shape, np.inf)
-    src = int(np.ravel_multi_index(goal, trav.shape))
-    dist, _ = _search(trav, src, _cells_bound(limit, cell_size))
-    return dist.reshape(trav.shape) * cell_size
+    bound = _cells_bound(limit, cell_size)
+    # Every step is at least one cell long and moves at most one row and one column, so
+    # paths within the bound stay within ``reach`` rows and columns of the goal: a small
+    # bound needs only that window of the map (and of its graph), with the same distances.
+    reach = int(min(bound, max(trav.shape))) + 1
+    r0, r1 = max(goal[0] - reach, 0), min(goal[0] + reach + 1, trav.shape[0])
+    c0, c1 = max(goal[1] - reach, 0), min(goal[1] + reach + 1, trav.shape[1])
+    window = np.ascontiguousarray(trav[r0:r1, c0:c1])
+    src = int(np.ravel_multi_index((goal[0] - r0, goal[1] - c0), window.shape))
+    dist, _ = _search(window, src, bound)
+    out = np.full(trav.shape, np.inf)
+    out[r0:r1, c0:c1] = dist.reshape(window.shape) * cell_size
+    return out
 
 
 def shortest_path_within(traversable: np.ndarray, start_xy: np.ndarray, goal_xy: np.ndarray,

@@ -129,7 +129,7 @@ class HeuristicPlanner(Policy):
         self.blacklist: dict[tuple[int, int], float] = {}
         self.stuck_ref, self.stuck_t = None, 0.0
         self.work, self.p0, self.reeval_t = 0.0, None, 0.0
-        self.routes: dict[tuple, list] = {}  # goal -> _route_entry
+        self.routes: dict[tuple, rules.Trip] = {}
         self.syncs = 0  # global + partial syncs this robot took part in (diagnostics)
         self.events: list[tuple] = []  # (time, what, details...) for diagnostics and tests
 
@@ -159,7 +159,7 @@ class HeuristicPlanner(Policy):
         else:
             self._maybe_partial(view, tasks)
         self.prev_linked = all_linked
-        self.routes = {k: v for k, v in self.routes.items() if t - v[0] < 1.0 - 1e-9}
+        self.routes = {k: v for k, v in self.routes.items() if t - v.time < 1.0 - 1e-9}
 
         mycell = rules.cell(pos, self.cs, self.shape)
         trav = view.known_map == rules.FREE
@@ -281,53 +281,32 @@ class HeuristicPlanner(Policy):
         return self.target
 
     def _frontier_costs(self, fcells: np.ndarray, pts: np.ndarray) -> np.ndarray:
-        """(2.6) at each frontier cell, searching my map only as far as the cheapest needs.
-
-        A cell beyond the search bound gets cost inf here, and in truth a travel, so a
-        cost, above the bound: once the cheapest cost found is within the bound, the
-        first minimum is the one the full distance field gives. The bound starts at
-        twice the cheapest cost with open-grid (octile) travel, which walls only raise.
-        """
-        def cost(travel: np.ndarray) -> np.ndarray:
-            return rules.frontier_cost(pts, travel, self.part_cents, self.my_label, self.delta)
-
-        if self._dist is None:
-            dr, dc = np.abs(fcells - np.asarray(self._mycell)).T
-            octile = (np.maximum(dr, dc) + (math.sqrt(2.0) - 1.0) * np.minimum(dr, dc)) * self.cs
-            limit = 2.0 * float(cost(octile).min()) + 4.0 * self.cs
-            near = planning.distance_field_within(self._trav, self._mycell, self.cs, limit)
-            c = cost(near[fcells[:, 0], fcells[:, 1]])
-            if c.min() <= limit:
-                return c
-        return cost(self._field()[fcells[:, 0], fcells[:, 1]])
+        """(2.6) at each frontier cell, my map searched only as far as the cheapest needs."""
+        return rules.nearest_frontier_costs(
+            self._trav, self._mycell, fcells, pts, self.cs,
+            lambda travel: rules.frontier_cost(pts, travel, self.part_cents, self.my_label,
+                                               self.delta), self._field)
 
     # -- routes (2.9) -------------------------------------------------------------------
     def _speed(self, view: Any) -> float:
         return max(float(self.speeds[self.index] * view.speed_factor), 1e-3)
 
-    def _route_entry(self, view: Any, goal: np.ndarray) -> list:
-        """``[time, (map, position, goal), route or None, length bound or None]``: the
-        route to ``goal`` as of when it was first asked for (kept 1 s), worked out from
-        those inputs when first read, so a question answered without it costs nothing."""
+    def _trip(self, view: Any, goal: np.ndarray) -> rules.Trip:
+        """The route to ``goal`` as of when it was first asked for; kept 1 s."""
         key = (round(float(goal[0]), 3), round(float(goal[1]), 3))
         if key not in self.routes:
-            self.routes[key] = [view.time, (view.known_map, view.position, goal), None, None]
+            self.routes[key] = rules.Trip(view.time, view.known_map, view.position, goal,
+                                          self.cs, self.gamma)
         return self.routes[key]
-
-    def _route(self, view: Any, goal: np.ndarray) -> rules.Route:
-        entry = self._route_entry(view, goal)
-        if entry[2] is None:
-            entry[2] = rules.route_choice(*entry[1], self.cs, self.gamma)
-        return entry[2]
 
     def _goto(self, view: Any, goal: np.ndarray) -> np.ndarray:
         goal = np.asarray(goal, dtype=float)
         if view.kind == _UAV:
             return goal
-        entry = self._route_entry(view, goal)
-        if entry[2] is None and rules.known_segment(*entry[1], self.cs):
+        trip = self._trip(view, goal)
+        if not trip.worked_out and trip.known:
             return goal  # a known, not risky route: no need to work it out
-        route = self._route(view, goal)
+        route = trip.route
         if route.path is None or not route.risky:
             return goal  # the env's controller plans p_k itself
         return rules.known_prefix(route.path, self._reachable(), self.cs)
@@ -354,18 +333,16 @@ class HeuristicPlanner(Policy):
                 return True
             self.heading = None
         k = max(1, math.ceil((t - self.wait - self.S) / self.tau_e - 1e-9))
-        entry = self._route_entry(view, self.xr)
-        if entry[2] is None:
+        trip = self._trip(view, self.xr)
+        if not trip.worked_out:
             # Most of the time the meeting is far off: with the route's length at most
             # the bound, travel is at most ``most`` (the same operations, rounded the same
             # way, on a larger number), and leaving that late is still early for both
             # meetings, so the answer is no without working out the route.
-            if entry[3] is None:
-                entry[3] = rules.route_length_bound(*entry[1], self.cs)
-            most = 1.2 * entry[3] / self._speed(view) + 2.0
+            most = 1.2 * trip.length_bound / self._speed(view) + 2.0
             if all(self.S + kk * self.tau_e - most > t for kk in (k, k + 1)):
                 return False
-        route = self._route(view, self.xr)
+        route = trip.route
         if route.path is None:
             return False
         travel = 1.2 * route.length / self._speed(view) + 2.0
@@ -531,7 +508,7 @@ class HeuristicPlanner(Policy):
         if self.xr is None:
             return True
         speed = self._speed(view)
-        go = self._route(view, self.xr).cost / speed
+        go = self._trip(view, self.xr).route.cost / speed
         mu = self.mu_L if mu_nu is None else mu_nu
         return rules.stay_at_task(go, self.odo / speed, mu, self.mu_L)
 

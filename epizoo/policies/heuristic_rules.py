@@ -115,6 +115,28 @@ def _frontier_masks(shape: tuple[int, int], dtype: str,
     return sobel, near
 
 
+def nearest_frontier_costs(trav: np.ndarray, cell: tuple[int, int], fcells: np.ndarray,
+                           pts: np.ndarray, cell_size: float, cost, field) -> np.ndarray:
+    """``cost(travel)`` ((2.6), :func:`frontier_cost`) with travel the known-free distance
+    from ``cell`` over ``trav`` to each of ``fcells`` (their centres ``pts``), exact where
+    its first minimum is decided, searching only as far as that needs; ``field()`` is
+    the full distance field, asked for only when the nearby search does not settle it.
+
+    A cell beyond the search bound gets cost inf here, and in truth a travel, so a
+    cost, above the bound: once the cheapest cost found is within the bound, the first
+    minimum is the one the full field gives. The bound starts at twice the cheapest cost
+    with open-grid (octile) travel, which walls only raise.
+    """
+    dr, dc = np.abs(fcells - np.asarray(cell)).T
+    octile = (np.maximum(dr, dc) + (_SQRT2 - 1.0) * np.minimum(dr, dc)) * cell_size
+    limit = 2.0 * float(cost(octile).min()) + 4.0 * cell_size
+    near = planning.distance_field_within(trav, cell, cell_size, limit)
+    c = cost(near[fcells[:, 0], fcells[:, 1]])
+    if c.min() <= limit:
+        return c
+    return cost(field()[fcells[:, 0], fcells[:, 1]])
+
+
 def reachable_mask(known: np.ndarray, cells: np.ndarray) -> np.ndarray:
     """Known-free cells 4-connected to any of ``cells`` ((M, 2) row, col; forced free).
 
@@ -245,6 +267,47 @@ def route_choice(known: np.ndarray, start: np.ndarray, goal: np.ndarray, cell_si
     risky = bool(cost_m < p_k)
     return Route(risky, pm_path if risky else pk_path, p_m, n_unk, p_k,
                  float(min(cost_m, p_k)))
+
+
+class Trip:
+    """The route from ``start`` to ``goal`` on ``known`` (a snapshot: views are
+    read-only), and cheaper facts about it, each worked out from those inputs when first
+    read: a planner that keeps a route for a while asks for it before knowing whether a
+    decision will read it, and most decisions settle on the cheaper facts."""
+
+    def __init__(self, time: float, known: np.ndarray, start: np.ndarray, goal: np.ndarray,
+                 cell_size: float, gamma: float) -> None:
+        self.time = time
+        self._args = (known, start, goal, cell_size)
+        self._gamma = gamma
+        self._route: Route | None = None
+        self._known: bool | None = None
+        self._bound: float | None = None
+
+    @property
+    def worked_out(self) -> bool:
+        return self._route is not None
+
+    @property
+    def route(self) -> Route:
+        """:func:`route_choice`."""
+        if self._route is None:
+            self._route = route_choice(*self._args, self._gamma)
+        return self._route
+
+    @property
+    def known(self) -> bool:
+        """:func:`known_segment`: if so, the route is that segment, not risky."""
+        if self._known is None:
+            self._known = known_segment(*self._args)
+        return self._known
+
+    @property
+    def length_bound(self) -> float:
+        """:func:`route_length_bound`."""
+        if self._bound is None:
+            self._bound = route_length_bound(*self._args)
+        return self._bound
 
 
 def known_segment(known: np.ndarray, start: np.ndarray, goal: np.ndarray,
