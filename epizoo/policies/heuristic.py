@@ -65,6 +65,7 @@ from scipy.spatial.distance import cdist
 
 from epizoo.config import KINDS
 from epizoo.core import planning
+from epizoo.core.fastnp import clip
 from epizoo.policies import heuristic_rules as rules
 from epizoo.policies.allocation import auction, split_robots
 from epizoo.policies.base import Policy, register
@@ -112,6 +113,7 @@ class HeuristicPlanner(Policy):
         self.r_s, self.r_t = r.sensing_radius, spec.tasks.task_radius
         self.r_meet = min(r.comm_radius / 2.0, max(self.shape) * self.cs)
         self.min_gap = min(10.0, self.tau_e / 4.0)
+        self._hi = np.array([self.shape[1], self.shape[0]], dtype=float) * self.cs - 1e-3
         self.reset()
 
     def reset(self, seed: int | None = None) -> None:
@@ -130,6 +132,7 @@ class HeuristicPlanner(Policy):
         self.stuck_ref, self.stuck_t = None, 0.0
         self.work, self.p0, self.reeval_t = 0.0, None, 0.0
         self.routes: dict[tuple, rules.Trip] = {}
+        self.bound_memo: dict = {}  # rules.route_length_bound's last bound
         self.syncs = 0  # global + partial syncs this robot took part in (diagnostics)
         self.events: list[tuple] = []  # (time, what, details...) for diagnostics and tests
 
@@ -138,9 +141,7 @@ class HeuristicPlanner(Policy):
         goal = self._step(view)
         if goal is None:
             goal = view.position if view is not None else self.spec.world.home
-        H, W = self.shape
-        hi = np.array([W, H], dtype=float) * self.cs - 1e-3
-        return np.clip(np.asarray(goal, dtype=float), 0.0, hi).astype(np.float32)
+        return clip(np.asarray(goal, dtype=float), 0.0, self._hi).astype(np.float32)
 
     def _step(self, view: Any) -> np.ndarray:
         t, me, pos = view.time, self.index, np.asarray(view.position, dtype=float)
@@ -296,7 +297,7 @@ class HeuristicPlanner(Policy):
         key = (round(float(goal[0]), 3), round(float(goal[1]), 3))
         if key not in self.routes:
             self.routes[key] = rules.Trip(view.time, view.known_map, view.position, goal,
-                                          self.cs, self.gamma)
+                                          self.cs, self.gamma, self.bound_memo)
         return self.routes[key]
 
     def _goto(self, view: Any, goal: np.ndarray) -> np.ndarray:
@@ -339,9 +340,10 @@ class HeuristicPlanner(Policy):
             # the bound, travel is at most ``most`` (the same operations, rounded the same
             # way, on a larger number), and leaving that late is still early for both
             # meetings, so the answer is no without working out the route.
-            most = 1.2 * trip.length_bound / self._speed(view) + 2.0
-            if all(self.S + kk * self.tau_e - most > t for kk in (k, k + 1)):
-                return False
+            for tight in (False, True):  # the cheap bound first, then the searched one
+                most = 1.2 * trip.length_bound(tight) / self._speed(view) + 2.0
+                if all(self.S + kk * self.tau_e - most > t for kk in (k, k + 1)):
+                    return False
         route = trip.route
         if route.path is None:
             return False

@@ -276,13 +276,14 @@ class Trip:
     decision will read it, and most decisions settle on the cheaper facts."""
 
     def __init__(self, time: float, known: np.ndarray, start: np.ndarray, goal: np.ndarray,
-                 cell_size: float, gamma: float) -> None:
+                 cell_size: float, gamma: float, memo: dict | None = None) -> None:
         self.time = time
         self._args = (known, start, goal, cell_size)
-        self._gamma = gamma
+        self._gamma, self._memo = gamma, memo
         self._route: Route | None = None
         self._known: bool | None = None
         self._bound: float | None = None
+        self._tight = False
 
     @property
     def worked_out(self) -> bool:
@@ -302,11 +303,12 @@ class Trip:
             self._known = known_segment(*self._args)
         return self._known
 
-    @property
-    def length_bound(self) -> float:
-        """:func:`route_length_bound`."""
-        if self._bound is None:
-            self._bound = route_length_bound(*self._args)
+    def length_bound(self, tight: bool = False) -> float:
+        """:func:`route_length_bound` (with the planner's ``memo``); ``tight``: searched
+        to the goal, not chained from the last bound."""
+        if self._bound is None or (tight and not self._tight):
+            self._bound = route_length_bound(*self._args, self._memo, tight)
+            self._tight = tight
         return self._bound
 
 
@@ -322,15 +324,20 @@ def known_segment(known: np.ndarray, start: np.ndarray, goal: np.ndarray,
 
 
 def route_length_bound(known: np.ndarray, start: np.ndarray, goal: np.ndarray,
-                       cell_size: float) -> float:
+                       cell_size: float, memo: dict | None = None,
+                       tight: bool = False) -> float:
     """An upper bound of ``route_choice(known, start, goal, ...).length`` (any ``gamma``),
-    ``inf`` when none comes cheaply; from one search, the one ``p_k`` would reuse.
+    ``inf`` when none comes cheaply.
 
     Whenever ``p_k`` is finite the chosen route is no longer than it (the risky one is
     taken only when ``p_m <= p_m + gamma n_unk < p_k``), and ``p_k``, a shortcut of the
-    grid path through the cell centres, is at most the grid distance between the end
-    cells plus the two ends' offsets from their centres, ``sqrt(2)/2`` cell each. The
-    margin covers rounding, which is relative and far smaller.
+    grid path through the cell centres, is at most the known-free grid distance ``D``
+    between the end cells plus the two ends' offsets from their centres, ``sqrt(2)/2``
+    cell each. ``D`` comes from one search (the one ``p_k`` would reuse) or, with a
+    ``memo`` of the last call toward the same goal, from that call's bound plus a short
+    search back to its start cell (unless ``tight``): while no known-free cell is lost,
+    the old path is still there. Every margin covers rounding, which is relative and far
+    smaller.
     """
     known = np.asarray(known)
     start = np.asarray(start, dtype=float).reshape(2)
@@ -342,13 +349,24 @@ def route_length_bound(known: np.ndarray, start: np.ndarray, goal: np.ndarray,
         return np.inf  # an end off the grid: no p_k
     if known_segment(known, start, goal, cell_size):
         return float(np.hypot(*(goal - start))) * (1.0 + 1e-9)  # the segment itself
-    known_free = known == FREE
-    known_free[sc] = True
-    if not known_free[gc]:
+    free = known == FREE
+    trav = free.copy()
+    trav[sc] = True
+    if not trav[gc]:
         return np.inf
-    dist = planning.distance_field_within(known_free, sc, cell_size,
-                                          _search_limit(sc, gc, cell_size))[gc]
-    return float(dist + _SQRT2 * cell_size) * (1.0 + 1e-9)
+    upper = np.inf  # of D, metres
+    last = memo.get("last") if memo is not None else None
+    if (not tight and last is not None and last[0] == gc and trav[last[1]]
+            and not (last[2] & ~free).any()):
+        hop = planning.distance_field_within(trav, sc, cell_size, 3.0 * cell_size)[last[1]]
+        upper = (last[3] + hop) * (1.0 + 1e-9)
+    if not np.isfinite(upper):
+        d = planning.distance_field_within(trav, sc, cell_size,
+                                           _search_limit(sc, gc, cell_size))[gc]
+        upper = float(d) * (1.0 + 1e-9)
+    if memo is not None:
+        memo["last"] = (gc, sc, free, upper) if np.isfinite(upper) else None
+    return float(upper + _SQRT2 * cell_size) * (1.0 + 1e-9)
 
 
 def _search_limit(sc: tuple[int, int], gc: tuple[int, int], cell_size: float) -> float:

@@ -69,3 +69,22 @@ def test_route_shortcuts_agree_with_the_route(seed):
             bound = rules.route_length_bound(known, a, b, cs)
             if np.isfinite(bound):
                 assert route.path is not None and route.length <= bound
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_chained_length_bounds_bound_the_route(seed):
+    """The memo's bound, carried from start to start as the map is revealed, stays above."""
+    rng = np.random.default_rng(seed)
+    for _ in range(10):
+        h, w = (int(v) for v in rng.integers(8, 25, size=2))
+        truth = np.where(rng.random((h, w)) < 0.2, rules.OCCUPIED, rules.FREE).astype(np.int8)
+        known = np.where(rng.random((h, w)) < 0.5, truth, rules.UNKNOWN).astype(np.int8)
+        goal = rng.uniform(0.0, [w, h])
+        pos, memo = rng.uniform(0.0, [w, h]), {}
+        for _ in range(15):
+            known = np.where(rng.random((h, w)) < 0.1, truth, known).astype(np.int8)
+            pos = np.clip(pos + rng.uniform(-1.5, 1.5, size=2), 0.0, [w - 1e-6, h - 1e-6])
+            bound = rules.route_length_bound(known, pos, goal, 1.0, memo)
+            route = rules.route_choice(known, pos, goal, 1.0, float(rng.uniform(0.0, 2.0)))
+            if np.isfinite(bound):
+                assert route.path is not None and route.length <= bound
