@@ -61,11 +61,11 @@ import numbers
 from typing import Any, ClassVar
 
 import numpy as np
-from scipy import ndimage
 from scipy.spatial.distance import cdist
 
 from epizoo.config import KINDS
 from epizoo.core import planning
+from epizoo.core.fastnp import clip
 from epizoo.policies import heuristic_rules as rules
 from epizoo.policies.allocation import auction, split_robots
 from epizoo.policies.base import Policy, register
@@ -113,6 +113,7 @@ class HeuristicPlanner(Policy):
         self.r_s, self.r_t = r.sensing_radius, spec.tasks.task_radius
         self.r_meet = min(r.comm_radius / 2.0, max(self.shape) * self.cs)
         self.min_gap = min(10.0, self.tau_e / 4.0)
+        self._hi = np.array([self.shape[1], self.shape[0]], dtype=float) * self.cs - 1e-3
         self.reset()
 
     def reset(self, seed: int | None = None) -> None:
@@ -130,7 +131,8 @@ class HeuristicPlanner(Policy):
         self.blacklist: dict[tuple[int, int], float] = {}
         self.stuck_ref, self.stuck_t = None, 0.0
         self.work, self.p0, self.reeval_t = 0.0, None, 0.0
-        self.routes: dict[tuple, tuple[float, rules.Route]] = {}
+        self.routes: dict[tuple, rules.Trip] = {}
+        self.bound_memo: dict = {}  # rules.route_length_bound's last bound
         self.syncs = 0  # global + partial syncs this robot took part in (diagnostics)
         self.events: list[tuple] = []  # (time, what, details...) for diagnostics and tests
 
@@ -139,9 +141,7 @@ class HeuristicPlanner(Policy):
         goal = self._step(view)
         if goal is None:
             goal = view.position if view is not None else self.spec.world.home
-        H, W = self.shape
-        hi = np.array([W, H], dtype=float) * self.cs - 1e-3
-        return np.clip(np.asarray(goal, dtype=float), 0.0, hi).astype(np.float32)
+        return clip(np.asarray(goal, dtype=float), 0.0, self._hi).astype(np.float32)
 
     def _step(self, view: Any) -> np.ndarray:
         t, me, pos = view.time, self.index, np.asarray(view.position, dtype=float)
@@ -160,19 +160,21 @@ class HeuristicPlanner(Policy):
         else:
             self._maybe_partial(view, tasks)
         self.prev_linked = all_linked
-        self.routes = {k: v for k, v in self.routes.items() if t - v[0] < 1.0 - 1e-9}
+        self.routes = {k: v for k, v in self.routes.items() if t - v.time < 1.0 - 1e-9}
 
-        mycell = tuple(planning.cell_of(pos, self.cs, self.shape))
+        mycell = rules.cell(pos, self.cs, self.shape)
         trav = view.known_map == rules.FREE
         trav[mycell] = True
-        self._dist = planning.distance_field(trav, mycell, self.cs)
-        self._reach = np.isfinite(self._dist)
-        fcells = self._frontier_cells(view.known_map, self._reach)
+        # What I can reach, my frontier and my distance field are worked out only when a
+        # decision reads them (_reachable, _frontier, _field): a robot at its task needs
+        # none of them, and most exploring steps keep their target.
+        self._known, self._trav, self._mycell = view.known_map, trav, mycell
+        self._reach = self._fcells = self._dist = None
         open_tasks = [(key, prog) for key, prog in tasks if prog < 1.0 - 1e-9]
         progress = dict(tasks)
 
         for key, prog in new:  # (2.10) on tasks I perceived myself while exploring
-            if (self.role == "explore" and prog < 1.0 - 1e-9 and len(fcells)
+            if (self.role == "explore" and prog < 1.0 - 1e-9 and len(self._frontier())
                     and self._finder(view, np.array(key))):
                 self._set_task(key, keep_schedule=True)
                 if self.allocate_tasks:
@@ -211,6 +213,7 @@ class HeuristicPlanner(Policy):
             if self._meeting_due(view):
                 return self._goto(view, self.xr)
             return self._goto(view, self.search_wps[0])
+        fcells = self._frontier()
         if len(fcells) == 0:  # my map is complete: finish known tasks, then home
             if open_tasks:
                 d = [self._travel(np.array(k)) for k, _ in open_tasks]
@@ -234,13 +237,25 @@ class HeuristicPlanner(Policy):
         return not lower
 
     # -- exploration (2.6)-(2.7) ----------------------------------------------------------
+    def _reachable(self) -> np.ndarray:
+        """Where I can plan to through known-free cells this step."""
+        if self._reach is None:
+            self._reach = rules.reachable(self._trav, self._mycell)
+        return self._reach
+
+    def _frontier(self) -> np.ndarray:
+        """My reachable frontier cells this step."""
+        if self._fcells is None:
+            self._fcells = self._frontier_cells(self._known, self._reachable())
+        return self._fcells
+
     def _frontier_cells(self, known: np.ndarray, reach: np.ndarray) -> np.ndarray:
         """Reachable Sobel frontier cells; if none, known-free cells next to unknown ones
         (Sobel cancels on some symmetric layouts, which would stop exploring early)."""
-        mask = planning.frontier_mask(known) & reach
+        sobel, near = rules.frontier_masks(known)
+        mask = sobel & reach
         if not mask.any():
-            near = ndimage.binary_dilation(known == rules.UNKNOWN, np.ones((3, 3), bool))
-            mask = near & (known == rules.FREE) & reach
+            mask = near & reach
         return np.argwhere(mask)
 
     def _explore(self, view: Any, fcells: np.ndarray) -> np.ndarray:
@@ -248,7 +263,7 @@ class HeuristicPlanner(Policy):
         if self.stuck_ref is None or t - self.stuck_t >= 10.0:
             if (self.stuck_ref is not None and self.target is not None
                     and np.hypot(*(pos - self.stuck_ref)) < 1.0):
-                self.blacklist[tuple(planning.cell_of(self.target, self.cs, self.shape))] = t + 60
+                self.blacklist[rules.cell(self.target, self.cs, self.shape)] = t + 60
                 self.target = None
             self.stuck_ref, self.stuck_t = pos, t
         self.blacklist = {c: u for c, u in self.blacklist.items() if u > t}
@@ -258,39 +273,54 @@ class HeuristicPlanner(Policy):
                 fcells = fcells[~banned]
         is_frontier = False
         if self.target is not None:
-            tc = planning.cell_of(self.target, self.cs, self.shape)
+            tc = rules.cell(self.target, self.cs, self.shape)
             is_frontier = bool(((fcells == tc).all(axis=1)).any())
         if is_frontier and t - self.target_t < 5.0:
             return self.target
         pts = planning.center_of(fcells, self.cs)
-        cost = rules.frontier_cost(pts, self._dist[fcells[:, 0], fcells[:, 1]], self.part_cents,
-                                   self.my_label, self.delta)
-        self.target, self.target_t = pts[int(np.argmin(cost))], t
+        self.target, self.target_t = pts[int(np.argmin(self._frontier_costs(fcells, pts)))], t
         return self.target
+
+    def _frontier_costs(self, fcells: np.ndarray, pts: np.ndarray) -> np.ndarray:
+        """(2.6) at each frontier cell, my map searched only as far as the cheapest needs."""
+        return rules.nearest_frontier_costs(
+            self._trav, self._mycell, fcells, pts, self.cs,
+            lambda travel: rules.frontier_cost(pts, travel, self.part_cents, self.my_label,
+                                               self.delta), self._field)
 
     # -- routes (2.9) -------------------------------------------------------------------
     def _speed(self, view: Any) -> float:
         return max(float(self.speeds[self.index] * view.speed_factor), 1e-3)
 
-    def _route(self, view: Any, goal: np.ndarray) -> rules.Route:
+    def _trip(self, view: Any, goal: np.ndarray) -> rules.Trip:
+        """The route to ``goal`` as of when it was first asked for; kept 1 s."""
         key = (round(float(goal[0]), 3), round(float(goal[1]), 3))
         if key not in self.routes:
-            r = rules.route_choice(view.known_map, view.position, goal, self.cs, self.gamma)
-            self.routes[key] = (view.time, r)
-        return self.routes[key][1]
+            self.routes[key] = rules.Trip(view.time, view.known_map, view.position, goal,
+                                          self.cs, self.gamma, self.bound_memo)
+        return self.routes[key]
 
     def _goto(self, view: Any, goal: np.ndarray) -> np.ndarray:
         goal = np.asarray(goal, dtype=float)
         if view.kind == _UAV:
             return goal
-        route = self._route(view, goal)
+        trip = self._trip(view, goal)
+        if not trip.worked_out and trip.known:
+            return goal  # a known, not risky route: no need to work it out
+        route = trip.route
         if route.path is None or not route.risky:
             return goal  # the env's controller plans p_k itself
-        return rules.known_prefix(route.path, self._reach, self.cs)
+        return rules.known_prefix(route.path, self._reachable(), self.cs)
+
+    def _field(self) -> np.ndarray:
+        """My known-free distance field of this step, searched on first use."""
+        if self._dist is None:
+            self._dist = planning.distance_field_within(self._trav, self._mycell, self.cs,
+                                                        math.inf)
+        return self._dist
 
     def _travel(self, goal: np.ndarray) -> float:
-        c = planning.cell_of(goal, self.cs, self.shape)
-        d = self._dist[c[0], c[1]]
+        d = self._field()[rules.cell(goal, self.cs, self.shape)]
         return float(d) if np.isfinite(d) else _BIG + float(np.hypot(*(goal - self.last_pos)))
 
     # -- rendezvous (2.8) ----------------------------------------------------------------
@@ -303,11 +333,21 @@ class HeuristicPlanner(Policy):
             if t <= self.S + self.heading * self.tau_e + self.wait:
                 return True
             self.heading = None
-        route = self._route(view, self.xr)
+        k = max(1, math.ceil((t - self.wait - self.S) / self.tau_e - 1e-9))
+        trip = self._trip(view, self.xr)
+        if not trip.worked_out:
+            # Most of the time the meeting is far off: with the route's length at most
+            # the bound, travel is at most ``most`` (the same operations, rounded the same
+            # way, on a larger number), and leaving that late is still early for both
+            # meetings, so the answer is no without working out the route.
+            for tight in (False, True):  # the cheap bound first, then the searched one
+                most = 1.2 * trip.length_bound(tight) / self._speed(view) + 2.0
+                if all(self.S + kk * self.tau_e - most > t for kk in (k, k + 1)):
+                    return False
+        route = trip.route
         if route.path is None:
             return False
         travel = 1.2 * route.length / self._speed(view) + 2.0
-        k = max(1, math.ceil((t - self.wait - self.S) / self.tau_e - 1e-9))
         for kk in (k, k + 1):
             m = self.S + kk * self.tau_e
             if m - travel <= t <= m + self.wait - travel:
@@ -470,7 +510,7 @@ class HeuristicPlanner(Policy):
         if self.xr is None:
             return True
         speed = self._speed(view)
-        go = self._route(view, self.xr).cost / speed
+        go = self._trip(view, self.xr).route.cost / speed
         mu = self.mu_L if mu_nu is None else mu_nu
         return rules.stay_at_task(go, self.odo / speed, mu, self.mu_L)
 

@@ -19,7 +19,9 @@ The centroid auction and the explorer/task split (2.12) are
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy import ndimage
@@ -29,6 +31,15 @@ from epizoo.core import planning
 
 UNKNOWN, FREE, OCCUPIED = planning.UNKNOWN, planning.FREE, planning.OCCUPIED
 path_samples = planning.path_samples  # (S, 2) points every quarter cell along a polyline
+_SQRT2 = float(np.sqrt(2.0))
+
+
+def cell(xy: np.ndarray, cell_size: float, shape: tuple[int, int]) -> tuple[int, int]:
+    """:func:`epizoo.core.planning.cell_of` of one point, as a ``(row, col)`` tuple: the
+    same division, floor and clip on Python floats (numpy's calls cost more than that)."""
+    col = min(max(math.floor(float(xy[0]) / cell_size), 0), shape[1] - 1)
+    row = min(max(math.floor(float(xy[1]) / cell_size), 0), shape[0] - 1)
+    return row, col
 
 
 def frontier_cost(points: np.ndarray, travel: np.ndarray, centroids: np.ndarray | None,
@@ -53,6 +64,77 @@ def frontier_cost(points: np.ndarray, travel: np.ndarray, centroids: np.ndarray 
     outside = np.argmin(d, axis=1) != mine
     cost[outside] += delta * d[outside, mine]
     return cost
+
+
+def reachable(trav: np.ndarray, cell: tuple[int, int]) -> np.ndarray:
+    """``trav`` cells 4-connected to ``cell`` (which must be one): where a path from it
+    exists, as the distance field's finite cells (see :func:`reachable_mask`), without
+    searching distances; the labelling is remembered per mask."""
+    labels = _labels(trav.shape, trav.tobytes())
+    return labels == labels[cell]
+
+
+@lru_cache(maxsize=32)
+def _labels(shape: tuple[int, int], raw: bytes) -> np.ndarray:
+    labels, _ = ndimage.label(np.frombuffer(raw, dtype=bool).reshape(shape))
+    labels.flags.writeable = False
+    return labels
+
+
+def frontier_masks(known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(sobel, near)`` (H, W) bool, remembered per map: the Sobel frontier cells
+    (:func:`epizoo.core.planning.frontier_mask`) and every known-free cell next to an
+    unknown one, the planner's fallback where Sobel cancels. Read-only."""
+    known = np.asarray(known)
+    return _frontier_masks(known.shape, known.dtype.str, known.tobytes())
+
+
+@lru_cache(maxsize=32)
+def _frontier_masks(shape: tuple[int, int], dtype: str,
+                    raw: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """Both masks from shifted slices of the padded map, exactly the ndimage filters'
+    answers: the Sobel responses on the {0, 0.5, 1} levels are sums of small multiples of
+    0.5, exact in floating point, so a magnitude above ``_SOBEL_EPS`` means a response
+    that is not zero; computed here on twice the levels in integers. ``reflect`` borders
+    repeat the edge cell, and the 3 x 3 dilation sees nothing unknown outside the grid."""
+    known = np.frombuffer(raw, dtype=dtype).reshape(shape)
+    h, w = shape
+    level = np.where(known == UNKNOWN, 1, np.where(known == OCCUPIED, 2, 0)).astype(np.int8)
+    p = np.pad(level, 1, mode="edge")
+    dx, dy = p[:, 2:] - p[:, :-2], p[2:, :] - p[:-2, :]
+    gx = dx[:-2] + 2 * dx[1:-1] + dx[2:]
+    gy = dy[:, :-2] + 2 * dy[:, 1:-1] + dy[:, 2:]
+    u = np.pad(known == UNKNOWN, 1)
+    near_unknown = np.zeros(shape, dtype=bool)
+    for r in range(3):
+        for c in range(3):
+            near_unknown |= u[r:r + h, c:c + w]
+    near = near_unknown & (known == FREE)
+    sobel = near & ((gx != 0) | (gy != 0))
+    sobel.flags.writeable = near.flags.writeable = False
+    return sobel, near
+
+
+def nearest_frontier_costs(trav: np.ndarray, cell: tuple[int, int], fcells: np.ndarray,
+                           pts: np.ndarray, cell_size: float, cost, field) -> np.ndarray:
+    """``cost(travel)`` ((2.6), :func:`frontier_cost`) with travel the known-free distance
+    from ``cell`` over ``trav`` to each of ``fcells`` (their centres ``pts``), exact where
+    its first minimum is decided, searching only as far as that needs; ``field()`` is
+    the full distance field, asked for only when the nearby search does not settle it.
+
+    A cell beyond the search bound gets cost inf here, and in truth a travel, so a
+    cost, above the bound: once the cheapest cost found is within the bound, the first
+    minimum is the one the full field gives. The bound starts at twice the cheapest cost
+    with open-grid (octile) travel, which walls only raise.
+    """
+    dr, dc = np.abs(fcells - np.asarray(cell)).T
+    octile = (np.maximum(dr, dc) + (_SQRT2 - 1.0) * np.minimum(dr, dc)) * cell_size
+    limit = 2.0 * float(cost(octile).min()) + 4.0 * cell_size
+    near = planning.distance_field_within(trav, cell, cell_size, limit)
+    c = cost(near[fcells[:, 0], fcells[:, 1]])
+    if c.min() <= limit:
+        return c
+    return cost(field()[fcells[:, 0], fcells[:, 1]])
 
 
 def reachable_mask(known: np.ndarray, cells: np.ndarray) -> np.ndarray:
@@ -158,28 +240,140 @@ def route_choice(known: np.ndarray, start: np.ndarray, goal: np.ndarray, cell_si
     shape = known.shape
     start = np.asarray(start, dtype=float).reshape(2)
     goal = np.asarray(goal, dtype=float).reshape(2)
-    sc = tuple(planning.cell_of(start, cell_size, shape))
-    paths = []
-    for trav in (known != OCCUPIED, known == FREE):
-        trav = trav.copy()
-        trav[sc] = True
-        g = goal
-        gc = tuple(planning.cell_of(goal, cell_size, shape))
-        if not trav[gc]:
-            g = planning.center_of(np.asarray(planning.nearest_traversable_cell(trav, gc)),
-                                   cell_size)
-        paths.append(planning.shortest_path(trav, start, g, cell_size))
-    pm_path, pk_path = paths
+    sc, gc = cell(start, cell_size, shape), cell(goal, cell_size, shape)
+    if known_segment(known, start, goal, cell_size):
+        # Both searches would return the segment: it is free of the known-free cells,
+        # so of the larger set of cells not known occupied, and its ends lie on them.
+        pm_path, pk_path = np.stack([start, goal]), np.stack([start, goal])
+    else:
+        limit = _search_limit(sc, gc, cell_size)
+        paths = []
+        for trav in (known != OCCUPIED, known == FREE):
+            trav[sc] = True
+            g = goal
+            if not trav[gc]:
+                g = planning.center_of(np.asarray(planning.nearest_traversable_cell(trav, gc)),
+                                       cell_size)
+            paths.append(planning.shortest_path_within(trav, start, g, cell_size, limit))
+        pm_path, pk_path = paths
     p_m, p_k = _length(pm_path), _length(pk_path)
     n_unk = 0
     if pm_path is not None:
-        cells = np.unique(planning.cell_of(path_samples(pm_path, cell_size), cell_size, shape),
-                          axis=0)
-        n_unk = int((known[cells[:, 0], cells[:, 1]] == UNKNOWN).sum())
+        cells = planning.cell_of(path_samples(pm_path, cell_size), cell_size, shape)
+        crossed = np.zeros(shape, dtype=bool)  # each cell counted once
+        crossed[cells[:, 0], cells[:, 1]] = True
+        n_unk = int(np.count_nonzero(crossed & (known == UNKNOWN)))
     cost_m = p_m + gamma * n_unk * cell_size
     risky = bool(cost_m < p_k)
     return Route(risky, pm_path if risky else pk_path, p_m, n_unk, p_k,
                  float(min(cost_m, p_k)))
+
+
+class Trip:
+    """The route from ``start`` to ``goal`` on ``known`` (a snapshot: views are
+    read-only), and cheaper facts about it, each worked out from those inputs when first
+    read: a planner that keeps a route for a while asks for it before knowing whether a
+    decision will read it, and most decisions settle on the cheaper facts."""
+
+    def __init__(self, time: float, known: np.ndarray, start: np.ndarray, goal: np.ndarray,
+                 cell_size: float, gamma: float, memo: dict | None = None) -> None:
+        self.time = time
+        self._args = (known, start, goal, cell_size)
+        self._gamma, self._memo = gamma, memo
+        self._route: Route | None = None
+        self._known: bool | None = None
+        self._bound: float | None = None
+        self._tight = False
+
+    @property
+    def worked_out(self) -> bool:
+        return self._route is not None
+
+    @property
+    def route(self) -> Route:
+        """:func:`route_choice`."""
+        if self._route is None:
+            self._route = route_choice(*self._args, self._gamma)
+        return self._route
+
+    @property
+    def known(self) -> bool:
+        """:func:`known_segment`: if so, the route is that segment, not risky."""
+        if self._known is None:
+            self._known = known_segment(*self._args)
+        return self._known
+
+    def length_bound(self, tight: bool = False) -> float:
+        """:func:`route_length_bound` (with the planner's ``memo``); ``tight``: searched
+        to the goal, not chained from the last bound."""
+        if self._bound is None or (tight and not self._tight):
+            self._bound = route_length_bound(*self._args, self._memo, tight)
+            self._tight = tight
+        return self._bound
+
+
+def known_segment(known: np.ndarray, start: np.ndarray, goal: np.ndarray,
+                  cell_size: float) -> bool:
+    """Whether the segment start-goal crosses only known-free cells (and the start's):
+    then :func:`route_choice` takes that segment, known and not risky."""
+    known = np.asarray(known)
+    known_free = known == FREE
+    known_free[cell(start, cell_size, known.shape)] = True
+    return planning.line_is_free(known_free, np.asarray(start, dtype=float).reshape(2),
+                                 np.asarray(goal, dtype=float).reshape(2), cell_size)
+
+
+def route_length_bound(known: np.ndarray, start: np.ndarray, goal: np.ndarray,
+                       cell_size: float, memo: dict | None = None,
+                       tight: bool = False) -> float:
+    """An upper bound of ``route_choice(known, start, goal, ...).length`` (any ``gamma``),
+    ``inf`` when none comes cheaply.
+
+    Whenever ``p_k`` is finite the chosen route is no longer than it (the risky one is
+    taken only when ``p_m <= p_m + gamma n_unk < p_k``), and ``p_k``, a shortcut of the
+    grid path through the cell centres, is at most the known-free grid distance ``D``
+    between the end cells plus the two ends' offsets from their centres, ``sqrt(2)/2``
+    cell each. ``D`` comes from one search (the one ``p_k`` would reuse) or, with a
+    ``memo`` of the last call toward the same goal, from that call's bound plus a short
+    search back to its start cell (unless ``tight``): while no known-free cell is lost,
+    the old path is still there. Every margin covers rounding, which is relative and far
+    smaller.
+    """
+    known = np.asarray(known)
+    start = np.asarray(start, dtype=float).reshape(2)
+    goal = np.asarray(goal, dtype=float).reshape(2)
+    sc, gc = cell(start, cell_size, known.shape), cell(goal, cell_size, known.shape)
+    h, w = known.shape
+    if not all(0 <= v / cell_size < n for v, n in ((start[0], w), (start[1], h),
+                                                   (goal[0], w), (goal[1], h))):
+        return np.inf  # an end off the grid: no p_k
+    if known_segment(known, start, goal, cell_size):
+        return float(np.hypot(*(goal - start))) * (1.0 + 1e-9)  # the segment itself
+    free = known == FREE
+    trav = free.copy()
+    trav[sc] = True
+    if not trav[gc]:
+        return np.inf
+    upper = np.inf  # of D, metres
+    last = memo.get("last") if memo is not None else None
+    if (not tight and last is not None and last[0] == gc and trav[last[1]]
+            and not (last[2] & ~free).any()):
+        hop = planning.distance_field_within(trav, sc, cell_size, 3.0 * cell_size)[last[1]]
+        upper = (last[3] + hop) * (1.0 + 1e-9)
+    if not np.isfinite(upper):
+        d = planning.distance_field_within(trav, sc, cell_size,
+                                           _search_limit(sc, gc, cell_size))[gc]
+        upper = float(d) * (1.0 + 1e-9)
+    if memo is not None:
+        memo["last"] = (gc, sc, free, upper) if np.isfinite(upper) else None
+    return float(upper + _SQRT2 * cell_size) * (1.0 + 1e-9)
+
+
+def _search_limit(sc: tuple[int, int], gc: tuple[int, int], cell_size: float) -> float:
+    """How far a route's searches look first (twice the open-grid distance, plus a margin
+    for a detour); the whole map only if the goal lies farther: most routes are short."""
+    dr, dc = abs(sc[0] - gc[0]), abs(sc[1] - gc[1])
+    return (2.0 * (max(dr, dc) + (_SQRT2 - 1.0) * min(dr, dc)) + 8.0) * cell_size
 
 
 def known_prefix(path: np.ndarray, reachable: np.ndarray, cell_size: float) -> np.ndarray:
