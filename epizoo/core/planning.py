@@ -58,6 +58,7 @@ _SOBEL_EPS = 1e-6
 _TOUCH_EPS = 1e-9
 _SCALAR_COLUMNS = 24  # segments spanning at most this many columns: _line_free_scalar
 _SQRT2 = float(np.sqrt(2.0))
+_PATH_SLACK = 1.5  # shortest_path searches this many octile distances (+4 cells) first
 
 
 class _Recent:
@@ -290,30 +291,15 @@ def shortest_path(
     segment passes :func:`line_is_free`, except that an endpoint lying
     within ``1e-9`` cells of an obstacle's border fails its touch tolerance.
     """
-    trav = _as_traversable(traversable)
-    _check_cell_size(cell_size)
-    start_xy = np.asarray(start_xy, dtype=float).reshape(2)
-    goal_xy = np.asarray(goal_xy, dtype=float).reshape(2)
-    start, goal = (
-        _cell_or_none(start_xy, cell_size, trav),
-        _cell_or_none(goal_xy, cell_size, trav),
-    )
-    if start is None or goal is None:
-        return None
-    if _line_free(trav, start_xy / cell_size, goal_xy / cell_size):
-        # Exactly what smoothing the grid path gives (its first shortcut test is this
-        # one, start to goal), without the search: most calls in open maps end here.
-        return np.stack([start_xy, goal_xy])
-    src, dst = (np.ravel_multi_index(c, trav.shape) for c in (start, goal))
-    graph = _grid_graph(trav)
-    _, pred = dijkstra(graph, directed=False, indices=src, return_predecessors=True)
-    cells = _trace(pred, src, dst)
-    if cells is None:
-        return None
-    rc = np.stack(np.unravel_index(cells, trav.shape), axis=-1)
-    inner = center_of(rc[1:-1], cell_size).reshape(-1, 2)
-    raw = np.vstack([start_xy, inner, goal_xy])
-    return _smooth(raw, trav, cell_size)
+    # The search stops at a few times the octile distance (a lower bound of the grid
+    # path): what lies farther cannot be on the path, and the bounded search gives the
+    # full one's path (see shortest_path_within); a longer detour searches everything.
+    a = np.asarray(start_xy, dtype=float).reshape(2)
+    b = np.asarray(goal_xy, dtype=float).reshape(2)
+    dx, dy = (abs(float(v)) for v in (b - a))
+    octile = max(dx, dy) + (_SQRT2 - 1.0) * min(dx, dy)
+    return shortest_path_within(traversable, a, b, cell_size,
+                                _PATH_SLACK * octile + 4.0 * cell_size)
 
 
 def path_samples(path: np.ndarray, cell_size: float) -> np.ndarray:
@@ -672,9 +658,8 @@ def shortest_path_within(traversable: np.ndarray, start_xy: np.ndarray, goal_xy:
     """:func:`shortest_path`, the same path, searching only ``limit`` metres around the
     start when the goal lies within them (the whole grid otherwise).
 
-    The steps of :func:`shortest_path` (repeated here: that function is shared with
-    other work), on the search of :func:`_search`, which answers a path from a remembered
-    distance field of the same cell and mask without searching again.
+    The search of :func:`_search` answers a path from a remembered distance field of
+    the same cell and mask without searching again.
     """
     trav = _as_traversable(traversable)
     _check_cell_size(cell_size)

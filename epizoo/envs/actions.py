@@ -192,8 +192,11 @@ def _path_cells(path: np.ndarray | None, cell_size: float,
     """(M, 2) cells a polyline crosses, sampled every quarter cell."""
     if path is None:
         return np.zeros((0, 2), dtype=np.int64)
-    return np.unique(planning.cell_of(planning.path_samples(path, cell_size), cell_size, shape),
-                     axis=0)
+    cells = planning.cell_of(planning.path_samples(path, cell_size), cell_size, shape)
+    # Distinct cells by flat index: the rows np.unique(axis=0) gives, in the same order,
+    # without its sort of structured rows.
+    flat = np.unique(cells[:, 0] * shape[1] + cells[:, 1])
+    return np.stack([flat // shape[1], flat % shape[1]], axis=1)
 
 
 def make_controller(mode: str, world: World) -> PrimitiveController | WaypointController:
