@@ -28,6 +28,7 @@ class PlanBook:
         self._cum: dict[int, np.ndarray] = {}
         self._xy: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._segs: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._frozen: dict[int, np.ndarray] = {}  # read-only copies handed to views
         self._next = 0
         self._length_of = np.zeros(64)  # plan length by id (ids are 0, 1, 2, ...)
 
@@ -46,6 +47,14 @@ class PlanBook:
 
     def points(self, pid: int) -> np.ndarray:
         return self._pts[pid]
+
+    def frozen_points(self, pid: int) -> np.ndarray:
+        """A read-only copy of plan ``pid``'s points, made once (plans never change)."""
+        out = self._frozen.get(pid)
+        if out is None:
+            out = self._frozen[pid] = np.array(self._pts[pid], copy=True)
+            out.flags.writeable = False
+        return out
 
     def length(self, pid: int) -> float:
         return float(self._cum[pid][-1])
@@ -109,3 +118,4 @@ class PlanBook:
         for pid in [p for p in self._pts if p not in keep]:
             del self._pts[pid], self._cum[pid], self._xy[pid]
             self._segs.pop(pid, None)
+            self._frozen.pop(pid, None)

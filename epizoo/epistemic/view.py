@@ -25,9 +25,26 @@ from epizoo.epistemic.state import EpistemicState
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
-    out = np.array(a, copy=True)
-    out.flags.writeable = False
-    return out
+    return _read_only(np.array(a, copy=True))
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    """``a`` itself (a new array nobody else holds), write-protected."""
+    a.flags.writeable = False
+    return a
+
+
+def _static_arrays(world: World, epi: EpistemicState) -> dict:
+    """Read-only copies of what no step changes (home, depots, hypotheses, task positions
+    and requirements), made once per episode and shared by every view of it."""
+    static = getattr(epi, "_view_static", None)
+    if static is None:
+        static = epi._view_static = {
+            "home": _frozen(world.home), "starts": _frozen(world.starts),
+            "depots": _frozen(world.ends), "hypotheses": _frozen(epi.particles.hyp),
+            "task_pos": [_frozen(p) for p in world.tasks.pos],
+            "task_requirement": [_frozen(r) for r in world.tasks.requirement]}
+    return static
 
 
 @dataclass(frozen=True)
@@ -52,29 +69,28 @@ class AgentView:
         self.position = _frozen(world.positions[i])
         self.kind = int(world.kinds[i])
         self.speed_factor = float(world.factor[i])
-        self.home = _frozen(world.home)
+        static = _static_arrays(world, epi)
+        self.home = static["home"]
         # Every robot's start and end depot: part of the mission, known a priori (L1340).
-        self.starts = _frozen(world.starts)
-        self.depots = _frozen(world.ends)
+        self.starts, self.depots = static["starts"], static["depots"]
         self.cell_size = float(world.cell_size)
         self.known_map = _frozen(world.known[i])
         self._prior = world.scenario.world.prior
         self.kb_time = _frozen(world.kb_time[i])
         self.kb_pos = _frozen(world.kb_pos[i])
         self.kb_factor = _frozen(world.kb_factor[i])
-        self.kb_plans = tuple(None if pid < 0 else _frozen(epi.plans.points(int(pid)))
-                              for pid in kb.kb_plan[i])
+        self.kb_plans = tuple(None if pid < 0 else epi.plans.frozen_points(pid)
+                              for pid in kb.kb_plan[i].tolist())
         self.linked = _frozen((world.labels == world.labels[i]) & (np.arange(world.n_robots) != i))
         self.last_sync = float(world.sync_time[i])
-        self.hypotheses = _frozen(p.hyp)
+        self.hypotheses = static["hypotheses"]
         self.beliefs = _frozen(p.belief[i])  # (N, H, 2)
-        self.alive = _frozen(p.alive()[i])  # (N, H)
+        self.alive = _read_only(~p.refuted[i])  # (N, H)
         self.empathy = _frozen(p.empathy[i])  # (N, H, 2): where j believes i is
         self.own_hypothesis = int(p.own_hypothesis(world)[i])
         self.second_order = _frozen(p.second[i]) if kb.second_order else None  # (N, N, 2)
         self.tasks = tuple(
-            KnownTask(int(slots[i, k]), _frozen(world.tasks.pos[k]),
-                      _frozen(world.tasks.requirement[k]),
+            KnownTask(int(slots[i, k]), static["task_pos"][k], static["task_requirement"][k],
                       float(world.task_progress_seen[i, k]), _frozen(kb.told[i, :, k]))
             for k in np.argsort(slots[i]) if slots[i, k] >= 0)
         self.sensing_radius = float(world.sensing_radius)
