@@ -93,20 +93,21 @@ class Knowledge:
     def after_merge(self, world: World) -> None:
         """Refresh contact snapshots, told-bits and the sync record from the merged KBs."""
         same = world.labels[:, None] == world.labels[None, :]  # (N, N) includes i == j
-        hi, hj = np.nonzero(same)
         if self.second_order:
+            hi, hj = np.nonzero(same)
             self.snap_time[hi, hj] = world.kb_time[hi]
             self.snap_pos[hi, hj] = world.kb_pos[hi]
             self.snap_plan[hi, hj] = self.kb_plan[hi]
             self.snap_arc[hi, hj] = self.kb_arc[hi]
             self.snap_factor[hi, hj] = world.kb_factor[hi]
-        else:
-            self.snap_time[hi, hj, 0] = world.kb_time[hi, hi]
-            self.snap_pos[hi, hj, 0] = world.kb_pos[hi, hi]
-            self.snap_plan[hi, hj, 0] = self.kb_plan[hi, hi]
-            self.snap_arc[hi, hj, 0] = self.kb_arc[hi, hi]
-            self.snap_factor[hi, hj, 0] = world.kb_factor[hi, hi]
-        self.told[hi, hj] = world.task_known[hi]
+            self.told[hi, hj] = world.task_known[hi]
+        else:  # [i, j, 0] = holder i's own row, wherever j is with i: masked copies
+            for snap, kb in ((self.snap_time, world.kb_time), (self.snap_plan, self.kb_plan),
+                             (self.snap_arc, self.kb_arc), (self.snap_factor, world.kb_factor)):
+                np.copyto(snap[:, :, 0], kb.diagonal()[:, None], where=same)
+            np.copyto(self.snap_pos[:, :, 0], world.kb_pos.diagonal().T[:, None, :],
+                      where=same[..., None])
+            np.copyto(self.told, world.task_known[:, None, :], where=same[..., None])
         # What any member believes a teammate knows travels with the merge like the rest of
         # its knowledge (a known task stays known, so the union is exact).
         for members in world.groups:

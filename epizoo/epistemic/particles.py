@@ -83,6 +83,7 @@ class Particles:
         self._eye = np.arange(n)
         self._off_diagonal = ~np.eye(n, dtype=bool)
         self._own_key: bytes | None = None  # own_hypothesis's cache, by fault factors
+        self._factor_key: bytes | None = None  # update's cache of refuted-by-fault bits
         self.update(world)
 
     # -- per step -------------------------------------------------------------------
@@ -102,11 +103,17 @@ class Particles:
         self.belief[eye, eye] = world.positions[:, None, :]  # a robot knows where it is
         fresh = world.kb_time != self._last_time
         self._last_time = world.kb_time.copy()
-        inconsistent = self.hyp[None, None, :] > world.kb_factor[..., None] + 1e-9
+        key = world.kb_factor.tobytes()  # told faults change rarely: recomputed then only
+        if key != self._factor_key:
+            self._factor_key = key
+            self._inconsistent = self.hyp[None, None, :] > world.kb_factor[..., None] + 1e-9
+        inconsistent = self._inconsistent
         self.refuted[fresh] = inconsistent[fresh]
         before = self.refuted.sum(axis=(1, 2))
         d2 = ((self.belief - world.positions[:, None, None, :]) ** 2).sum(-1)
-        covered = world.in_sight(d2 <= world.sensing_radius ** 2, self.belief)  # walls hide
+        covered = d2 <= world.sensing_radius ** 2
+        if world.scenario.world.line_of_sight:
+            covered = world.in_sight(covered, self.belief)  # walls hide
         unseen = ~world.sees & self._off_diagonal
         self.refuted |= covered & (unseen & ~fresh)[..., None]
         self.refuted |= inconsistent
