@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 HEADER = ("| N | env-steps/s b=0 | env-steps/s b=1 | env-steps/s b=2 | agent-steps/s b=0 | "
           "agent-steps/s b=1 | agent-steps/s b=2 | MPE2 agent-steps/s | ratio b=0 | "
@@ -59,3 +61,21 @@ def test_planners_quick_prints_latency_table():
         assert int(row.group(1)) > 0 and float(row.group(3)) >= float(row.group(2)) > 0
     assert re.search(r"^GA per allocation \(hetero N=4\): [0-9]+ calls", out, flags=re.MULTILINE)
     assert re.search(r"^- N=5: p95 decision latency .* (PASS|FAIL)", out, flags=re.MULTILINE)
+
+
+def test_single_env_prints_rates_and_targets():
+    """bench/single_env.py runs a tiny race and prints every row and every target line
+    (a verdict or "not measured" where mpe2 is missing); no timing checks."""
+    proc = subprocess.run([sys.executable, str(ROOT / "bench" / "single_env.py"),
+                           "--rounds", "1", "--steps", "5"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    out = proc.stdout
+    for name, n in (("epizoo primitive", 3), ("epizoo primitive", 5),
+                    ("epizoo waypoint \\(held 20\\)", 5)):
+        row = re.search(rf"^\| {name} \| {n} \| ({NUM}) \| ({NUM}) \|", out, flags=re.MULTILINE)
+        assert row is not None, (name, out)
+        assert float(row.group(2)) == pytest.approx(float(row.group(1)) * n, rel=1e-3)
+    for target in ("primitive N=3 / MPE2", "primitive N=5 / MPE2", "waypoint / primitive N=5"):
+        assert re.search(rf"^\| {target} \| .*\| (PASS|FAIL|not measured) \|", out,
+                         flags=re.MULTILINE), (target, out)
