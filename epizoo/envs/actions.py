@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from epizoo.core import planning
+from epizoo.core import paths, planning, sight
 from epizoo.core.sensing import FREE, OCCUPIED
 from epizoo.core.world import UAV, World
 
@@ -151,7 +151,7 @@ class WaypointController:
         scell = tuple(planning.cell_of(start, cs, shape))
         grid = trav.copy()
         grid[scell] = True  # the robot stands here whatever its map says
-        path = planning.shortest_path(grid, start, goal, cs)
+        path = paths.shortest_path(grid, start, goal, cs)
         self.paths[i], self.cursor[i] = path, 1
         self.checks[i] = _path_cells(path, cs, shape)
 
@@ -167,7 +167,7 @@ class WaypointController:
         path, k = self.paths[i], self.cursor[i]
         if path is None or k >= len(path):
             return False
-        return not planning.line_is_free(traversable(world, i), world.positions[i], path[k],
+        return not sight.line_is_free(traversable(world, i), world.positions[i], path[k],
                                          world.cell_size)
 
     def _follow(self, world: World, i: int, speed: float, dt: float) -> np.ndarray:
@@ -192,7 +192,7 @@ def _path_cells(path: np.ndarray | None, cell_size: float,
     """(M, 2) cells a polyline crosses, sampled every quarter cell."""
     if path is None:
         return np.zeros((0, 2), dtype=np.int64)
-    cells = planning.cell_of(planning.path_samples(path, cell_size), cell_size, shape)
+    cells = planning.cell_of(sight.path_samples(path, cell_size), cell_size, shape)
     # Distinct cells by flat index: the rows np.unique(axis=0) gives, in the same order,
     # without its sort of structured rows.
     flat = np.unique(cells[:, 0] * shape[1] + cells[:, 1])

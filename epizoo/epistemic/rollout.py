@@ -43,7 +43,7 @@ from __future__ import annotations
 import numpy as np
 
 from epizoo.config import KINDS
-from epizoo.core import planning
+from epizoo.core import paths, planning
 from epizoo.core.fastnp import clip
 
 EXPLORING, TASK, HOME, MEETING, WAITING, IDLE = range(6)
@@ -324,7 +324,7 @@ class ConventionRollout:
                 goal = planning.center_of(np.asarray(g), self.cs)
             grid = trav.copy()
             grid[tuple(planning.cell_of(self.pos[i], self.cs, shape))] = True
-            path = planning.shortest_path(grid, self.pos[i], goal, self.cs)
+            path = paths.shortest_path(grid, self.pos[i], goal, self.cs)
         if path is None:
             path = np.vstack([self.pos[i], goal])
         self.paths[i], self.cursor[i], self.goal[i] = path, 1, path[-1]

@@ -64,7 +64,7 @@ import numpy as np
 from scipy.spatial.distance import cdist
 
 from epizoo.config import KINDS
-from epizoo.core import planning
+from epizoo.core import paths, planning
 from epizoo.core.fastnp import clip
 from epizoo.policies import heuristic_rules as rules
 from epizoo.policies.allocation import auction, split_robots
@@ -315,7 +315,7 @@ class HeuristicPlanner(Policy):
     def _field(self) -> np.ndarray:
         """My known-free distance field of this step, searched on first use."""
         if self._dist is None:
-            self._dist = planning.distance_field_within(self._trav, self._mycell, self.cs,
+            self._dist = paths.distance_field_within(self._trav, self._mycell, self.cs,
                                                         math.inf)
         return self._dist
 
@@ -393,7 +393,7 @@ class HeuristicPlanner(Policy):
         cells = planning.cell_of(kb[group], self.cs, self.shape)
         trav = known == rules.FREE
         trav[cells[:, 0], cells[:, 1]] = True
-        fields = [planning.distance_field(trav, tuple(c), self.cs) for c in cells]
+        fields = [paths.distance_field(trav, tuple(c), self.cs) for c in cells]
         fcells = self._frontier_cells(known, np.isfinite(np.stack(fields)).any(axis=0))
         speed = self.speeds[group] * np.maximum(np.asarray(view.kb_factor)[group], 1e-3)
         front = np.array([f[fcells[:, 0], fcells[:, 1]].min() if len(fcells) else np.inf

@@ -27,10 +27,10 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial.distance import cdist
 
-from epizoo.core import planning
+from epizoo.core import paths, planning, sight
 
 UNKNOWN, FREE, OCCUPIED = planning.UNKNOWN, planning.FREE, planning.OCCUPIED
-path_samples = planning.path_samples  # (S, 2) points every quarter cell along a polyline
+path_samples = sight.path_samples  # (S, 2) points every quarter cell along a polyline
 _SQRT2 = float(np.sqrt(2.0))
 
 
@@ -130,7 +130,7 @@ def nearest_frontier_costs(trav: np.ndarray, cell: tuple[int, int], fcells: np.n
     dr, dc = np.abs(fcells - np.asarray(cell)).T
     octile = (np.maximum(dr, dc) + (_SQRT2 - 1.0) * np.minimum(dr, dc)) * cell_size
     limit = 2.0 * float(cost(octile).min()) + 4.0 * cell_size
-    near = planning.distance_field_within(trav, cell, cell_size, limit)
+    near = paths.distance_field_within(trav, cell, cell_size, limit)
     c = cost(near[fcells[:, 0], fcells[:, 1]])
     if c.min() <= limit:
         return c
@@ -247,15 +247,15 @@ def route_choice(known: np.ndarray, start: np.ndarray, goal: np.ndarray, cell_si
         pm_path, pk_path = np.stack([start, goal]), np.stack([start, goal])
     else:
         limit = _search_limit(sc, gc, cell_size)
-        paths = []
+        routes = []
         for trav in (known != OCCUPIED, known == FREE):
             trav[sc] = True
             g = goal
             if not trav[gc]:
                 g = planning.center_of(np.asarray(planning.nearest_traversable_cell(trav, gc)),
                                        cell_size)
-            paths.append(planning.shortest_path_within(trav, start, g, cell_size, limit))
-        pm_path, pk_path = paths
+            routes.append(paths.shortest_path_within(trav, start, g, cell_size, limit))
+        pm_path, pk_path = routes
     p_m, p_k = _length(pm_path), _length(pk_path)
     n_unk = 0
     if pm_path is not None:
@@ -319,7 +319,7 @@ def known_segment(known: np.ndarray, start: np.ndarray, goal: np.ndarray,
     known = np.asarray(known)
     known_free = known == FREE
     known_free[cell(start, cell_size, known.shape)] = True
-    return planning.line_is_free(known_free, np.asarray(start, dtype=float).reshape(2),
+    return sight.line_is_free(known_free, np.asarray(start, dtype=float).reshape(2),
                                  np.asarray(goal, dtype=float).reshape(2), cell_size)
 
 
@@ -358,10 +358,10 @@ def route_length_bound(known: np.ndarray, start: np.ndarray, goal: np.ndarray,
     last = memo.get("last") if memo is not None else None
     if (not tight and last is not None and last[0] == gc and trav[last[1]]
             and not (last[2] & ~free).any()):
-        hop = planning.distance_field_within(trav, sc, cell_size, 3.0 * cell_size)[last[1]]
+        hop = paths.distance_field_within(trav, sc, cell_size, 3.0 * cell_size)[last[1]]
         upper = (last[3] + hop) * (1.0 + 1e-9)
     if not np.isfinite(upper):
-        d = planning.distance_field_within(trav, sc, cell_size,
+        d = paths.distance_field_within(trav, sc, cell_size,
                                            _search_limit(sc, gc, cell_size))[gc]
         upper = float(d) * (1.0 + 1e-9)
     if memo is not None:

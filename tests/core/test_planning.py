@@ -9,20 +9,18 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from epizoo.core import planning
+from epizoo.core import paths, planning, sight
+from epizoo.core.paths import distance_field, shortest_path
 from epizoo.core.planning import (
     cell_of,
     center_of,
-    distance_field,
     frontier_mask,
     frontier_points,
     kmeans_partition,
-    line_is_free,
     nearest_traversable_cell,
-    shortest_path,
-    smooth_path,
     weighted_voronoi,
 )
+from epizoo.core.sight import line_is_free, smooth_path
 
 SQ2 = float(np.sqrt(2.0))
 FAST = settings(max_examples=50, deadline=None)
@@ -372,7 +370,7 @@ def test_direct_csr_grid_graph_equals_the_coo_build():
     for _ in range(300):
         h, w = rng.integers(1, 13, size=2)
         trav = rng.random((h, w)) > rng.random()
-        got, want = planning._build_grid_graph(trav), _coo_grid_graph(trav)
+        got, want = paths._build_grid_graph(trav), _coo_grid_graph(trav)
         for field in ("indptr", "indices", "data"):
             a, b = getattr(got, field), getattr(want, field)
             assert a.dtype == b.dtype and np.array_equal(a, b), (h, w, field)
@@ -380,9 +378,9 @@ def test_direct_csr_grid_graph_equals_the_coo_build():
 
 def test_grid_graph_cache_never_serves_a_changed_map():
     trav = np.ones((6, 7), dtype=bool)
-    first = planning.distance_field(trav, (0, 0), 1.0)
+    first = paths.distance_field(trav, (0, 0), 1.0)
     trav[:, 3] = False  # same array object, new content
-    assert np.isinf(planning.distance_field(trav, (0, 0), 1.0)[0, 6])
+    assert np.isinf(paths.distance_field(trav, (0, 0), 1.0)[0, 6])
     assert np.isfinite(first[0, 6])
 
 
@@ -393,16 +391,16 @@ def test_straight_line_shortcut_is_what_the_search_gives():
     for _ in range(200):
         trav = rng.random((12, 12)) > 0.15
         a, b = rng.uniform(0, 12, size=(2, 2))
-        if not planning.line_is_free(trav, a, b, 1.0):
+        if not sight.line_is_free(trav, a, b, 1.0):
             continue
-        got = planning.shortest_path(trav, a, b, 1.0)
+        got = paths.shortest_path(trav, a, b, 1.0)
         src, dst = (np.ravel_multi_index((int(p[1]), int(p[0])), trav.shape) for p in (a, b))
-        _, pred = planning.dijkstra(_coo_grid_graph(trav), directed=False, indices=src,
+        _, pred = paths.dijkstra(_coo_grid_graph(trav), directed=False, indices=src,
                                     return_predecessors=True)
-        cells = planning._trace(pred, src, dst)
+        cells = paths._trace(pred, src, dst)
         rc = np.stack(np.unravel_index(cells, trav.shape), axis=-1)
         raw = np.vstack([a, planning.center_of(rc[1:-1], 1.0).reshape(-1, 2), b])
-        assert np.array_equal(got, planning.smooth_path(trav, raw, 1.0))
+        assert np.array_equal(got, sight.smooth_path(trav, raw, 1.0))
         checked += 1
     assert checked > 50
 
@@ -418,14 +416,14 @@ def test_batched_segment_test_equals_one_by_one():
             [0.0, 0.5, 1e-10, -1e-10, 0.3], size=(20, 2))
         if rng.random() < 0.3:
             pts[:, 0] = pts[0, 0]  # vertical segments (dx = 0)
-        got = planning._segments_free(planning._blocked_prefix(trav), pts[0], pts[1:])
-        want = [planning.line_is_free(trav, pts[0], b, 1.0) for b in pts[1:]]
+        got = sight._segments_free(sight._blocked_prefix(trav), pts[0], pts[1:])
+        want = [sight.line_is_free(trav, pts[0], b, 1.0) for b in pts[1:]]
         assert got.tolist() == want
 
 
 def _line_free_by_runs(trav: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
     """The array form of _line_free: every cell of _touched_runs in the grid and free."""
-    cols, r_lo, r_hi = planning._touched_runs(a, b)
+    cols, r_lo, r_hi = sight._touched_runs(a, b)
     h, w = trav.shape
     if cols[0] < 0 or cols[-1] >= w or r_lo.min() < 0 or r_hi.max() >= h:
         return False
@@ -448,6 +446,6 @@ def test_scalar_segment_test_equals_the_array_one():
         if rng.random() < 0.15:
             b[0] = a[0]  # vertical
         want = _line_free_by_runs(trav, a, b)
-        got = planning._line_free_scalar(trav, float(a[0]), float(a[1]), float(b[0]),
+        got = sight._line_free_scalar(trav, float(a[0]), float(a[1]), float(b[0]),
                                          float(b[1]))
         assert got == want, (trav.shape, a, b)

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy.sparse.csgraph import dijkstra
 
-from epizoo.core import planning
+from epizoo.core import paths
 
 
 def random_masks(seed: int, n: int):
@@ -31,9 +31,9 @@ def random_masks(seed: int, n: int):
 def test_directed_search_graph_replays_the_undirected_search(seed):
     for rng, trav in random_masks(seed, 40):
         src = int(rng.integers(trav.size))
-        d1, p1 = dijkstra(planning._build_grid_graph(trav), directed=False, indices=src,
+        d1, p1 = dijkstra(paths._build_grid_graph(trav), directed=False, indices=src,
                           return_predecessors=True)
-        d2, p2 = dijkstra(planning._build_search_graph(trav), directed=True, indices=src,
+        d2, p2 = dijkstra(paths._build_search_graph(trav), directed=True, indices=src,
                           return_predecessors=True)
         np.testing.assert_array_equal(d1, d2)
         np.testing.assert_array_equal(p1, p2)
@@ -44,13 +44,13 @@ def test_distance_field_within_is_the_field_within_the_bound(seed):
     for rng, trav in random_masks(seed, 40):
         cs = float(rng.choice([1.0, 0.5, 0.3]))
         goal = (int(rng.integers(trav.shape[0])), int(rng.integers(trav.shape[1])))
-        full = planning.distance_field(trav, goal, cs)
+        full = paths.distance_field(trav, goal, cs)
         limit = float(rng.uniform(0.0, 30.0)) * cs
-        near = planning.distance_field_within(trav, goal, cs, limit)
+        near = paths.distance_field_within(trav, goal, cs, limit)
         seen = np.isfinite(near)
         np.testing.assert_array_equal(near[seen], full[seen])
         assert (full[~seen] > limit).all()
-        np.testing.assert_array_equal(planning.distance_field_within(trav, goal, cs, np.inf),
+        np.testing.assert_array_equal(paths.distance_field_within(trav, goal, cs, np.inf),
                                       full)
 
 
@@ -61,8 +61,8 @@ def test_shortest_path_within_is_the_shortest_path(seed):
         size = np.array([trav.shape[1], trav.shape[0]]) * cs
         for _ in range(4):
             a, b = rng.uniform(0.0, size), rng.uniform(0.0, size)
-            want = planning.shortest_path(trav, a, b, cs)
-            got = planning.shortest_path_within(trav, a, b, cs, float(rng.uniform(0, 20)) * cs)
+            want = paths.shortest_path(trav, a, b, cs)
+            got = paths.shortest_path_within(trav, a, b, cs, float(rng.uniform(0, 20)) * cs)
             if want is None:
                 assert got is None
             else:

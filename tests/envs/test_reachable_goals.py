@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from epizoo.core import planning
+from epizoo.core import paths, planning
 from epizoo.envs.actions import traversable
 from epizoo.envs.gossip import GossipEnv
 from epizoo.envs.macros import EXPLORE
@@ -44,7 +44,7 @@ def env() -> GossipEnv:
 def _has_path(world, xy) -> bool:
     trav = traversable(world, 0).copy()
     trav[tuple(planning.cell_of(world.positions[0], world.cell_size, trav.shape))] = True
-    return planning.shortest_path(trav, world.positions[0], xy, world.cell_size) is not None
+    return paths.shortest_path(trav, world.positions[0], xy, world.cell_size) is not None
 
 
 def test_the_box_interior_is_a_frontier_but_not_a_goal(env):

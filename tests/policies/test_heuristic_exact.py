@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from epizoo.core import planning
+from epizoo.core import paths, planning
 from epizoo.policies import heuristic_rules as rules
 
 
@@ -46,7 +46,7 @@ def test_reachable_is_where_the_distance_field_is_finite(seed):
         cell = (int(rng.integers(h)), int(rng.integers(w)))
         trav[cell] = True
         np.testing.assert_array_equal(rules.reachable(trav, cell),
-                                      np.isfinite(planning.distance_field(trav, cell, 1.0)))
+                                      np.isfinite(paths.distance_field(trav, cell, 1.0)))
 
 
 @pytest.mark.parametrize("seed", range(3))

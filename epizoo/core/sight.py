@@ -1,0 +1,221 @@
+"""Line-of-sight tests on a grid, and path smoothing and sampling built on them.
+
+Conventions are those of :mod:`epizoo.core.planning`; the motion model (no corner
+cutting) is that of :mod:`epizoo.core.paths`: every segment of a path it returns
+passes :func:`line_is_free`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from epizoo.core.fastnp import clip, unit_steps
+from epizoo.core.planning import _as_traversable, _check_cell_size
+
+__all__ = ["line_is_free", "path_samples", "smooth_path"]
+
+# Obstacle cells are grown by this many cells in `line_is_free`, so a
+# segment that only grazes an obstacle (touches an edge or corner) is
+# reported blocked even if rounding puts it a hair outside.
+_TOUCH_EPS = 1e-9
+
+
+_SCALAR_COLUMNS = 24  # segments spanning at most this many columns: _line_free_scalar
+
+
+def path_samples(path: np.ndarray, cell_size: float) -> np.ndarray:
+    """(S, 2) points along a polyline every quarter cell, in order, ends included."""
+    pts = [path[:1]]
+    for a, b in zip(path[:-1], path[1:], strict=False):
+        n = max(1, int(np.ceil(np.hypot(*(b - a)) / (0.25 * cell_size))))
+        pts.append(a + (b - a) * unit_steps(n + 1)[1:, None])
+    return np.vstack(pts)
+
+
+def line_is_free(
+    traversable: np.ndarray, a_xy: np.ndarray, b_xy: np.ndarray, cell_size: float
+) -> bool:
+    """Whether the segment ``a_xy``-``b_xy`` (``(2,)`` metres) avoids obstacles.
+
+    Exact, conservative supercover: the segment is clipped against every
+    column slab it spans, giving every cell whose *closed* square (grown by
+    ``1e-9`` cells) it meets; all of them must be inside the grid and
+    traversable. So grazing an obstacle's edge or corner also counts as
+    blocked; sampling was not used because it can miss thin corner clips.
+    Every point of a free segment therefore maps (by :func:`cell_of`) to a
+    traversable cell, whichever way ties on cell borders are rounded.
+    """
+    _check_cell_size(cell_size)
+    a = np.asarray(a_xy, dtype=float).reshape(2) / cell_size
+    b = np.asarray(b_xy, dtype=float).reshape(2) / cell_size
+    return _line_free(_as_traversable(traversable), a, b)
+
+
+def smooth_path(traversable: np.ndarray, path_xy: np.ndarray, cell_size: float) -> np.ndarray:
+    """Greedy line-of-sight shortcutting of a polyline.
+
+    From the current point, jump to the farthest later point joined to it by
+    a free straight line (:func:`line_is_free`); if none is, keep the next
+    point so the input segment is preserved. First and last points are kept.
+    Returns ``(Q, 2)`` metres, ``Q <= P``, a subsequence of ``path_xy`` ``(P, 2)``.
+    """
+    trav = _as_traversable(traversable)
+    _check_cell_size(cell_size)
+    path = np.asarray(path_xy, dtype=float).reshape(-1, 2)
+    return _smooth(path, trav, cell_size)
+
+
+def _smooth(path: np.ndarray, trav: np.ndarray, cell_size: float) -> np.ndarray:
+    """:func:`smooth_path` on a validated ``(P, 2)`` path and traversable mask."""
+    if len(path) <= 2:
+        return path.copy()
+    # Test in cell units: this loop is O(P^2) line tests in the worst case (mazes), so
+    # per-call overhead matters.
+    cells = path / cell_size
+    blocked = None  # the prefix table, built only if a batch of tests is needed
+    keep = [0]
+    last = len(path) - 1
+    while (i := keep[-1]) < last:
+        # The farthest later point joined by a free line (else the next point). The
+        # farthest alone first: in open maps it usually is free. Then all the others at
+        # once, which gives the same answer as trying them one by one, farthest first.
+        if i + 1 < last and _line_free(trav, cells[i], cells[last]):
+            keep.append(last)
+            continue
+        if blocked is None:
+            blocked = _blocked_prefix(trav)
+        free = np.flatnonzero(_segments_free(blocked, cells[i], cells[i + 2:last]))
+        keep.append(i + 2 + int(free[-1]) if len(free) else i + 1)
+    return path[keep]
+
+
+def _blocked_prefix(trav: np.ndarray) -> np.ndarray:
+    """``(H + 1, W)`` column-wise prefix counts of non-traversable cells.
+
+    Lets :func:`_segments_free` count the blocked cells of a whole vertical
+    run of cells with two lookups instead of one per cell.
+    """
+    cum = np.zeros((trav.shape[0] + 1, trav.shape[1]), np.int32)
+    np.cumsum(~trav, axis=0, out=cum[1:])
+    return cum
+
+
+def _line_free(trav: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
+    """:func:`line_is_free` on a traversable mask, endpoints in cells: every cell the
+    segment touches is in the grid and traversable (read directly: one segment meets
+    few cells, so this beats a prefix table over the whole map)."""
+    if abs(float(b[0]) - float(a[0])) <= _SCALAR_COLUMNS:
+        return _line_free_scalar(trav, float(a[0]), float(a[1]), float(b[0]), float(b[1]))
+    cols, r_lo, r_hi = _touched_runs(a, b)
+    h, w = trav.shape
+    if cols[0] < 0 or cols[-1] >= w or r_lo.min() < 0 or r_hi.max() >= h:
+        return False  # outside the grid counts as not traversable
+    count = np.maximum(r_hi - r_lo + 1, 0)
+    starts = np.cumsum(count) - count
+    rows = np.repeat(r_lo - starts, count) + np.arange(int(count.sum()))
+    return bool(trav[rows, np.repeat(cols, count)].all())
+
+
+def _line_free_scalar(trav: np.ndarray, ax: float, ay: float, bx: float, by: float) -> bool:
+    """:func:`_line_free` column by column in Python floats: the per-column formulas of
+    :func:`_touched_runs` with the same floating-point operations in the same order (so
+    the same cells), which beats a dozen small array calls when few columns are spanned."""
+    eps = _TOUCH_EPS
+    if ax > bx:
+        ax, ay, bx, by = bx, by, ax, ay
+    first, last = math.ceil(ax - 1 - eps), math.floor(bx + eps)
+    h, w = trav.shape
+    if first < 0 or last >= w:
+        return False  # outside the grid counts as not traversable
+    dx = bx - ax
+    lo, hi = min(ay, by), max(ay, by)
+    for col in range(first, last + 1):
+        c = float(col)
+        xl = max(c - eps, ax)
+        xh = min(c + 1 + eps, bx)
+        if dx > 0:
+            yl, yh = ay + (by - ay) * ((xl - ax) / dx), ay + (by - ay) * ((xh - ax) / dx)
+        else:
+            yl, yh = ay, by
+        r_lo = math.ceil(max(min(yl, yh), lo) - 1 - eps)
+        r_hi = math.floor(min(max(yl, yh), hi) + eps)
+        if r_lo < 0 or r_hi >= h:
+            return False
+        if r_hi >= r_lo and not trav[r_lo:r_hi + 1, col].all():
+            return False
+    return True
+
+
+def _segments_free(blocked: np.ndarray, a: np.ndarray, bs: np.ndarray) -> np.ndarray:
+    """(S,) :func:`_line_free` of the segments from ``a`` to each row of ``bs`` (S, 2), on
+    the mask's :func:`_blocked_prefix` (many segments: two lookups per touched column).
+
+    The per-column formulas of :func:`_touched_runs`, evaluated for every segment's
+    columns in one flat array: the same floating-point operations in the same order per
+    element, so the same answers (``test_planning`` compares them).
+    """
+    if len(bs) == 0:
+        return np.zeros(0, dtype=bool)
+    eps = _TOUCH_EPS
+    h, w = blocked.shape[0] - 1, blocked.shape[1]
+    ax0, ay0 = float(a[0]), float(a[1])
+    bx0, by0 = bs[:, 0], bs[:, 1]
+    swap = ax0 > bx0
+    ax, ay = np.where(swap, bx0, ax0), np.where(swap, by0, ay0)
+    bx, by = np.where(swap, ax0, bx0), np.where(swap, ay0, by0)
+    first = np.ceil(ax - 1 - eps)
+    count = (np.floor(bx + eps) + 1 - first).astype(np.intp)
+    seg = np.repeat(np.arange(len(bs)), count)
+    starts = np.zeros(len(bs), dtype=np.intp)
+    np.cumsum(count[:-1], out=starts[1:])
+    cols = first[seg] + (np.arange(len(seg)) - starts[seg])
+    sax, say, sbx, sby = ax[seg], ay[seg], bx[seg], by[seg]
+    xl = np.maximum(cols - eps, sax)
+    xh = np.minimum(cols + 1 + eps, sbx)
+    dx = sbx - sax
+    with np.errstate(divide="ignore", invalid="ignore"):  # dx == 0 rows take the else
+        yl = np.where(dx > 0, say + (sby - say) * ((xl - sax) / dx), say)
+        yh = np.where(dx > 0, say + (sby - say) * ((xh - sax) / dx), sby)
+    lo, hi = np.minimum(say, sby), np.maximum(say, sby)
+    ylo = np.maximum(np.minimum(yl, yh), lo)
+    yhi = np.minimum(np.maximum(yl, yh), hi)
+    r_lo = np.ceil(ylo - 1 - eps).astype(np.intp)
+    r_hi = np.floor(yhi + eps).astype(np.intp)
+    c = cols.astype(np.intp)
+    outside = (c < 0) | (c >= w) | (r_lo < 0) | (r_hi >= h)
+    c, r_lo, r_hi = clip(c, 0, w - 1), clip(r_lo, 0, h), clip(r_hi, -1, h - 1)
+    bad = outside | ((blocked[r_hi + 1, c] - blocked[r_lo, c]) != 0)
+    return np.add.reduceat(bad.astype(np.intp), starts) == 0
+
+
+def _touched_runs(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cells whose closed square grown by ``_TOUCH_EPS`` meets segment a-b.
+
+    ``a`` and ``b`` are ``(x, y)`` in cell units. For each column slab
+    ``[c - eps, c + 1 + eps]`` the segment spans, take the y-range of the
+    segment inside it; every row whose grown y-range overlaps it is touched.
+    Returns ``(cols, r_lo, r_hi)``: column ``cols[i]`` is touched in rows
+    ``r_lo[i]..r_hi[i]`` inclusive (``cols`` ascending, never empty).
+    """
+    eps = _TOUCH_EPS
+    ax, ay, bx, by = float(a[0]), float(a[1]), float(b[0]), float(b[1])
+    if ax > bx:
+        ax, ay, bx, by = bx, by, ax, ay
+    cols = np.arange(np.ceil(ax - 1 - eps), np.floor(bx + eps) + 1)
+    # Slab limits clipped to the segment's own x-extent.
+    xl = np.maximum(cols - eps, ax)
+    xh = np.minimum(cols + 1 + eps, bx)
+    dx = bx - ax
+    if dx > 0:
+        yl, yh = ay + (by - ay) * ((xl - ax) / dx), ay + (by - ay) * ((xh - ax) / dx)
+    else:
+        yl, yh = np.full_like(cols, ay), np.full_like(cols, by)
+    # Clip away rounding overshoot of the line equation on steep segments.
+    lo, hi = min(ay, by), max(ay, by)
+    ylo = np.maximum(np.minimum(yl, yh), lo)
+    yhi = np.minimum(np.maximum(yl, yh), hi)
+    r_lo = np.ceil(ylo - 1 - eps).astype(np.intp)
+    r_hi = np.floor(yhi + eps).astype(np.intp)
+    return cols.astype(np.intp), r_lo, r_hi
