@@ -274,3 +274,21 @@ def _as_traversable(traversable: np.ndarray) -> np.ndarray:
     if trav.ndim != 2:
         raise ValueError(f"traversable must be 2-D (H, W), got shape {trav.shape}")
     return trav
+
+
+# Path searches and line tests moved to their own modules; the old names still resolve.
+_MOVED = {"distance_field": "paths", "distance_field_within": "paths",
+          "shortest_path": "paths", "shortest_path_within": "paths",
+          "line_is_free": "sight", "path_samples": "sight", "smooth_path": "sight"}
+
+
+def __getattr__(name: str):
+    """``planning.shortest_path`` and the other moved names, with a DeprecationWarning."""
+    if name in _MOVED:
+        import importlib
+
+        where = f"epizoo.core.{_MOVED[name]}"
+        warnings.warn(f"epizoo.core.planning.{name} moved to {where}.{name}",
+                      DeprecationWarning, stacklevel=2)
+        return getattr(importlib.import_module(where), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

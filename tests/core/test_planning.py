@@ -449,3 +449,12 @@ def test_scalar_segment_test_equals_the_array_one():
         got = sight._line_free_scalar(trav, float(a[0]), float(a[1]), float(b[0]),
                                          float(b[1]))
         assert got == want, (trav.shape, a, b)
+
+
+def test_moved_path_functions_still_resolve_from_planning_with_a_warning():
+    with pytest.warns(DeprecationWarning, match="moved to epizoo.core.paths.shortest_path"):
+        assert planning.shortest_path is paths.shortest_path
+    with pytest.warns(DeprecationWarning, match="moved to epizoo.core.sight.line_is_free"):
+        assert planning.line_is_free is sight.line_is_free
+    with pytest.raises(AttributeError, match="no_such_name"):
+        planning.no_such_name  # noqa: B018
