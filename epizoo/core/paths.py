@@ -123,20 +123,34 @@ def _build_grid_graph(trav: np.ndarray) -> csr_matrix:
     ascending order: the CSR arrays are written directly in canonical form, with
     no COO sort (the matrix a COO build of the same edges gives; ``test_planning`` checks it).
     """
+    w = trav.shape[1]
+    has = _edges_up(trav, 4)  # cell * 4 + neighbour kind, ascending: CSR order
+    return _csr(has, np.array([1, w - 1, w, w + 1]), np.array([1.0, _SQRT2, 1.0, _SQRT2]))
+
+
+def _edges_up(trav: np.ndarray, kinds: int) -> np.ndarray:
+    """(H, W, kinds) bool, kinds 0-3 filled: the edge from each cell to its right,
+    down-left, down and down-right neighbour (diagonals only in free 2x2 blocks)."""
     h, w = trav.shape
     block = trav[:-1, :-1] & trav[:-1, 1:] & trav[1:, :-1] & trav[1:, 1:]
-    has = np.zeros((h, w, 4), dtype=bool)
+    has = np.zeros((h, w, kinds), dtype=bool)
     has[:, :-1, 0] = trav[:, :-1] & trav[:, 1:]
     has[:-1, 1:, 1] = block
     has[:-1, :, 2] = trav[:-1, :] & trav[1:, :]
     has[:-1, :-1, 3] = block
-    e = np.flatnonzero(has)  # cell * 4 + neighbour kind, ascending: CSR order
-    cell, kind = e >> 2, e & 3
-    cols = (cell + np.array([1, w - 1, w, w + 1])[kind]).astype(np.int32)
+    return has
+
+
+def _csr(has: np.ndarray, step: np.ndarray, weight: np.ndarray) -> csr_matrix:
+    """The CSR graph whose row u holds, in kind order, an edge of kind k to u + step[k]
+    (weight[k]) wherever ``has[u // W, u % W, k]``."""
+    h, w, kinds = has.shape
+    e = np.flatnonzero(has)  # cell * kinds + kind: rows in order, kinds in row order
+    cell, kind = e // kinds, e % kinds
+    cols = (cell + step[kind]).astype(np.int32)
     indptr = np.zeros(h * w + 1, dtype=np.int32)
     np.cumsum(np.bincount(cell, minlength=h * w), out=indptr[1:])
-    wts = np.array([1.0, _SQRT2, 1.0, _SQRT2])[kind]
-    return csr_matrix((wts, cols, indptr), shape=(h * w, h * w))
+    return csr_matrix((weight[kind], cols, indptr), shape=(h * w, h * w))
 
 
 def _trace(pred: np.ndarray, start: int, goal: int) -> np.ndarray | None:
@@ -281,22 +295,11 @@ def _build_search_graph(trav: np.ndarray) -> csr_matrix:
     (right, down-left, down, down-right), then the lower ones ascending (up-left, up,
     up-right, left); so a directed search performs the same operations.
     """
-    h, w = trav.shape
-    block = trav[:-1, :-1] & trav[:-1, 1:] & trav[1:, :-1] & trav[1:, 1:]
-    has = np.zeros((h, w, 8), dtype=bool)
-    has[:, :-1, 0] = trav[:, :-1] & trav[:, 1:]
-    has[:-1, 1:, 1] = block
-    has[:-1, :, 2] = trav[:-1, :] & trav[1:, :]
-    has[:-1, :-1, 3] = block
+    w = trav.shape[1]
+    has = _edges_up(trav, 8)
     has[1:, 1:, 4] = has[:-1, :-1, 3]  # each lower neighbour's edge to this cell
     has[1:, :, 5] = has[:-1, :, 2]
     has[1:, :-1, 6] = has[:-1, 1:, 1]
     has[:, 1:, 7] = has[:, :-1, 0]
-    e = np.flatnonzero(has)  # cell * 8 + neighbour kind: rows in order, kinds in row order
-    cell, kind = e >> 3, e & 7
-    step = np.array([1, w - 1, w, w + 1, -w - 1, -w, -w + 1, -1])
-    cols = (cell + step[kind]).astype(np.int32)
-    indptr = np.zeros(h * w + 1, dtype=np.int32)
-    np.cumsum(np.bincount(cell, minlength=h * w), out=indptr[1:])
-    wts = np.array([1.0, _SQRT2, 1.0, _SQRT2, _SQRT2, 1.0, _SQRT2, 1.0])[kind]
-    return csr_matrix((wts, cols, indptr), shape=(h * w, h * w))
+    return _csr(has, np.array([1, w - 1, w, w + 1, -w - 1, -w, -w + 1, -1]),
+                np.array([1.0, _SQRT2, 1.0, _SQRT2, _SQRT2, 1.0, _SQRT2, 1.0]))
