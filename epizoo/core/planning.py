@@ -38,9 +38,6 @@ __all__ = [
 ]
 
 UNKNOWN, FREE, OCCUPIED = -1, 0, 1
-# Sobel responses on the {0, 0.5, 1} image are multiples of 0.5, so this
-# threshold only removes floating-point noise.
-_SOBEL_EPS = 1e-6
 
 
 class _Recent:
@@ -65,7 +62,7 @@ class _Recent:
         return value
 
 
-_FRONTIERS = _Recent(32)  # frontier masks, by known map (handed out as copies)
+_FRONTIERS = _Recent(32)  # (sobel, near) frontier masks by known map (read-only)
 
 
 def cell_of(xy: np.ndarray, cell_size: float, shape: tuple[int, int]) -> np.ndarray:
@@ -79,13 +76,19 @@ def cell_of(xy: np.ndarray, cell_size: float, shape: tuple[int, int]) -> np.ndar
     if xy.shape == (2,):  # one point (most calls): Python floats, the same floor and clip
         x, y = xy.tolist()
         if math.isfinite(x) and math.isfinite(y):
-            row = min(max(math.floor(y / cell_size), 0), shape[0] - 1)
-            col = min(max(math.floor(x / cell_size), 0), shape[1] - 1)
-            return np.array([row, col], dtype=np.intp)
+            return np.array(cell_rc((x, y), cell_size, shape), dtype=np.intp)
     out = np.empty(xy.shape, dtype=np.intp)
     out[..., 1] = clip(np.floor(xy[..., 0] / cell_size).astype(np.intp), 0, shape[1] - 1)
     out[..., 0] = clip(np.floor(xy[..., 1] / cell_size).astype(np.intp), 0, shape[0] - 1)
     return out
+
+
+def cell_rc(xy, cell_size: float, shape: tuple[int, int]) -> tuple[int, int]:
+    """:func:`cell_of` of one finite point ``(x, y)`` as a ``(row, col)`` tuple: the same
+    division, floor and clip on Python floats (numpy's calls cost more than that)."""
+    col = min(max(math.floor(float(xy[0]) / cell_size), 0), shape[1] - 1)
+    row = min(max(math.floor(float(xy[1]) / cell_size), 0), shape[0] - 1)
+    return row, col
 
 
 def center_of(cells: np.ndarray, cell_size: float) -> np.ndarray:
@@ -118,23 +121,42 @@ def frontier_mask(known: np.ndarray) -> np.ndarray:
 
     Takes an int8 ``(H, W)`` known map, returns a bool ``(H, W)`` mask.
     """
+    return frontier_masks(known)[0].copy()
+
+
+def frontier_masks(known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(sobel, near)`` (H, W) bool, read-only, remembered per map: the frontier of
+    :func:`frontier_mask`, and every known-free cell with an unknown 8-neighbour (the
+    fallback of planners where Sobel cancels)."""
     known = np.asarray(known)
     if known.ndim != 2:
         raise ValueError(f"known map must be 2-D (H, W), got shape {known.shape}")
     key = (known.shape, known.dtype.str, known.tobytes())
-    return _FRONTIERS.get(key, lambda: _frontier_mask(known)).copy()
+    return _FRONTIERS.get(key, lambda: _frontier_masks(known))
 
 
-def _frontier_mask(known: np.ndarray) -> np.ndarray:
-    level = np.where(known == UNKNOWN, 0.5, np.where(known == OCCUPIED, 1.0, 0.0))
-    gx = ndimage.sobel(level, axis=1)
-    gy = ndimage.sobel(level, axis=0)
-    edge = np.hypot(gx, gy) > _SOBEL_EPS
-    # border_value=0: cells outside the grid are not unknown.
-    near_unknown = ndimage.binary_dilation(
-        known == UNKNOWN, structure=np.ones((3, 3), bool), border_value=0
-    )
-    return edge & near_unknown & (known == FREE)
+def _frontier_masks(known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Both masks from shifted slices of the padded map, in integers: exactly what
+    ``ndimage.sobel`` on the {0, 0.5, 1} levels (thresholded at 1e-6) and a 3 x 3
+    ``binary_dilation`` give. Those Sobel responses are sums of small multiples of 0.5,
+    exact in floating point, so "above the threshold" is "not zero", computed here on
+    twice the levels; the ``reflect`` border repeats the edge cell, and the dilation
+    sees nothing unknown outside the grid (``test_heuristic_exact`` compares them)."""
+    h, w = known.shape
+    level = np.where(known == UNKNOWN, 1, np.where(known == OCCUPIED, 2, 0)).astype(np.int8)
+    p = np.pad(level, 1, mode="edge")
+    dx, dy = p[:, 2:] - p[:, :-2], p[2:, :] - p[:-2, :]
+    gx = dx[:-2] + 2 * dx[1:-1] + dx[2:]
+    gy = dy[:, :-2] + 2 * dy[:, 1:-1] + dy[:, 2:]
+    u = np.pad(known == UNKNOWN, 1)
+    near_unknown = np.zeros((h, w), dtype=bool)
+    for r in range(3):
+        for c in range(3):
+            near_unknown |= u[r:r + h, c:c + w]
+    near = near_unknown & (known == FREE)
+    sobel = near & ((gx != 0) | (gy != 0))
+    sobel.flags.writeable = near.flags.writeable = False
+    return sobel, near
 
 
 def frontier_points(known: np.ndarray, cell_size: float,
@@ -145,9 +167,9 @@ def frontier_points(known: np.ndarray, cell_size: float,
     frontier cells a robot can drive to: the lidar reveals free pockets behind
     walls, and a goal there has no path.
     """
-    mask = frontier_mask(known)
+    mask = frontier_masks(known)[0]
     if reachable is not None:
-        mask &= reachable
+        mask = mask & reachable
     cells = np.argwhere(mask)  # argwhere is row-major
     return center_of(cells, cell_size).reshape(-1, 2)
 

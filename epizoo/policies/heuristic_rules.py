@@ -19,7 +19,6 @@ The centroid auction and the explorer/task split (2.12) are
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -31,15 +30,9 @@ from epizoo.core import paths, planning, sight
 
 UNKNOWN, FREE, OCCUPIED = planning.UNKNOWN, planning.FREE, planning.OCCUPIED
 path_samples = sight.path_samples  # (S, 2) points every quarter cell along a polyline
+cell = planning.cell_rc  # one point's (row, col)
+frontier_masks = planning.frontier_masks  # (sobel, near) frontier masks, remembered per map
 _SQRT2 = float(np.sqrt(2.0))
-
-
-def cell(xy: np.ndarray, cell_size: float, shape: tuple[int, int]) -> tuple[int, int]:
-    """:func:`epizoo.core.planning.cell_of` of one point, as a ``(row, col)`` tuple: the
-    same division, floor and clip on Python floats (numpy's calls cost more than that)."""
-    col = min(max(math.floor(float(xy[0]) / cell_size), 0), shape[1] - 1)
-    row = min(max(math.floor(float(xy[1]) / cell_size), 0), shape[0] - 1)
-    return row, col
 
 
 def frontier_cost(points: np.ndarray, travel: np.ndarray, centroids: np.ndarray | None,
@@ -79,40 +72,6 @@ def _labels(shape: tuple[int, int], raw: bytes) -> np.ndarray:
     labels, _ = ndimage.label(np.frombuffer(raw, dtype=bool).reshape(shape))
     labels.flags.writeable = False
     return labels
-
-
-def frontier_masks(known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(sobel, near)`` (H, W) bool, remembered per map: the Sobel frontier cells
-    (:func:`epizoo.core.planning.frontier_mask`) and every known-free cell next to an
-    unknown one, the planner's fallback where Sobel cancels. Read-only."""
-    known = np.asarray(known)
-    return _frontier_masks(known.shape, known.dtype.str, known.tobytes())
-
-
-@lru_cache(maxsize=32)
-def _frontier_masks(shape: tuple[int, int], dtype: str,
-                    raw: bytes) -> tuple[np.ndarray, np.ndarray]:
-    """Both masks from shifted slices of the padded map, exactly the ndimage filters'
-    answers: the Sobel responses on the {0, 0.5, 1} levels are sums of small multiples of
-    0.5, exact in floating point, so a magnitude above ``_SOBEL_EPS`` means a response
-    that is not zero; computed here on twice the levels in integers. ``reflect`` borders
-    repeat the edge cell, and the 3 x 3 dilation sees nothing unknown outside the grid."""
-    known = np.frombuffer(raw, dtype=dtype).reshape(shape)
-    h, w = shape
-    level = np.where(known == UNKNOWN, 1, np.where(known == OCCUPIED, 2, 0)).astype(np.int8)
-    p = np.pad(level, 1, mode="edge")
-    dx, dy = p[:, 2:] - p[:, :-2], p[2:, :] - p[:-2, :]
-    gx = dx[:-2] + 2 * dx[1:-1] + dx[2:]
-    gy = dy[:, :-2] + 2 * dy[:, 1:-1] + dy[:, 2:]
-    u = np.pad(known == UNKNOWN, 1)
-    near_unknown = np.zeros(shape, dtype=bool)
-    for r in range(3):
-        for c in range(3):
-            near_unknown |= u[r:r + h, c:c + w]
-    near = near_unknown & (known == FREE)
-    sobel = near & ((gx != 0) | (gy != 0))
-    sobel.flags.writeable = near.flags.writeable = False
-    return sobel, near
 
 
 def nearest_frontier_costs(trav: np.ndarray, cell: tuple[int, int], fcells: np.ndarray,
