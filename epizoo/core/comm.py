@@ -19,21 +19,15 @@ def adjacency(positions: np.ndarray, radius: float) -> np.ndarray:
     the same map corner.
     """
     d2 = ((positions[:, None, :] - positions[None, :, :]) ** 2).sum(-1)
-    return links_from_d2(d2, radius)
+    return links_from_d2(d2, radius, ~np.eye(len(positions), dtype=bool))
 
 
-def links_from_d2(d2: np.ndarray, radius: float,
-                  off_diagonal: np.ndarray | None = None) -> np.ndarray:
-    """:func:`adjacency` from the (N, N) squared distances ``d2`` (computed once a step);
-    ``off_diagonal``, if the caller keeps it, is ``~np.eye(N, dtype=bool)``."""
-    n = len(d2)
+def links_from_d2(d2: np.ndarray, radius: float, off_diagonal: np.ndarray) -> np.ndarray:
+    """:func:`adjacency` from the (N, N) squared distances ``d2`` (computed once a step)
+    and ``off_diagonal`` = ``~np.eye(N, dtype=bool)``."""
     if radius <= 0:
-        return np.zeros((n, n), dtype=bool)
-    adj = d2 <= radius * radius
-    if off_diagonal is None:
-        np.fill_diagonal(adj, False)
-        return adj
-    return adj & off_diagonal
+        return np.zeros(d2.shape, dtype=bool)
+    return (d2 <= radius * radius) & off_diagonal
 
 
 def components(adj: np.ndarray) -> np.ndarray:

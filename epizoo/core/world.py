@@ -61,6 +61,7 @@ class World:
     links: np.ndarray = field(init=False)  # (N, N) bool direct links
     labels: np.ndarray = field(init=False)  # (N,) component labels
     groups: list[np.ndarray] = field(init=False)  # members of each component of 2 or more
+    off_diagonal: np.ndarray = field(init=False)  # (N, N) bool i != j (fixed: read only)
     sees: np.ndarray = field(init=False)  # (N, N) bool robot j within holder's r_s
     distance: np.ndarray = field(init=False)  # (N,) metres travelled
     contacts: np.ndarray = field(init=False)  # (N,) new-link events
@@ -96,11 +97,10 @@ class World:
         self._ugv = np.flatnonzero(self.kinds == UGV)
         self._map_max = np.array([_W, _H]) * self.cell_size - 1e-6
         self._eye = np.eye(n, dtype=bool)
-        self._off_eye = ~self._eye
+        self.off_diagonal = ~self._eye
         self._occupied = self.occupancy.tolist()  # rows of Python bools (:meth:`_slide`)
         self._index = np.arange(n)
         self._kind_onehot = np.eye(len(KINDS), dtype=np.int64)[self.kinds]  # present_counts
-        self._los = bool(w.line_of_sight)
         self.task_known = np.zeros((n, t), dtype=bool)
         if self.scenario.tasks.known_a_priori:
             self.task_known[:] = True
@@ -322,24 +322,22 @@ class World:
     def _observe(self) -> np.ndarray:
         """Own sensing: map cells, tasks and robots within r_s (and in sight, with
         ``line_of_sight``: walls hide robots and tasks as they hide cells)."""
-        r, n = self.sensing_radius, self.n_robots
+        r = self.sensing_radius
         gained = self._sensor.sense(self.positions)
         covered_free = int(np.count_nonzero(self.covered & self._free))
         self._coverage = 1.0 if self.free_cells == 0 else covered_free / self.free_cells
         target = self.scenario.world.coverage_target
         if self.coverage_time != self.coverage_time and self._coverage >= target - 1e-12:
             self.coverage_time = float(self.time)  # nan != nan: not reached before
-        see_task = sensing.within(self.positions, self.tasks.pos, r)
-        if self._los:
-            see_task = self.in_sight(see_task, self.tasks.pos[None])
+        see_task = self.in_sight(sensing.within(self.positions, self.tasks.pos, r),
+                                 self.tasks.pos[None])
         self.task_known |= see_task
         prog = self.tasks.progress()
         self.task_progress_seen = np.where(see_task, prog[None, :], self.task_progress_seen)
         # Squared distances between robots, shared with the links of _communicate.
         self._pair_d2 = ((self.positions[:, None, :] - self.positions[None, :, :]) ** 2).sum(-1)
-        self.sees = (self._pair_d2 <= r * r) & self._off_eye  # sensing.within's rule
-        if self._los:
-            self.sees = self.in_sight(self.sees, np.broadcast_to(self.positions[None], (n, n, 2)))
+        self.sees = self.in_sight((self._pair_d2 <= r * r) & self.off_diagonal,  # within's rule
+                                  self.positions[None])
         holder, subject = np.nonzero(self.sees | self._eye)
         self.kb_time[holder, subject] = self.time
         self.kb_pos[holder, subject] = self.positions[subject]
@@ -349,7 +347,7 @@ class World:
 
     def _communicate(self) -> np.ndarray:
         """Link by disc range, then merge everything inside each component."""
-        adj = comm.links_from_d2(self._pair_d2, self.comm_radius, self._off_eye)
+        adj = comm.links_from_d2(self._pair_d2, self.comm_radius, self.off_diagonal)
         new_contacts = (adj & ~self.links).sum(axis=1)
         self.contacts += new_contacts
         self.links = adj

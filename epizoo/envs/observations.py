@@ -65,7 +65,6 @@ class ObservationEncoder:
         self.max_tasks = s.tasks.max_tasks
         H, W = world.occupancy.shape
         self.extent = np.array([W, H], dtype=float) * world.cell_size  # metres (x, y)
-        self._off_diagonal = ~np.eye(self.n, dtype=bool)
         self.map_view = s.world.map_view
         self.crop = s.world.crop_cells
         self.max_time = s.world.max_time
@@ -187,7 +186,7 @@ class ObservationEncoder:
         return out
 
     def _links(self, world: World) -> np.ndarray:
-        linked = (world.labels[:, None] == world.labels[None, :]) & self._off_diagonal
+        linked = (world.labels[:, None] == world.labels[None, :]) & world.off_diagonal
         return linked.astype(np.float32)
 
     # -- centralized state ------------------------------------------------------

@@ -80,8 +80,7 @@ class Particles:
             np.broadcast_to(v[None, :, None] * self.hyp[None, None, :], (n, n, h)))
         self._empathy_speed = np.ascontiguousarray(  # the subject is the holder i
             np.broadcast_to(v[:, None, None] * self.hyp[None, None, :], (n, n, h)))
-        self._eye = np.arange(n)
-        self._off_diagonal = ~np.eye(n, dtype=bool)
+        self._index = np.arange(n)
         self._own_key: bytes | None = None  # own_hypothesis's cache, by fault factors
         self._factor_key: bytes | None = None  # update's cache of refuted-by-fault bits
         self.update(world)
@@ -93,7 +92,7 @@ class Particles:
         age = world.time - world.kb_time
         self.belief = rollout(kb.plans, world.kb_pos, kb.kb_plan, kb.kb_arc, age,
                               self._belief_speed)
-        eye = self._eye
+        eye = self._index
         apart = world.labels[:, None] != world.labels[None, :]  # (N, N) disconnected pairs
         roll = None
         if self.rollout_of is not None and apart.any():
@@ -111,10 +110,8 @@ class Particles:
         self.refuted[fresh] = inconsistent[fresh]
         before = self.refuted.sum(axis=(1, 2))
         d2 = ((self.belief - world.positions[:, None, None, :]) ** 2).sum(-1)
-        covered = d2 <= world.sensing_radius ** 2
-        if world.scenario.world.line_of_sight:
-            covered = world.in_sight(covered, self.belief)  # walls hide
-        unseen = ~world.sees & self._off_diagonal
+        covered = world.in_sight(d2 <= world.sensing_radius ** 2, self.belief)  # walls hide
+        unseen = ~world.sees & world.off_diagonal
         self.refuted |= covered & (unseen & ~fresh)[..., None]
         self.refuted |= inconsistent
         self._share_refutations(world, inconsistent)

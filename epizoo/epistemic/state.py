@@ -41,6 +41,9 @@ class EpistemicState:
         self._common: dict[float, CommonBelief] = {}
         self._rollouts: dict[float, ConventionRollout] = {}
         self._anchors: dict[float, AnchorConsensus] = {}
+        self.view_static: dict | None = None
+        """Read-only arrays no step changes, shared by every ``AgentView`` of the episode
+        (filled by the first view)."""
         if not self.enabled:  # the bare simulator: no plans, particles or views
             return
         self.plans = PlanBook()

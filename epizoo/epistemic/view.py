@@ -37,9 +37,9 @@ def _read_only(a: np.ndarray) -> np.ndarray:
 def _static_arrays(world: World, epi: EpistemicState) -> dict:
     """Read-only copies of what no step changes (home, depots, hypotheses, task positions
     and requirements), made once per episode and shared by every view of it."""
-    static = getattr(epi, "_view_static", None)
+    static = epi.view_static
     if static is None:
-        static = epi._view_static = {
+        static = epi.view_static = {
             "home": _frozen(world.home), "starts": _frozen(world.starts),
             "depots": _frozen(world.ends), "hypotheses": _frozen(epi.particles.hyp),
             "task_pos": [_frozen(p) for p in world.tasks.pos],
