@@ -62,6 +62,7 @@ class _Recent:
         return value
 
 
+_LABELS = _Recent(32)  # 4-connected component labels by traversable mask (read-only)
 _FRONTIERS = _Recent(32)  # (sobel, near) frontier masks by known map (read-only)
 
 
@@ -181,11 +182,19 @@ def reachable_mask(traversable: np.ndarray, start_cell: tuple[int, int]) -> np.n
     diagonal step exists only inside a fully traversable 2x2 block, where two
     straight steps make the same move (module docstring).
     """
-    trav = _as_traversable(traversable).copy()
+    trav = _as_traversable(traversable)
     start = _check_in_grid(start_cell, trav.shape, "start_cell")
-    trav[start] = True  # the robot stands here whatever its map says
-    labels, _ = ndimage.label(trav)
+    if not trav[start]:
+        trav = trav.copy()
+        trav[start] = True  # the robot stands here whatever its map says
+    labels = _LABELS.get((trav.shape, trav.tobytes()), lambda: _labelled(trav))
     return labels == labels[start]
+
+
+def _labelled(trav: np.ndarray) -> np.ndarray:
+    labels, _ = ndimage.label(trav)
+    labels.flags.writeable = False
+    return labels
 
 
 def weighted_voronoi(points: np.ndarray, sites: np.ndarray, weights: np.ndarray) -> np.ndarray:

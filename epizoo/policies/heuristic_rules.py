@@ -20,7 +20,6 @@ The centroid auction and the explorer/task split (2.12) are
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 from scipy import ndimage
@@ -60,18 +59,10 @@ def frontier_cost(points: np.ndarray, travel: np.ndarray, centroids: np.ndarray 
 
 
 def reachable(trav: np.ndarray, cell: tuple[int, int]) -> np.ndarray:
-    """``trav`` cells 4-connected to ``cell`` (which must be one): where a path from it
-    exists, as the distance field's finite cells (see :func:`reachable_mask`), without
-    searching distances; the labelling is remembered per mask."""
-    labels = _labels(trav.shape, trav.tobytes())
-    return labels == labels[cell]
-
-
-@lru_cache(maxsize=32)
-def _labels(shape: tuple[int, int], raw: bytes) -> np.ndarray:
-    labels, _ = ndimage.label(np.frombuffer(raw, dtype=bool).reshape(shape))
-    labels.flags.writeable = False
-    return labels
+    """``trav`` cells 4-connected to ``cell``: where a path from it exists, as the distance
+    field's finite cells (:func:`epizoo.core.planning.reachable_mask`, whose labelling is
+    remembered per mask), without searching distances."""
+    return planning.reachable_mask(trav, cell)
 
 
 def nearest_frontier_costs(trav: np.ndarray, cell: tuple[int, int], fcells: np.ndarray,
