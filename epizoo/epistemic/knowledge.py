@@ -80,14 +80,34 @@ class Knowledge:
 
     def _write_own_rows(self, world: World) -> None:
         """Own plan into own KB row; sensed teammates re-anchored on the plan known for them."""
-        for i, pid in enumerate(self.own_plan.tolist()):
-            self.kb_plan[i, i] = pid
-            self.kb_arc[i, i] = (0.0 if pid == NO_PLAN
-                                 else self.plans.project(pid, world.positions[i]))
+        # A sensed teammate's recorded position is its true one and its known plan is
+        # usually its own, so most projections repeat one already made this step: they
+        # are looked up by (plan, position), which gives the very same float.
+        arcs: dict[tuple[int, float, float], float] = {}
+        project = self.plans.project
+        own = self.own_plan.tolist()
+        n = len(own)
+        self.kb_plan[range(n), range(n)] = own
+        self.kb_arc[range(n), range(n)] = 0.0
+        moving = [i for i, pid in enumerate(own) if pid != NO_PLAN]
+        if moving:
+            pids = [own[i] for i in moving]
+            for i, pid, arc in zip(moving, pids, self.plans.project_many(
+                    pids, world.positions[moving]), strict=True):
+                arcs[(pid, *world.positions[i].tolist())] = arc
+                self.kb_arc[i, i] = arc
+        if not world.sees.any():
+            return
+        kb_plan = self.kb_plan.tolist()
         for i, j in zip(*np.nonzero(world.sees), strict=True):
-            pid = self.kb_plan[i, j]
+            pid = kb_plan[i][j]
             if pid != NO_PLAN:
-                self.kb_arc[i, j] = self.plans.project(int(pid), world.kb_pos[i, j])
+                xy = world.kb_pos[i, j]
+                key = (pid, *xy.tolist())
+                arc = arcs.get(key)
+                if arc is None:
+                    arc = arcs[key] = project(pid, xy)
+                self.kb_arc[i, j] = arc
 
     # -- after the merge ----------------------------------------------------------------
     def after_merge(self, world: World) -> None:

@@ -55,6 +55,15 @@ def rollout(plans: PlanBook, pos: np.ndarray, plan: np.ndarray, arc: np.ndarray,
     return pos[..., None, :] + plans.displacement(plan, arc, ds)
 
 
+def rollout_pair(plans: PlanBook, first: tuple[np.ndarray, ...],
+                 second: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`rollout` of two (pos, plan, arc, age, speed) sets of the same shapes, with one
+    plan lookup for both (the same values: every entry is moved on its own)."""
+    both = [np.concatenate([a, b]) for a, b in zip(first, second, strict=True)]
+    out = rollout(plans, *both)
+    return out[:len(first[0])], out[len(first[0]):]
+
+
 class Particles:
     """Every robot's particles for one world, advanced once per step (O(N²·|B|))."""
 
@@ -90,8 +99,11 @@ class Particles:
         """Recompute particles; return (N,) bool: robot i refuted a new hypothesis."""
         kb = self.kb
         age = world.time - world.kb_time
-        self.belief = rollout(kb.plans, world.kb_pos, kb.kb_plan, kb.kb_arc, age,
-                              self._belief_speed)
+        t, pos, plan, arc, _ = kb.empathy_source()
+        self.empathy_age = world.time - t
+        self.belief, self.empathy = rollout_pair(
+            kb.plans, (world.kb_pos, kb.kb_plan, kb.kb_arc, age, self._belief_speed),
+            (pos, plan, arc, self.empathy_age, self._empathy_speed))
         eye = self._index
         apart = world.labels[:, None] != world.labels[None, :]  # (N, N) disconnected pairs
         roll = None
@@ -118,7 +130,7 @@ class Particles:
         self.refuted[eye, eye] = False
         new = self.refuted.sum(axis=(1, 2)) > before
         self.n_refuted += new
-        self._empathy(world, roll, apart)
+        self._empathy(roll, apart)
         if kb.second_order:
             self._second_order(world, roll, apart)
         return new
@@ -150,16 +162,14 @@ class Particles:
             union[m] = inconsistent[m[0], m]
             self.refuted[m] = union[None]
 
-    def _empathy(self, world: World, roll: np.ndarray | None, apart: np.ndarray) -> None:
-        t, pos, plan, arc, _ = self.kb.empathy_source()
-        self.empathy = rollout(self.kb.plans, pos, plan, arc, world.time - t,
-                               self._empathy_speed)
+    def _empathy(self, roll: np.ndarray | None, apart: np.ndarray) -> None:
+        """Empathy particles (rolled out with the beliefs in :meth:`update`), read from the
+        convention rollout for disconnected teammates."""
         if roll is not None:
             # What j believes of me, from my own record: j held at least the sync I know of
             # (it took part), and a later one it may hold is something I cannot know.
             hi, hj = np.nonzero(apart)
             self.empathy[hi, hj] = roll[hi, hi]
-        self.empathy_age = world.time - t
 
     def _second_order(self, world: World, roll: np.ndarray | None, apart: np.ndarray) -> None:
         kb, n = self.kb, world.n_robots

@@ -31,6 +31,16 @@ class PlanBook:
         self._frozen: dict[int, np.ndarray] = {}  # read-only copies handed to views
         self._next = 0
         self._length_of = np.zeros(64)  # plan length by id (ids are 0, 1, 2, ...)
+        # Every live plan as one padded row (arc padded with +inf, points with 0) of two
+        # tables, so the particles on all plans are moved in one pass (see displacement).
+        # Rows of pruned plans are reused; a plan's row is _slot_of[pid].
+        self._many_key: tuple[int, ...] = ()  # the plans of project_many's last call
+        self._many: tuple[np.ndarray, ...] = ()
+        self._slot_of = np.full(64, -1, dtype=np.int64)
+        self._free_slots: list[int] = []
+        self._rows_used = 0
+        self._tab_arc = np.full((8, 8), np.inf)
+        self._tab_pts = np.zeros((8, 8, 2))
 
     def add(self, points: np.ndarray) -> int:
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
@@ -43,7 +53,34 @@ class PlanBook:
         if pid >= len(self._length_of):
             self._length_of = np.concatenate([self._length_of, np.zeros_like(self._length_of)])
         self._length_of[pid] = self._cum[pid][-1]
+        self._slot_of[pid] = self._store_row(self._cum[pid], pts)
         return pid
+
+    def _store_row(self, cum: np.ndarray, pts: np.ndarray) -> int:
+        """Write one plan into a free row of the padded tables (grown as needed)."""
+        if self._free_slots:
+            slot = self._free_slots.pop()
+        else:
+            slot, self._rows_used = self._rows_used, self._rows_used + 1
+        rows, width = self._tab_arc.shape
+        # One padding column past the longest plan, so a knot's successor always exists.
+        need_w = max(width, len(cum) + 1)
+        need_r = rows if slot < rows else 2 * rows
+        if (need_r, need_w) != (rows, width):
+            arc = np.full((need_r, need_w), np.inf)
+            tab = np.zeros((need_r, need_w, 2))
+            arc[:rows, :width], tab[:rows, :width] = self._tab_arc, self._tab_pts
+            self._tab_arc, self._tab_pts = arc, tab
+        if len(self._slot_of) < len(self._length_of):
+            grown = np.full(len(self._length_of), -1, dtype=np.int64)
+            grown[:len(self._slot_of)] = self._slot_of
+            self._slot_of = grown
+        k = len(cum)
+        self._tab_arc[slot] = np.inf
+        self._tab_arc[slot, :k] = cum
+        self._tab_pts[slot] = 0.0
+        self._tab_pts[slot, :k] = pts
+        return slot
 
     def points(self, pid: int) -> np.ndarray:
         return self._pts[pid]
@@ -71,21 +108,57 @@ class PlanBook:
         out[..., 1] = interp(a, cum, ys, None, None)
         return out
 
+    def _segments(self, pid: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Plan ``pid``'s segment starts, vectors and squared lengths (floored at 1e-12),
+        derived once: robots project onto their plans every step."""
+        segs = self._segs.get(pid)
+        if segs is None:
+            pts = self._pts[pid]
+            a = pts[:-1]
+            d = pts[1:] - a
+            segs = self._segs[pid] = (a, d, np.maximum((d ** 2).sum(1), 1e-12))
+        return segs
+
     def project(self, pid: int, xy: np.ndarray) -> float:
         """Arc length of the point of the plan closest to ``xy``."""
         pts, cum = self._pts[pid], self._cum[pid]
         if len(pts) == 1:
             return 0.0
-        segs = self._segs.get(pid)
-        if segs is None:  # the plan's segments, derived once (robots project every step)
-            a = pts[:-1]
-            d = pts[1:] - a
-            segs = self._segs[pid] = (a, d, np.maximum((d ** 2).sum(1), 1e-12))
-        a, d, L2 = segs
+        a, d, L2 = self._segments(pid)
         t = clip(((xy - a) * d).sum(1) / L2, 0.0, 1.0)
         dist = np.hypot(*(a + d * t[:, None] - xy).T)
         k = int(np.argmin(dist))
         return float(cum[k] + t[k] * np.sqrt(L2[k]))
+
+    def project_many(self, pids: list[int], xy: np.ndarray) -> list[float]:
+        """``[project(p, q) for p, q in zip(pids, xy)]`` in one pass over every plan's
+        segments (the same operations element by element, so the same floats)."""
+        multi = [k for k, p in enumerate(pids) if len(self._pts[p]) > 1]
+        out = [0.0] * len(pids)
+        if not multi:
+            return out
+        key = tuple(pids[k] for k in multi)
+        if key != self._many_key:
+            segs = [self._segments(p) for p in key]
+            counts = np.array([len(sg[0]) for sg in segs])
+            self._many_key = key
+            self._many = (np.concatenate([sg[0] for sg in segs]),
+                          np.concatenate([sg[1] for sg in segs]),
+                          np.concatenate([sg[2] for sg in segs]),
+                          np.concatenate([self._cum[p][:-1] for p in key]),
+                          counts, np.cumsum(counts) - counts)
+        a, d, L2, cum, counts, starts = self._many
+        q = np.repeat(xy[multi], counts, axis=0)
+        t = clip(((q - a) * d).sum(1) / L2, 0.0, 1.0)
+        dist = np.hypot(*(a + d * t[:, None] - q).T)
+        # Each plan's first closest segment (argmin's choice): the first index of a group
+        # that equals the group's minimum.
+        low = np.flatnonzero(dist == np.repeat(np.minimum.reduceat(dist, starts), counts))
+        k = low[np.searchsorted(low, starts)]
+        arcs = (cum[k] + t[k] * np.sqrt(L2[k])).tolist()
+        for m, arc in zip(multi, arcs, strict=True):
+            out[m] = arc
+        return out
 
     def displacement(self, plan: np.ndarray, arc0: np.ndarray, ds: np.ndarray) -> np.ndarray:
         """Displacement (…, 2) from arc ``arc0`` to ``arc0 + ds`` along each entry's plan.
@@ -101,12 +174,15 @@ class PlanBook:
         # or already at the plan's end (both arcs clamp to its last point).
         ends = self._lengths(plan)
         moving = (plan != NO_PLAN) & (arc0 < ends) & (ds > 0).any(axis=-1)
-        for pid in np.unique(plan[moving]):
-            sel = moving & (plan == pid)
-            a0 = arc0[sel][:, None]
-            # One lookup for the start and every hypothesis' end (column 0 is the start).
-            both = self.at(int(pid), np.concatenate([a0, a0 + ds[sel]], axis=1))
-            out[sel] = both[:, 1:] - both[:, :1]
+        sel = np.nonzero(moving)
+        if len(sel[0]) == 0:
+            return out
+        row = self._slot_of[plan[sel]]
+        a0 = arc0[sel][:, None]
+        # Column 0 is the start, the others every hypothesis' end: one lookup for all.
+        both = _interp_rows(np.concatenate([a0, a0 + ds[sel]], axis=1), row, self._tab_arc,
+                            self._tab_pts)
+        out[sel] = both[:, 1:] - both[:, :1]
         return out
 
     def _lengths(self, plan: np.ndarray) -> np.ndarray:
@@ -119,3 +195,31 @@ class PlanBook:
             del self._pts[pid], self._cum[pid], self._xy[pid]
             self._segs.pop(pid, None)
             self._frozen.pop(pid, None)
+            self._free_slots.append(int(self._slot_of[pid]))
+            self._slot_of[pid] = -1
+
+
+def _interp_rows(x: np.ndarray, row: np.ndarray, arc: np.ndarray,
+                 pts: np.ndarray) -> np.ndarray:
+    """(M, K, 2) positions at arcs ``x`` (M, K), entry m on the plan in row ``row[m]`` of
+    the padded tables ``arc`` (R, W; +inf past a plan's end) and ``pts`` (R, W, 2):
+    ``np.interp``'s rule element by element, in one pass over every plan instead of
+    one call per plan.
+
+    The same floating-point operations as numpy's compiled ``interp``: below the first
+    knot, at or past the last, or exactly on a knot it returns that knot's value, else
+    ``slope * (x - x_j) + y_j`` with ``slope = (y_{j+1} - y_j) / (x_{j+1} - x_j)``. So
+    the same values, bit for bit (``tests/epistemic/test_plans.py`` compares them).
+    """
+    c = arc[row]  # (M, W)
+    # j: the last knot at or before x (numpy's binary search finds the same one).
+    j = (c[:, None, :] <= x[..., None]).sum(axis=-1) - 1
+    jj = np.maximum(j, 0)  # below the first knot: the first knot's value
+    r = row[:, None]
+    cj, cj1 = arc[r, jj], arc[r, jj + 1]
+    # Between two knots of the plan (its successor is finite) and not on a knot.
+    between = (j >= 0) & (cj1 != np.inf) & (cj != x)
+    dc = np.where(between, cj1 - cj, 1.0)  # elsewhere unused: no 0/0 or inf/inf
+    pj, pj1 = pts[r, jj], pts[r, jj + 1]
+    value = (pj1 - pj) / dc[..., None] * (x - cj)[..., None] + pj
+    return np.where(between[..., None], value, pj)

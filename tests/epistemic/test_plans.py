@@ -1,0 +1,70 @@
+"""PlanBook's batched lookups give, bit for bit, what one np.interp / project call per
+plan gives (the per-step path moves every particle in one pass)."""
+
+import numpy as np
+
+from epizoo.epistemic.plans import NO_PLAN, PlanBook
+
+
+def _random_book(rng: np.random.Generator) -> tuple[PlanBook, list[int]]:
+    book, pids = PlanBook(), []
+    for _ in range(int(rng.integers(1, 30))):
+        n = int(rng.integers(1, 40 if rng.random() < 0.1 else 12))
+        pts = rng.uniform(0, 50, (n, 2))
+        if n > 2 and rng.random() < 0.3:
+            pts[1] = pts[0]  # a zero-length segment
+        if rng.random() < 0.2:
+            pts = np.round(pts)
+        pids.append(book.add(pts))
+        if rng.random() < 0.2:  # pruned plans free their table rows for reuse
+            keep = set(rng.choice(pids, len(pids) // 2).tolist())
+            book.prune(keep)
+            pids = [p for p in pids if p in keep]
+    return book, pids
+
+
+def test_displacement_equals_one_interp_per_entry():
+    rng = np.random.default_rng(1)
+    checked = 0
+    for _ in range(400):
+        book, pids = _random_book(rng)
+        if not pids:
+            continue
+        shape, h = (5, 5), 3
+        plan = rng.choice(pids + [NO_PLAN], shape)
+        arc0 = rng.uniform(0, 60, shape)
+        ds = rng.uniform(0, 20, (*shape, h))
+        ds[rng.random(ds.shape) < 0.2] = 0.0
+        for idx in list(np.ndindex(shape))[:5]:  # starts and ends exactly on knots
+            if plan[idx] != NO_PLAN:
+                cum = book._cum[plan[idx]]
+                arc0[idx] = cum[rng.integers(len(cum))]
+                ds[idx][0] = cum[-1] - arc0[idx]
+        got = book.displacement(plan, arc0, ds)
+        want = np.zeros_like(got)
+        for idx in np.ndindex(shape):
+            p = plan[idx]
+            if p == NO_PLAN or len(book.points(p)) == 1:
+                continue
+            arcs = np.concatenate([[arc0[idx]], arc0[idx] + ds[idx]])
+            pts, cum = book.points(p), book._cum[p]
+            at = np.stack([np.interp(arcs, cum, pts[:, 0]), np.interp(arcs, cum, pts[:, 1])], 1)
+            want[idx] = at[1:] - at[:1]
+        assert np.array_equal(got, want)
+        checked += 1
+    assert checked > 300
+
+
+def test_project_many_equals_project_one_by_one():
+    rng = np.random.default_rng(3)
+    for _ in range(1000):
+        book, pids = _random_book(rng)
+        if not pids:
+            continue
+        chosen = [int(rng.choice(pids)) for _ in range(int(rng.integers(1, 6)))]
+        xy = rng.uniform(-2, 52, (len(chosen), 2))
+        if rng.random() < 0.3:
+            xy = np.round(xy)  # ties between segments
+        for _ in range(2):  # the second call reuses the stacked segments
+            assert book.project_many(chosen, xy) == [book.project(p, q)
+                                                    for p, q in zip(chosen, xy, strict=True)]
