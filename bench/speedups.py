@@ -44,6 +44,8 @@ WORKLOADS = {
                               {"belief_model": "rollout"}),
     "macro_laptop": ("env", "laptop", "macro", 3, 150, {}),
     "waypoint_mt5": ("env", "multi_task", "waypoint", 5, 300, {}),
+    # issue 13's waypoint target: each target held 20 steps (the bench is single_env.py)
+    "waypoint_mt5_held20": ("env", "multi_task", "waypoint", 5, 1500, {"hold": 20}),
     "heuristic_explore5": ("mission", "explore", "heuristic", 5, [20, 21], {}),
     "del_mt5": ("mission", "multi_task", "del", 5, [20, 21], {}),
     "greedy_frontier_mt5": ("mission", "multi_task", "greedy_frontier", 5, [20, 21], {}),
@@ -69,13 +71,16 @@ def _env_workload(preset, mode, n, steps, args, h) -> None:
 
     import epizoo  # noqa: F401
 
+    args = dict(args)
+    hold = args.pop("hold", 1)  # steps a waypoint is held
     env = pettingzoo.make("parallel", "epizoo/gossip-v0", scenario=preset, action_mode=mode,
                           n_robots=n, **args)
     obs, _ = env.reset(seed=0)
     rng = np.random.default_rng(0)
     space = env.action_space(env.possible_agents[0])
     episode = 0
-    for _ in range(steps):
+    acts = {}
+    for k in range(steps):
         if not env.agents:
             episode += 1
             obs, _ = env.reset(seed=episode)
@@ -83,7 +88,7 @@ def _env_workload(preset, mode, n, steps, args, h) -> None:
             acts = {a: int(rng.choice(np.flatnonzero(obs[a]["action_mask"]))) for a in env.agents}
         elif mode == "primitive":
             acts = {a: int(rng.integers(space.n)) for a in env.agents}
-        else:
+        elif k % hold == 0 or set(acts) != set(env.agents):
             acts = {a: rng.uniform(space.low, space.high) for a in env.agents}
         obs, rew, *_ = env.step(acts)
         _feed(h, obs), _feed(h, rew)
