@@ -143,12 +143,17 @@ def main(argv: list[str] | None = None) -> None:
     print("|" + "---|" * (head.count("|") - 1), flush=True)
     pool = ProcessPoolExecutor(args.workers) if args.workers > 1 else None
     results = []
-    for c in args.cells:  # cell by cell, so a long run prints as it goes
-        jobs = [(pol, c, s) for pol in policies for s in seeds]
-        done = list(pool.map(episode, jobs, chunksize=1)) if pool else [episode(j) for j in jobs]
-        results += done
-        print(_row(c, {(r["job"][0], r["job"][2]): r for r in done}, policies, seeds,
-                   args.belief), flush=True)
+    try:
+        for c in args.cells:  # cell by cell, so a long run prints as it goes
+            jobs = [(pol, c, s) for pol in policies for s in seeds]
+            done = (list(pool.map(episode, jobs, chunksize=1)) if pool
+                    else [episode(j) for j in jobs])
+            results += done
+            print(_row(c, {(r["job"][0], r["job"][2]): r for r in done}, policies, seeds,
+                       args.belief), flush=True)
+    finally:
+        if pool is not None:  # joined here, not raced by interpreter exit
+            pool.shutdown()
     if args.json:
         with open(args.json, "w") as f:
             json.dump([{k: v for k, v in r.items() if not k.endswith("_samples")}

@@ -196,48 +196,6 @@ def _segments_free(blocked: np.ndarray, a: np.ndarray, bs: np.ndarray) -> np.nda
     return np.add.reduceat(bad.astype(np.intp), starts) == 0
 
 
-def touched_cells(a: np.ndarray, b: np.ndarray,
-                  shape: tuple[int, int]) -> tuple[np.ndarray, ...]:
-    """The cells :func:`line_is_free` reads, for S segments at once.
-
-    ``a`` and ``b`` are ``(S, 2)`` endpoints in cell units (metres / cell size).
-    Returns ``(seg, rows, cols, outside)``: segment ``seg[m]`` touches in-grid
-    cell ``(rows[m], cols[m])``, and ``outside`` ``(S,)`` marks the segments that
-    leave the grid. Segment s is free on a mask exactly when it is not outside and
-    every cell it touches is traversable: the per-column formulas of
-    :func:`_touched_runs`, element by element (the same cells; tested).
-    """
-    eps = _TOUCH_EPS
-    h, w = shape
-    swap = a[:, 0] > b[:, 0]
-    ax, ay = np.where(swap, b[:, 0], a[:, 0]), np.where(swap, b[:, 1], a[:, 1])
-    bx, by = np.where(swap, a[:, 0], b[:, 0]), np.where(swap, a[:, 1], b[:, 1])
-    first = np.ceil(ax - 1 - eps)
-    count = (np.floor(bx + eps) + 1 - first).astype(np.intp)
-    seg = np.repeat(np.arange(len(a)), count)
-    starts = np.cumsum(count) - count
-    cols = first[seg] + (np.arange(len(seg)) - starts[seg])
-    sax, say, sbx, sby = ax[seg], ay[seg], bx[seg], by[seg]
-    xl = np.maximum(cols - eps, sax)
-    xh = np.minimum(cols + 1 + eps, sbx)
-    dx = sbx - sax
-    vertical = dx <= 0
-    dx[vertical] = 1.0  # those take the else branch below: no 0/0
-    yl = np.where(vertical, say, say + (sby - say) * ((xl - sax) / dx))
-    yh = np.where(vertical, sby, say + (sby - say) * ((xh - sax) / dx))
-    ylo = np.maximum(np.minimum(yl, yh), np.minimum(say, sby))
-    yhi = np.minimum(np.maximum(yl, yh), np.maximum(say, sby))
-    r_lo = np.ceil(ylo - 1 - eps).astype(np.intp)
-    r_hi = np.floor(yhi + eps).astype(np.intp)
-    c = cols.astype(np.intp)
-    off = (c < 0) | (c >= w) | (r_lo < 0) | (r_hi >= h)
-    outside = np.bincount(seg[off], minlength=len(a)) > 0
-    n = np.where(off, 0, np.maximum(r_hi - r_lo + 1, 0))
-    cell_start = np.cumsum(n) - n
-    rows = np.repeat(r_lo - cell_start, n) + np.arange(int(n.sum()))
-    return np.repeat(seg, n), rows, np.repeat(c, n), outside
-
-
 def _touched_runs(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Cells whose closed square grown by ``_TOUCH_EPS`` meets segment a-b.
 

@@ -133,26 +133,21 @@ class WaypointController:
         self.checks: list[np.ndarray] = [np.zeros((0, 2), dtype=np.int64)] * n
 
     def velocities(self, world: World, targets: list[np.ndarray]) -> np.ndarray:
+        v = np.zeros((world.n_robots, 2))
         limit = world.speed_limit()
         dt = world.scenario.world.dt
-        replan = [False] * world.n_robots
-        keep = []  # ground robots holding their target on an unblocked path
         for i, goal in enumerate(targets):
+            # Element-wise ==, as np.array_equal (a NaN target never equals anything).
+            same = goal.tolist() == self.target[i].tolist()
             if world.kinds[i] == UAV:
-                if not np.array_equal(goal, self.target[i]) or self.paths[i] is None:
+                if not same or self.paths[i] is None:
                     path = np.vstack([world.positions[i], goal])  # UAVs fly over obstacles
                     self.paths[i], self.cursor[i] = path, 1
-            elif not np.array_equal(goal, self.target[i]) or self._blocked(world, i):
-                replan[i] = True
-            else:
-                keep.append(i)
-        for i in self._off_course(world, keep):
-            replan[i] = True
-        for i, goal in enumerate(targets):
-            if replan[i]:
+            elif not same or self._blocked(world, i) or self._off_course(world, i):
                 self._plan(world, i, goal)
             self.target[i] = goal
-        return self._follow(world, limit, dt)
+            v[i] = self._follow(world, i, limit[i], dt)
+        return v
 
     def _plan(self, world: World, i: int, goal: np.ndarray) -> None:
         trav = traversable(world, i)
@@ -176,53 +171,29 @@ class WaypointController:
         cells = self.checks[i]
         return bool((world.known[i][cells[:, 0], cells[:, 1]] == OCCUPIED).any())
 
-    def _off_course(self, world: World, robots: list[int]) -> list[int]:
-        """Those of ``robots`` that noise pushed where their next waypoint is no longer in
-        straight sight on their own map (:func:`~epizoo.core.sight.line_is_free`, every
-        robot's segment tested at once)."""
-        todo = [i for i in robots if self.cursor[i] < len(self.paths[i])]
-        if not todo:
-            return []
-        cs = world.cell_size
-        a = world.positions[todo] / cs
-        b = np.array([self.paths[i][self.cursor[i]] for i in todo]) / cs
-        seg, rows, cols, outside = sight.touched_cells(a, b, world.known.shape[1:])
-        free = traversable_on(world.known[np.asarray(todo)[seg], rows, cols],
-                              world.scenario.world.prior)
-        off = outside | (np.bincount(seg[~free], minlength=len(todo)) > 0)
-        return [i for i, o in zip(todo, off.tolist(), strict=True) if o]
+    def _off_course(self, world: World, i: int) -> bool:
+        """Noise pushed the robot where its next waypoint is no longer in straight sight."""
+        path, k = self.paths[i], self.cursor[i]
+        if path is None or k >= len(path):
+            return False
+        return not sight.line_is_free(traversable(world, i), world.positions[i], path[k],
+                                         world.cell_size)
 
-    def _follow(self, world: World, limit: np.ndarray, dt: float) -> np.ndarray:
-        """(N, 2) velocities: each robot heads for its next waypoint, skipping those it has
-        reached, and slows down to land on its last one (every robot at once)."""
-        v = np.zeros((world.n_robots, 2))
-        on = [i for i, path in enumerate(self.paths) if path is not None and limit[i] > 0]
-        if not on:
-            return v
-        pos = world.positions[on]
+    def _follow(self, world: World, i: int, speed: float, dt: float) -> np.ndarray:
+        path = self.paths[i]
+        if path is None or speed <= 0:
+            return np.zeros(2)
+        pos, k = world.positions[i], self.cursor[i]
         tol = 0.25 * world.cell_size
-        reach = np.array([max(tol, limit[i] * dt * 0.5) for i in on])
-        k = [int(self.cursor[i]) for i in on]
-        ends = [len(self.paths[i]) - 1 for i in on]
-        todo = list(range(len(on)))  # robots whose waypoint may be reached already
-        while todo:
-            todo = [m for m in todo if k[m] < ends[m]]
-            if not todo:
-                break
-            gap = np.array([self.paths[on[m]][k[m]] for m in todo]) - pos[todo]
-            near = (np.hypot(gap[:, 0], gap[:, 1]) <= reach[todo]).tolist()
-            todo = [m for m, hit in zip(todo, near, strict=True) if hit]
-            for m in todo:
-                k[m] += 1
-        self.cursor[on] = k
-        delta = np.array([self.paths[i][min(km, e)] for i, km, e in zip(on, k, ends,
-                                                                     strict=True)]) - pos
-        dist = np.hypot(delta[:, 0], delta[:, 1])
-        go = dist > 1e-9
+        while k < len(path) - 1 and np.hypot(*(path[k] - pos)) <= max(tol, speed * dt * 0.5):
+            k += 1
+        self.cursor[i] = k
+        delta = path[min(k, len(path) - 1)] - pos
+        dist = float(np.hypot(*delta))
+        if dist <= 1e-9:
+            return np.zeros(2)
         # Slow down to land on the waypoint rather than overshoot it.
-        speed = np.minimum(limit[on], dist / dt)
-        v[np.asarray(on)[go]] = (delta[go] / dist[go, None]) * speed[go, None]
-        return v
+        return delta / dist * min(speed, dist / dt)
 
 
 def _path_cells(path: np.ndarray | None, cell_size: float,

@@ -451,25 +451,6 @@ def test_scalar_segment_test_equals_the_array_one():
         assert got == want, (trav.shape, a, b)
 
 
-def test_touched_cells_of_many_segments_give_each_ones_answer():
-    """The waypoint controller tests every robot's segment at once from touched_cells;
-    each answer must be line_is_free's, borders, vertical lines and off-grid ends too."""
-    rng = np.random.default_rng(12)
-    for _ in range(800):
-        h, w = rng.integers(1, 30, size=2)
-        trav = rng.random((h, w)) > 0.5 * rng.random()
-        s = int(rng.integers(1, 8))
-        a = rng.integers(-1, max(h, w) + 1, size=(s, 2)) + rng.choice(
-            [0.0, 0.5, 1e-10, -1e-10, 0.3], size=(s, 2))
-        b = a + rng.normal(0, rng.choice([1.0, 6.0, 40.0]), size=(s, 2))
-        vertical = rng.random(s) < 0.2
-        b[vertical, 0] = a[vertical, 0]
-        seg, rows, cols, outside = sight.touched_cells(a, b, trav.shape)
-        blocked = outside | (np.bincount(seg[~trav[rows, cols]], minlength=s) > 0)
-        want = [sight.line_is_free(trav, a[k], b[k], 1.0) for k in range(s)]
-        assert (~blocked).tolist() == want, (trav.shape, a, b)
-
-
 def test_moved_path_functions_still_resolve_from_planning_with_a_warning():
     with pytest.warns(DeprecationWarning, match="moved to epizoo.core.paths.shortest_path"):
         assert planning.shortest_path is paths.shortest_path
