@@ -201,6 +201,13 @@ class ConventionRollout:
                 np.int16)
         return self._claims
 
+    def swept_at(self, t: float) -> np.ndarray:
+        """(H, W) int64: the robot whose particle first sensed each cell by ``t`` (-1:
+        nobody; the cell was known at the sync or is still believed unknown). The live
+        array, which later steps of the rollout write to: copy it to keep it."""
+        self.advance_to(t)
+        return self.swept
+
     def met_by(self, t: float) -> bool:
         """Whether the common-belief particles should have met (all at the meeting place)
         at least once since the sync, by ``t`` (what the anchor switch (3.9) checks)."""

@@ -109,6 +109,7 @@ class AgentView:
                              and roll.active(i, world.time))
         self.common_should_have_met = bool(roll is not None and roll.met_by(world.time))
         self._claims = None if roll is None else _frozen(roll.claims(world.time))
+        self._swept = None if roll is None else _frozen(roll.swept_at(world.time))
         # Hypotheses consistent with the fault each teammate last knew of (for del_model).
         self._told_alive = p.hyp[None, :] <= world.kb_factor[i][:, None] + 1e-9
 
@@ -138,6 +139,22 @@ class AgentView:
         (issue 15). UAVs fly over obstacles, so every frontier is reachable for them.
         """
         return planning.frontier_points(self.known_map, self.cell_size, self._reachable)
+
+    @cached_property
+    def believed_coverage(self) -> float:
+        """My belief of the team's coverage: of the cells I believe free (known free, or
+        unknown under either prior: nobody has sensed them), the share sensed by someone
+        as far as I know (my own map) or believe (under the rollout model, the cells the
+        common-belief rollout says a teammate's particle sensed since the sync, which my
+        map does not show yet). Without the rollout model, what my map alone proves."""
+        known = self.known_map
+        free = int((known == 0).sum())
+        unknown = known == -1
+        believed = 0
+        if self._swept is not None:
+            others = (self._swept >= 0) & (self._swept != self.index)
+            believed = int((unknown & others).sum())
+        return (free + believed) / max(free + int(unknown.sum()), 1)
 
     def partition(self, points: np.ndarray | None = None,
                   hypothesis: int | None = None) -> np.ndarray:

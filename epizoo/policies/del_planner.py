@@ -46,7 +46,12 @@ At each decision robot i, from its own ``view`` only:
    lower bound: every cell of my map was sensed by someone, so the team's coverage
    is at least my known free cells over those plus every unknown cell. (The env
    ends a running macro when its robot learns a task is done, so robots mid-EXPLORE
-   get to apply this as soon as the last task finishes.)
+   get to apply this as soon as the last task finishes.) Under the rollout model the
+   coverage may also be *believed* reached (``believed_margin``, default 0: at the
+   target; ``None``: proof only): my map plus the cells the common-belief rollout says
+   my disconnected teammates' particles sensed (``AgentView.believed_coverage``). A
+   wrong belief costs a trip, not the mission: at home (or at any contact) the merged
+   maps show the frontier left and I decide again.
 
 The epistemic questions above are formulas model-checked on my DEL model
 (``view.del_model()``, :mod:`epizoo.epistemic.queries`), not array reads:
@@ -96,18 +101,24 @@ class DELPlanner(Policy):
 
     @classmethod
     def parameters(cls) -> dict[str, Any]:
-        return {"patience": 60.0, "ga_population": 16, "ga_generations": 12}
+        return {"patience": 60.0, "ga_population": 16, "ga_generations": 12,
+                "believed_margin": 0.0}
 
     def __init__(self, agent: str, spec: Any, **params: Any) -> None:
         super().__init__(agent, spec, **params)
         patience, pop, gens = (self.params[k] for k in ("patience", "ga_population",
                                                          "ga_generations"))
+        margin = self.params["believed_margin"]
+        if margin is not None and not (isinstance(margin, int | float) and 0 <= margin <= 1):
+            raise ValueError(f"believed_margin={margin!r}; allowed: None or a coverage "
+                             "fraction in [0, 1]")
         if not patience >= 0:
             raise ValueError(f"patience={patience!r}; allowed: seconds >= 0")
         if pop < 2 or gens < 0:
             raise ValueError(f"ga_population={pop!r}, ga_generations={gens!r}; "
                              "allowed: population >= 2, generations >= 0")
         self.patience = float(patience)
+        self.believed_margin = None if margin is None else float(margin)
         self.ga = (int(pop), int(gens))
         r = spec.robots
         self.n = r.n_robots
@@ -139,8 +150,9 @@ class DELPlanner(Policy):
         return self._default(view, mask)
 
     def _nothing_left(self, view: Any) -> bool:
-        """Every task is known and done and my own map proves the coverage target reached
-        (module docstring, step 6). Only my own knowledge: what I sensed or was told."""
+        """Every task is known and done, and my own map proves the coverage target reached
+        or (``believed_margin`` set) I believe it reached (module docstring, step 6).
+        Only my own knowledge and beliefs: what I sensed, was told, or my rollout says."""
         w = self.spec.world
         if w.mission != "explore":
             return False
@@ -148,6 +160,9 @@ class DELPlanner(Policy):
             return False
         if not w.coverage_required:
             return True
+        if self.believed_margin is not None and view.believed_coverage >= min(
+                w.coverage_target + self.believed_margin, 1.0) - 1e-12:
+            return True  # I believe it reached (step 6); contact corrects a wrong belief
         known = view.known_map
         free = int((known == 0).sum())
         # A lower bound on the team's coverage: the true free cells are at most my known

@@ -105,7 +105,12 @@ def test_del_answers_agree_with_the_particle_sets(preset, n, faults) -> None:
         assert queries.common_anchor(view.anchor_model(), h) == view.anchor
         seen["views"] += 1
 
-    policies.run_episode(env, policies.make_team("del", env), seed=1000, recorder=check)
+    # Episodes until every kind of answer has been non-trivial at least once (one
+    # episode rarely has a robot refute every particle of a teammate).
+    for seed in range(1000, 1006):
+        policies.run_episode(env, policies.make_team("del", env), seed=seed, recorder=check)
+        if min(seen.values()) > 0:
+            break
     assert seen["views"] > 10 and min(seen.values()) > 0, seen  # answers not all trivial
 
 

@@ -41,6 +41,8 @@ class HandView:
     index: int = ME
     time: float = 100.0
     depots: np.ndarray | None = None  # (N, 2) end depots (default: all at my position)
+    known_map: np.ndarray = field(default_factory=lambda: np.full((20, 20), -1, np.int8))
+    believed_coverage: float = 0.0
 
     def __post_init__(self) -> None:
         self.linked = np.zeros(N, dtype=bool)  # nobody is in my component
@@ -179,3 +181,26 @@ def test_a_robot_heads_home_when_the_time_left_is_what_its_drive_home_needs():
                     time=SPEC.world.max_time - need + 5.0)
     assert _decide(early) == TASK + 0
     assert _decide(late) == HOME
+
+
+def test_a_robot_goes_home_when_it_believes_the_coverage_target_reached():
+    # Every task of the mission known and done, frontier left in my cell; my map alone
+    # proves little (half of it unknown). Whether I go home is whether I believe the
+    # coverage reached, which is what my view's believed_coverage says.
+    done = [KnownTask(k, np.array([30.0, 10.0 + k]), np.array([1, 0]), 1.0,
+                      np.ones(N, dtype=bool)) for k in range(SPEC.task_count())]
+    known = np.zeros((20, 20), np.int8)
+    known[10:] = -1
+    target = SPEC.world.coverage_target
+    near_me = np.array([[12.0, 12.0]])
+    believe = HandView(done, BELIEVED, sites=MY_CELL, frontier_points=near_me,
+                       known_map=known, believed_coverage=target)
+    doubt = HandView(done, BELIEVED, sites=MY_CELL, frontier_points=near_me,
+                     known_map=known, believed_coverage=target - 0.01)
+    assert _decide(believe) == HOME
+    assert _decide(doubt) == EXPLORE
+    proof_only = policies.make("del", f"robot_{ME}", SPEC, believed_margin=None)
+    proof_only.reset(0)
+    mask = np.ones(len(FIXED) + N + SPEC.tasks.max_tasks, dtype=np.int8)
+    mask[0] = 0
+    assert proof_only.act({"action_mask": mask}, believe) == EXPLORE
