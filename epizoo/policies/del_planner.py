@@ -38,6 +38,11 @@ At each decision robot i, from its own ``view`` only:
    help explore anywhere (a teammate may be slowed by a fault). When my map
    has no frontier: a task I know of that still looks unfinished is visited
    (it may be done, or waiting for one more robot); else ``HOME``.
+1b. **Stalled tasks.** A task I have stood at for ``task_patience`` seconds (default
+   120; ``None``: wait for ever), unfinished and out of touch with everyone, is left
+   out of steps 1–3 until my next contact: the teammates it needs decided otherwise
+   while we were apart, so I get on with my other work (and come back to it in step 4
+   when nothing else is left); at the contact we decide together again.
 5. **Time limit.** Before all of that: when the time left is about what my drive
    home needs (twice the straight line at my speed, plus ten steps), ``HOME``.
 6. **Nothing left.** Also before steps 1–4, in the ``explore`` mission: when every
@@ -102,7 +107,7 @@ class DELPlanner(Policy):
     @classmethod
     def parameters(cls) -> dict[str, Any]:
         return {"patience": 60.0, "ga_population": 16, "ga_generations": 12,
-                "believed_margin": 0.0}
+                "believed_margin": 0.0, "task_patience": 120.0}
 
     def __init__(self, agent: str, spec: Any, **params: Any) -> None:
         super().__init__(agent, spec, **params)
@@ -119,6 +124,10 @@ class DELPlanner(Policy):
                              "allowed: population >= 2, generations >= 0")
         self.patience = float(patience)
         self.believed_margin = None if margin is None else float(margin)
+        wait = self.params["task_patience"]
+        if wait is not None and not (isinstance(wait, int | float) and wait > 0):
+            raise ValueError(f"task_patience={wait!r}; allowed: None or seconds > 0")
+        self.task_patience = None if wait is None else float(wait)
         self.ga = (int(pop), int(gens))
         r = spec.robots
         self.n = r.n_robots
@@ -132,6 +141,10 @@ class DELPlanner(Policy):
     def reset(self, seed: int | None = None) -> None:
         super().reset(seed)
         self.idle_since: float | None = None  # when my Voronoi cell ran out of frontier
+        # Tasks I have waited at for teammates (key -> since when), and those I gave up
+        # waiting at until my next contact (step 1b of the module docstring).
+        self.waiting_since: dict[tuple[float, float], float] = {}
+        self.stalled: set[tuple[float, float]] = set()
         # The bundles (task positions per robot) of my last allocation, None before any.
         self.last_allocation: list[list[tuple[float, float]]] | None = None
 
@@ -142,12 +155,30 @@ class DELPlanner(Policy):
             return CONTINUE  # mid-macro: nothing to decide
         if view is None:
             raise ValueError("the del planner needs the robot's AgentView to decide")
+        self._note_waiting(view)
         if mask[HOME] and (self._must_head_home(view) or self._nothing_left(view)):
             return HOME
         for a in self.sequence(view):
             if mask[a]:
                 return a
         return self._default(view, mask)
+
+    def _note_waiting(self, view: Any) -> None:
+        """Step 1b: a task I have stood at for ``task_patience`` seconds, unfinished, is stalled
+        (the teammates it needs are not coming: they decided otherwise while out of touch),
+        and I leave it to my other work until my next contact, where we decide together
+        again. Only what I sense: my position, the time, my contacts."""
+        if self.task_patience is None:
+            return
+        if view.linked.any():  # in touch: whoever is with me re-plans with me
+            self.stalled.clear()
+        radius = self.spec.tasks.task_radius
+        here = {_key(t) for t in view.tasks if t.progress < 1.0
+                and float(np.hypot(*(t.pos - view.position))) <= radius}
+        self.waiting_since = {k: self.waiting_since.get(k, view.time) for k in here}
+        for k, since in self.waiting_since.items():
+            if view.time - since >= self.task_patience and not view.linked.any():
+                self.stalled.add(k)
 
     def _nothing_left(self, view: Any) -> bool:
         """Every task is known and done, and my own map proves the coverage target reached
@@ -281,7 +312,8 @@ class DELPlanner(Policy):
 
     def _open_tasks(self, view: Any, model: Any) -> list[Any]:
         """Unfinished tasks in team order, less those assumed taken (L983, a DEL query)."""
-        tasks = sorted((t for t in view.tasks if t.progress < 1.0), key=_key)
+        tasks = sorted((t for t in view.tasks if t.progress < 1.0 and _key(t) not in self.stalled),
+                       key=_key)
         h = len(self.hyp)
         return [t for t in tasks if queries.assumed_taken_by(model, self.index, t.slot, h) is None]
 

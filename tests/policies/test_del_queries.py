@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import pytest
 
 from epizoo import policies
 from epizoo.core import planning
@@ -204,3 +205,33 @@ def test_a_robot_goes_home_when_it_believes_the_coverage_target_reached():
     mask = np.ones(len(FIXED) + N + SPEC.tasks.max_tasks, dtype=np.int8)
     mask[0] = 0
     assert proof_only.act({"action_mask": mask}, believe) == EXPLORE
+
+
+def test_a_robot_leaves_a_task_nobody_comes_to_until_its_next_contact():
+    # A task needing two robots, at my feet; my teammates are out of touch. I wait there
+    # for task_patience seconds, then get on with exploring; a contact lifts that.
+    here = BELIEVED[ME] + np.array([0.5, 0.0])
+    near_me = np.array([[12.0, 12.0]])
+    planner = policies.make("del", f"robot_{ME}", SPEC, task_patience=120.0)
+    planner.reset(0)
+    mask = np.ones(len(FIXED) + N + SPEC.tasks.max_tasks, dtype=np.int8)
+    mask[0] = 0
+
+    def view(time: float, linked: bool = False) -> HandView:
+        v = HandView([_task([True, True, True], pos=tuple(here))], BELIEVED, sites=MY_CELL,
+                     frontier_points=near_me, time=time)
+        v.linked[1] = linked
+        return v
+
+    assert planner.act({"action_mask": mask}, view(100.0)) == TASK + 0
+    assert planner.act({"action_mask": mask}, view(200.0)) == TASK + 0  # 100 s: still waiting
+    assert planner.act({"action_mask": mask}, view(221.0)) == EXPLORE  # 121 s: stalled
+    assert planner.act({"action_mask": mask}, view(260.0)) == EXPLORE
+    # A contact: we decide together again, and the task is mine again.
+    assert planner.act({"action_mask": mask}, view(270.0, linked=True)) == TASK + 0
+    never = policies.make("del", f"robot_{ME}", SPEC, task_patience=None)
+    never.reset(0)
+    for t in (100.0, 400.0):
+        assert never.act({"action_mask": mask}, view(t)) == TASK + 0
+    with pytest.raises(ValueError, match="task_patience=0"):
+        policies.make("del", f"robot_{ME}", SPEC, task_patience=0)
