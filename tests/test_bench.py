@@ -79,3 +79,23 @@ def test_single_env_prints_rates_and_targets():
     for target in ("primitive N=3 / MPE2", "primitive N=5 / MPE2", "waypoint / primitive N=5"):
         assert re.search(rf"^\| {target} \| .*\| (PASS|FAIL|not measured) \|", out,
                          flags=re.MULTILINE), (target, out)
+
+
+def test_del_params_prints_a_paired_row_per_variant():
+    """bench/del_params.py on one tiny cell: a row per variant, the first at ratio 1."""
+    proc = subprocess.run([sys.executable, str(ROOT / "bench" / "del_params.py"),
+                           "--cells", "laptop/3", "--seeds", "0-1", "--variants", "{}",
+                           '{"believed_margin": null}'],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    rows = re.findall(rf"^\| laptop/3 \| `(.*)` \| ({NUM}) \| ({NUM}) \| (\d+) / (\d+) \| "
+                      r"(\d+)/2 \|", proc.stdout, flags=re.MULTILINE)
+    assert [r[0] for r in rows] == ["{}", '{"believed_margin": null}'], proc.stdout
+    assert float(rows[0][2]) == 1.0 and rows[0][3:5] == ("0", "0")
+
+
+def test_del_params_refuses_a_variant_that_is_not_an_object():
+    proc = subprocess.run([sys.executable, str(ROOT / "bench" / "del_params.py"),
+                           "--cells", "laptop/3", "--seeds", "0", "--variants", "[1]"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "not JSON objects" in proc.stderr, proc.stderr
