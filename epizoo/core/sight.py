@@ -129,18 +129,26 @@ def _line_free_scalar(trav: np.ndarray, ax: float, ay: float, bx: float, by: flo
     h, w = trav.shape
     if first < 0 or last >= w:
         return False  # outside the grid counts as not traversable
-    dx = bx - ax
+    dx, dy = bx - ax, by - ay
     lo, hi = min(ay, by), max(ay, by)
+    # min and max of two floats written out as Python's own rule (the first unless the
+    # second is strictly smaller / larger): the same floats without the call overhead.
     for col in range(first, last + 1):
         c = float(col)
-        xl = max(c - eps, ax)
-        xh = min(c + 1 + eps, bx)
+        xl = c - eps
+        if ax > xl:
+            xl = ax
+        xh = c + 1 + eps
+        if bx < xh:
+            xh = bx
         if dx > 0:
-            yl, yh = ay + (by - ay) * ((xl - ax) / dx), ay + (by - ay) * ((xh - ax) / dx)
+            yl, yh = ay + dy * ((xl - ax) / dx), ay + dy * ((xh - ax) / dx)
         else:
             yl, yh = ay, by
-        r_lo = math.ceil(max(min(yl, yh), lo) - 1 - eps)
-        r_hi = math.floor(min(max(yl, yh), hi) + eps)
+        ymin = yh if yh < yl else yl
+        ymax = yh if yh > yl else yl
+        r_lo = math.ceil((lo if lo > ymin else ymin) - 1 - eps)
+        r_hi = math.floor((hi if hi < ymax else ymax) + eps)
         if r_lo < 0 or r_hi >= h:
             return False
         if r_hi - r_lo < 4:
