@@ -184,12 +184,20 @@ class WaypointController:
         if path is None or speed <= 0:
             return np.zeros(2)
         pos, k = world.positions[i], self.cursor[i]
-        tol = 0.25 * world.cell_size
-        while k < len(path) - 1 and np.hypot(*(path[k] - pos)) <= max(tol, speed * dt * 0.5):
+        reach = max(0.25 * world.cell_size, speed * dt * 0.5)
+        last = len(path) - 1
+        delta = None
+        while k < last:  # skip the waypoints already reached
+            gap = path[k] - pos
+            d = np.hypot(*gap)
+            if not d <= reach:
+                delta, dist = gap, float(d)  # the next waypoint: its gap is measured
+                break
             k += 1
         self.cursor[i] = k
-        delta = path[min(k, len(path) - 1)] - pos
-        dist = float(np.hypot(*delta))
+        if delta is None:
+            delta = path[min(k, last)] - pos
+            dist = float(np.hypot(*delta))
         if dist <= 1e-9:
             return np.zeros(2)
         # Slow down to land on the waypoint rather than overshoot it.
