@@ -1,4 +1,4 @@
-"""numpy ufuncs (and ``interp``) called directly, and arrays computed once, on the per-step path.
+"""numpy ufuncs called directly, and arrays computed once, on the per-step path.
 
 ``np.clip`` is a Python wrapper (``_wrapfunc`` → ``ndarray.clip`` → ``_methods._clip``,
 with an ``iinfo`` lookup for integer arrays) around the ``clip`` ufunc; on the small
@@ -15,10 +15,6 @@ import numpy as np
 _umath = (getattr(np, "_core", None) or np.core).umath  # numpy 2 renamed np.core
 
 clip = _umath.clip
-
-# ``np.interp``'s compiled core, called by the wrapper for real data with no period (what
-# every call here is): the same values without the wrapper's dtype checks.
-interp = (getattr(np, "_core", None) or np.core).multiarray.interp
 
 
 @functools.lru_cache(maxsize=256)

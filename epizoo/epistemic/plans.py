@@ -2,9 +2,9 @@
 
 A robot announces its plan (the path its controller follows) by giving it an
 id; knowledge bases store ids, never copies, so merging a plan is copying an
-int. Position lookups are by arc length (``np.interp`` on the cumulative
-length), vectorized over every particle that follows the same plan, so a
-step costs one lookup per distinct plan, not one per particle.
+int. Position lookups are by arc length (``np.interp``'s rule on the cumulative
+length), over padded tables of every live plan, so a step moves every particle
+on every plan in one pass.
 
 Team convention at a plan's end (DESIGN §4): the robot stays at the last
 point. Plan id ``-1`` means "no plan announced": the robot is assumed to stay
@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from epizoo.core.fastnp import clip, interp
+from epizoo.core.fastnp import clip
 
 NO_PLAN = -1
 
@@ -26,17 +26,17 @@ class PlanBook:
     def __init__(self) -> None:
         self._pts: dict[int, np.ndarray] = {}
         self._cum: dict[int, np.ndarray] = {}
-        self._xy: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._segs: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._frozen: dict[int, np.ndarray] = {}  # read-only copies handed to views
         self._next = 0
-        self._length_of = np.zeros(64)  # plan length by id (ids are 0, 1, 2, ...)
-        # Every live plan as one padded row (arc padded with +inf, points with 0) of two
-        # tables, so the particles on all plans are moved in one pass (see displacement).
-        # Rows of pruned plans are reused; a plan's row is _slot_of[pid].
         self._many_key: tuple[int, ...] = ()  # the plans of project_many's last call
         self._many: tuple[np.ndarray, ...] = ()
+        # By plan id (ids are 0, 1, 2, ...): its length, and its row in the tables below.
+        self._length_of = np.zeros(64)
         self._slot_of = np.full(64, -1, dtype=np.int64)
+        # Every live plan as one padded row (arc padded with +inf, points with 0) of two
+        # tables, so the particles on all plans are moved in one pass (see displacement).
+        # Rows of pruned plans are reused.
         self._free_slots: list[int] = []
         self._rows_used = 0
         self._tab_arc = np.full((8, 8), np.inf)
@@ -48,10 +48,9 @@ class PlanBook:
         pid, self._next = self._next, self._next + 1
         self._pts[pid] = pts
         self._cum[pid] = np.concatenate([[0.0], np.cumsum(seg)])
-        # Contiguous coordinate columns: np.interp would copy a strided column per call.
-        self._xy[pid] = (np.ascontiguousarray(pts[:, 0]), np.ascontiguousarray(pts[:, 1]))
-        if pid >= len(self._length_of):
+        if pid >= len(self._length_of):  # both by-id arrays double together
             self._length_of = np.concatenate([self._length_of, np.zeros_like(self._length_of)])
+            self._slot_of = np.concatenate([self._slot_of, np.full_like(self._slot_of, -1)])
         self._length_of[pid] = self._cum[pid][-1]
         self._slot_of[pid] = self._store_row(self._cum[pid], pts)
         return pid
@@ -71,10 +70,6 @@ class PlanBook:
             tab = np.zeros((need_r, need_w, 2))
             arc[:rows, :width], tab[:rows, :width] = self._tab_arc, self._tab_pts
             self._tab_arc, self._tab_pts = arc, tab
-        if len(self._slot_of) < len(self._length_of):
-            grown = np.full(len(self._length_of), -1, dtype=np.int64)
-            grown[:len(self._slot_of)] = self._slot_of
-            self._slot_of = grown
         k = len(cum)
         self._tab_arc[slot] = np.inf
         self._tab_arc[slot, :k] = cum
@@ -95,18 +90,6 @@ class PlanBook:
 
     def length(self, pid: int) -> float:
         return float(self._cum[pid][-1])
-
-    def at(self, pid: int, arc: np.ndarray) -> np.ndarray:
-        """Positions (…, 2) at arc lengths ``arc`` (…), clamped to the plan's ends."""
-        cum, pts = self._cum[pid], self._pts[pid]
-        a = np.asarray(arc, dtype=float)
-        if len(pts) == 1:
-            return np.broadcast_to(pts[0], (*a.shape, 2)).copy()
-        xs, ys = self._xy[pid]
-        out = np.empty((*a.shape, 2))
-        out[..., 0] = interp(a, cum, xs, None, None)
-        out[..., 1] = interp(a, cum, ys, None, None)
-        return out
 
     def _segments(self, pid: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Plan ``pid``'s segment starts, vectors and squared lengths (floored at 1e-12),
@@ -192,7 +175,7 @@ class PlanBook:
     def prune(self, keep: set[int]) -> None:
         """Forget plans nobody references any more (memory stays bounded)."""
         for pid in [p for p in self._pts if p not in keep]:
-            del self._pts[pid], self._cum[pid], self._xy[pid]
+            del self._pts[pid], self._cum[pid]
             self._segs.pop(pid, None)
             self._frozen.pop(pid, None)
             self._free_slots.append(int(self._slot_of[pid]))
