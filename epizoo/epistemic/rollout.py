@@ -95,7 +95,9 @@ class ConventionRollout:
         self.max_tasks = int(s.tasks.max_tasks)
         self.team_slots = s.team_slots()  # the macro ids' layout (max_robots)
         self.map = np.array(record.known, dtype=np.int8, copy=True)  # believed map
-        self.swept = np.full(self.map.shape, -1, dtype=np.int64)  # who the rollout says sensed it
+        # Who the rollout says sensed each cell (-1: nobody); int16 like the claims, so a
+        # view's copy of it stays small.
+        self.swept = np.full(self.map.shape, -1, dtype=np.int16)
         self._claims: np.ndarray | None = None
         H, W = self.map.shape
         self.diag = float(np.hypot(H, W) * self.cs)
@@ -202,7 +204,7 @@ class ConventionRollout:
         return self._claims
 
     def swept_at(self, t: float) -> np.ndarray:
-        """(H, W) int64: the robot whose particle first sensed each cell by ``t`` (-1:
+        """(H, W) int16: the robot whose particle first sensed each cell by ``t`` (-1:
         nobody; the cell was known at the sync or is still believed unknown). The live
         array, which later steps of the rollout write to: copy it to keep it."""
         self.advance_to(t)
