@@ -34,6 +34,15 @@ def _read_only(a: np.ndarray) -> np.ndarray:
     return a
 
 
+def proved_coverage(known: np.ndarray, also_sensed: int = 0) -> float:
+    """A lower bound on the team's coverage from known map ``known`` alone: the true free
+    cells are at most its free cells plus every unknown one, and every cell it knows
+    someone sensed. ``also_sensed`` unknown cells counted as sensed too (what
+    :attr:`AgentView.believed_coverage` believes of teammates)."""
+    free = int((known == 0).sum())
+    return (free + also_sensed) / max(free + int((known == -1).sum()), 1)
+
+
 def _static_arrays(world: World, epi: EpistemicState) -> dict:
     """Read-only copies of what no step changes (home, depots, hypotheses, task positions
     and requirements), made once per episode and shared by every view of it."""
@@ -147,14 +156,10 @@ class AgentView:
         as far as I know (my own map) or believe (under the rollout model, the cells the
         common-belief rollout says a teammate's particle sensed since the sync, which my
         map does not show yet). Without the rollout model, what my map alone proves."""
-        known = self.known_map
-        free = int((known == 0).sum())
-        unknown = known == -1
-        believed = 0
-        if self._swept is not None:
-            others = (self._swept >= 0) & (self._swept != self.index)
-            believed = int((unknown & others).sum())
-        return (free + believed) / max(free + int(unknown.sum()), 1)
+        if self._swept is None:
+            return proved_coverage(self.known_map)
+        others = (self._swept >= 0) & (self._swept != self.index)
+        return proved_coverage(self.known_map, int((others & (self.known_map == -1)).sum()))
 
     def partition(self, points: np.ndarray | None = None,
                   hypothesis: int | None = None) -> np.ndarray:

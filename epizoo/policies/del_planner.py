@@ -91,6 +91,7 @@ import numpy as np
 from epizoo.config import KINDS
 from epizoo.envs.macros import CONTINUE, EXPLORE, HOME, MEET, MacroIds
 from epizoo.epistemic import queries
+from epizoo.epistemic.view import proved_coverage
 from epizoo.policies import allocation as alloc
 from epizoo.policies.base import Policy, register
 
@@ -170,15 +171,15 @@ class DELPlanner(Policy):
         again. Only what I sense: my position, the time, my contacts."""
         if self.task_patience is None:
             return
-        if view.linked.any():  # in touch: whoever is with me re-plans with me
-            self.stalled.clear()
         radius = self.spec.tasks.task_radius
         here = {_key(t) for t in view.tasks if t.progress < 1.0
                 and float(np.hypot(*(t.pos - view.position))) <= radius}
         self.waiting_since = {k: self.waiting_since.get(k, view.time) for k in here}
-        for k, since in self.waiting_since.items():
-            if view.time - since >= self.task_patience and not view.linked.any():
-                self.stalled.add(k)
+        if view.linked.any():  # in touch: whoever is with me re-plans with me
+            self.stalled.clear()
+            return
+        self.stalled |= {k for k, since in self.waiting_since.items()
+                         if view.time - since >= self.task_patience}
 
     def _nothing_left(self, view: Any) -> bool:
         """Every task is known and done, and my own map proves the coverage target reached
@@ -194,12 +195,7 @@ class DELPlanner(Policy):
         if self.believed_margin is not None and view.believed_coverage >= min(
                 w.coverage_target + self.believed_margin, 1.0) - 1e-12:
             return True  # I believe it reached (step 6); contact corrects a wrong belief
-        known = view.known_map
-        free = int((known == 0).sum())
-        # A lower bound on the team's coverage: the true free cells are at most my known
-        # free cells plus every unknown one, and every cell I know someone sensed.
-        bound = free / max(free + int((known == -1).sum()), 1)
-        return bound >= w.coverage_target - 1e-12
+        return proved_coverage(view.known_map) >= w.coverage_target - 1e-12
 
     def _must_head_home(self, view: Any) -> bool:
         """Whether the time left is about what my drive home needs: a robot away from home
