@@ -13,7 +13,11 @@ At each decision robot i, from its own ``view`` only:
    common-belief Voronoi cell (4.2) of a disconnected, unrefuted teammate j,
    whose most likely particle is within twice the sensing radius of it, is
    assumed taken by j, who should have found it first (L983); contact
-   verifies it, since the shared knowledge then shows it still open.
+   verifies it, since the shared knowledge then shows it still open. Only a
+   task j can do alone is left to it (``assume_taken="solo"``, the default):
+   one that needs more robots waits for helpers, so it stays in my allocation
+   with j's particle beside it (``"any"``, L983 read literally, dropped those
+   too, and in a team of two left the helper nobody else could be at home).
 2. **Allocation.** Robots whose every belief is refuted are excluded (L981).
    Positions are the shared knowledge base for my component and my most
    likely live belief particle for the others (bids on their behalf, (4.15)).
@@ -108,7 +112,7 @@ class DELPlanner(Policy):
     @classmethod
     def parameters(cls) -> dict[str, Any]:
         return {"patience": 60.0, "ga_population": 16, "ga_generations": 12,
-                "believed_margin": 0.0, "task_patience": 120.0}
+                "believed_margin": 0.0, "task_patience": 120.0, "assume_taken": "solo"}
 
     def __init__(self, agent: str, spec: Any, **params: Any) -> None:
         super().__init__(agent, spec, **params)
@@ -129,6 +133,10 @@ class DELPlanner(Policy):
         if wait is not None and not (isinstance(wait, int | float) and wait > 0):
             raise ValueError(f"task_patience={wait!r}; allowed: None or seconds > 0")
         self.task_patience = None if wait is None else float(wait)
+        taken = self.params["assume_taken"]
+        if taken not in ASSUME_TAKEN:
+            raise ValueError(f"assume_taken={taken!r}; allowed: {ASSUME_TAKEN}")
+        self.assume_taken = taken
         self.ga = (int(pop), int(gens))
         r = spec.robots
         self.n = r.n_robots
@@ -311,7 +319,20 @@ class DELPlanner(Policy):
         tasks = sorted((t for t in view.tasks if t.progress < 1.0 and _key(t) not in self.stalled),
                        key=_key)
         h = len(self.hyp)
-        return [t for t in tasks if queries.assumed_taken_by(model, self.index, t.slot, h) is None]
+        return [t for t in tasks if not self._taken(t, queries.assumed_taken_by(
+            model, self.index, t.slot, h))]
+
+    def _taken(self, task: Any, j: int | None) -> bool:
+        """Whether robot j (believed to have found ``task`` first) will do it without me:
+        with ``assume_taken="solo"`` only if j alone meets its requirement; a task that
+        needs more robots waits for helpers, and I may be one (in a team of two I am the
+        only one), so it stays in my allocation with j's believed position beside it."""
+        if j is None:
+            return False
+        if self.assume_taken == "any":
+            return True
+        need = np.asarray(task.requirement)
+        return int(need.sum()) <= 1 and int(need[self.kinds[j]]) == int(need.sum())
 
     def _heading_for(self, view: Any, j: int, task_pos: np.ndarray) -> int | None:
         """The task (index into ``task_pos``) robot j's last known plan leads to, if any.
@@ -335,6 +356,9 @@ class DELPlanner(Policy):
     def _work(self) -> float:
         t = self.spec.tasks
         return t.work if t.progress == "simultaneous" else t.work / 2
+
+
+ASSUME_TAKEN = ("solo", "any")  # which found-first tasks step 1 leaves to their finder
 
 
 def _key(task: Any) -> tuple[float, float]:

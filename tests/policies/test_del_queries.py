@@ -89,12 +89,12 @@ class HandView:
         return m
 
 
-def _task(known_by, slot: int = 0, pos=(30.0, 10.0)) -> KnownTask:
-    return KnownTask(slot, np.array(pos), np.array([2, 0]), 0.0, np.array(known_by, dtype=bool))
+def _task(known_by, slot: int = 0, pos=(30.0, 10.0), need=(2, 0)) -> KnownTask:
+    return KnownTask(slot, np.array(pos), np.array(need), 0.0, np.array(known_by, dtype=bool))
 
 
-def _decide(view: HandView) -> int:
-    planner = policies.make("del", f"robot_{ME}", SPEC)
+def _decide(view: HandView, **params) -> int:
+    planner = policies.make("del", f"robot_{ME}", SPEC, **params)
     planner.reset(0)
     mask = np.ones(len(FIXED) + N + SPEC.tasks.max_tasks, dtype=np.int8)
     mask[0] = 0  # I must choose (CONTINUE is not valid)
@@ -131,10 +131,10 @@ def test_l983_assumed_taken_flips_whether_i_go():
     by_one = nobody.copy()
     by_one[1, 0] = True
     near_me = np.array([[12.0, 12.0]])  # some frontier of my own to explore otherwise
-    free = HandView([_task([True, True, False])], BELIEVED, sites=MY_CELL, found_by=nobody,
-                    frontier_points=near_me)
-    taken = HandView([_task([True, True, False])], BELIEVED, sites=MY_CELL, found_by=by_one,
-                     frontier_points=near_me)
+    solo = _task([True, True, False], need=(1, 0))  # one UGV: robot 1 can do it alone
+    nearer = np.array([[27.0, 10.0], [40.0, 10.0], [80.0, 80.0]])  # I am the nearest
+    free = HandView([solo], nearer, sites=MY_CELL, found_by=nobody, frontier_points=near_me)
+    taken = HandView([solo], nearer, sites=MY_CELL, found_by=by_one, frontier_points=near_me)
     assert queries.assumed_taken_by(free.del_model(), ME, 0, len(HYP)) is None
     assert queries.assumed_taken_by(taken.del_model(), ME, 0, len(HYP)) == 1
     assert _decide(free) == TASK + 0
@@ -142,6 +142,24 @@ def test_l983_assumed_taken_flips_whether_i_go():
     # The geometric input agrees: the task in robot 1's cell, its particle near it.
     geometric = HandView([_task([True, True, False])], BELIEVED)
     assert queries.assumed_taken_by(geometric.del_model(), ME, 0, len(HYP)) == 1
+
+
+def test_a_task_its_finder_cannot_do_alone_stays_in_my_allocation():
+    # Robot 1 found a two-robot task first; it needs a helper, and I am the nearest, so
+    # with the default assume_taken="solo" I go; "any" (L983 read literally) leaves it
+    # to robot 1, which then waits there for a helper nobody sends.
+    by_one = np.zeros((N, 1), dtype=bool)
+    by_one[1, 0] = True
+    view = HandView([_task([True, True, False])], BELIEVED, sites=MY_CELL, found_by=by_one,
+                    frontier_points=np.array([[12.0, 12.0]]))
+    assert queries.assumed_taken_by(view.del_model(), ME, 0, len(HYP)) == 1
+    assert _decide(view) == TASK + 0
+    assert _decide(view, assume_taken="any") == EXPLORE
+
+
+def test_assume_taken_names_the_bad_value():
+    with pytest.raises(ValueError, match="assume_taken='all'.*solo"):
+        policies.make("del", "robot_0", SPEC, assume_taken="all")
 
 
 def test_anchor_switch_flips_my_voronoi_cell():
