@@ -41,7 +41,9 @@ At each decision robot i, from its own ``view`` only:
    the others; after ``patience`` seconds there with frontier still left,
    help explore anywhere (a teammate may be slowed by a fault). When my map
    has no frontier: a task I know of that still looks unfinished is visited
-   (it may be done, or waiting for one more robot); else ``HOME``.
+   (it may be done, or waiting for one more robot), unless a disconnected,
+   unexcluded teammate whose last known plan leads to it can do it alone (it
+   is doing it, or has done it); else ``HOME``.
 1b. **Stalled tasks.** A task I have stood at for ``task_patience`` seconds (default
    120; ``None``: wait for ever), unfinished and out of touch with everyone, is left
    out of steps 1–3 until my next contact: the teammates it needs decided otherwise
@@ -239,12 +241,33 @@ class DELPlanner(Policy):
                 return EXPLORE  # the rest is someone else's cell: help once it lingers
             return MEET
         # Covered, yet a task I know of looks unfinished and no plan gives it to me: go and
-        # see (it may be done, or its robots may be waiting for one more).
+        # see (it may be done, or its robots may be waiting for one more), unless a
+        # teammate out of touch is doing it alone (it was heading there when last heard of).
         tasks = [t for t in view.tasks if t.progress < 1.0 and mask[self._task_macro(t)]]
+        if tasks:
+            left = self._left_to_teammates(view, tasks)
+            tasks = [t for t, k in zip(tasks, left, strict=True) if not k]
         if tasks:
             near = min(tasks, key=lambda t: (float(np.hypot(*(t.pos - view.position))), t.slot))
             return self._task_macro(near)
         return HOME
+
+    def _left_to_teammates(self, view: Any, tasks: list[Any]) -> list[bool]:
+        """Per task: a disconnected teammate, not excluded (L981), whose last known plan
+        leads to it and who can do it alone, is doing it (or has done it): no need to go
+        and see. Contact verifies it, as for the L983 rule."""
+        out = [False] * len(tasks)
+        pos = np.array([t.pos for t in tasks])
+        model, h = None, len(self.hyp)
+        for j in np.flatnonzero(~view.linked):
+            if j == self.index:
+                continue
+            k = self._heading_for(view, int(j), pos)
+            if k is None or out[k] or not self._taken(tasks[k], int(j)):
+                continue
+            model = view.del_model() if model is None else model
+            out[k] = not queries.excluded(model, self.index, int(j), h)
+        return out
 
     def _task_macro(self, task: Any) -> int:
         return self.ids.task(task.slot)

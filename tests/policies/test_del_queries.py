@@ -188,6 +188,27 @@ def test_a_teammate_whose_known_plan_leads_to_a_task_keeps_it():
     assert _decide(heading) == EXPLORE
 
 
+def test_a_covered_robot_leaves_a_task_to_the_teammate_heading_for_it_alone():
+    # My map has no frontier left and one task is still open to my knowledge. Robot 2,
+    # out of touch, was last known heading for it and can do it alone: I go home rather
+    # than drive over to see. If every belief of robot 2 is refuted (L981), or the task
+    # needs a second robot, I go and see.
+    plan = (None, None, np.array([[80.0, 80.0], [30.0, 10.0]]))
+    refuted = np.ones((N, len(HYP)), dtype=bool)
+    refuted[2] = False
+
+    def view(need=(1, 0), alive=None):
+        v = HandView([_task([True, True, True], need=need)], BELIEVED, sites=MY_CELL,
+                     **({} if alive is None else {"alive": alive}))
+        v.kb_plans = plan
+        return v
+
+    assert _decide(view()) == HOME
+    assert queries.excluded(view(alive=refuted).del_model(), ME, 2, len(HYP))
+    assert _decide(view(alive=refuted)) == TASK + 0
+    assert _decide(view(need=(2, 0))) == TASK + 0
+
+
 def test_a_robot_heads_home_when_the_time_left_is_what_its_drive_home_needs():
     # A task for me to do, 50 m from my depot (the drive bound: twice the straight line at
     # my speed, plus ten steps): 45 s more than that left, I go to the task; 5 s less, home.
