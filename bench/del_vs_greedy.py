@@ -136,7 +136,7 @@ def main(argv: list[str] | None = None) -> None:
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}, numpy {np.__version__}; seeds {args.seeds}")
     head = "| cell | " + " | ".join(f"{q} median s" for q in policies)
-    if not args.belief:
+    if not args.belief and {"del", "greedy_frontier"} <= set(policies):  # as _row has them
         head += " | del/greedy | del faster | del/ideal | ideal<=del<flock"
     head += " | belief err med / p90 m | empathy err med / p90 m | timeouts |"
     print("\n" + head)

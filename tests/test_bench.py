@@ -99,3 +99,17 @@ def test_del_params_refuses_a_variant_that_is_not_an_object():
                            "--cells", "laptop/3", "--seeds", "0", "--variants", "[1]"],
                           cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "not JSON objects" in proc.stderr, proc.stderr
+
+
+@pytest.mark.parametrize("policies", [["del"], ["del", "greedy_frontier"]])
+def test_del_vs_greedy_rows_have_the_header_columns(policies):
+    """bench/del_vs_greedy.py prints the comparison columns only when both were run."""
+    proc = subprocess.run([sys.executable, str(ROOT / "bench" / "del_vs_greedy.py"),
+                           "--cells", "laptop/3", "--seeds", "0", "--policies", *policies],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("|")]
+    head, rule, row = lines
+    assert row.startswith("| laptop/3 | ")
+    assert head.count("|") == rule.count("|") == row.count("|"), proc.stdout
+    assert ("del/greedy" in head) == ("greedy_frontier" in policies)
