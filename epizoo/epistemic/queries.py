@@ -48,11 +48,10 @@ from epizoo.epistemic.logic import (
     EpistemicModel,
     K,
     Not,
-    product_update,
-    public_announcement,
     status,
 )
 from epizoo.epistemic.particles import CommonBelief, rollout
+from epizoo.epistemic.updates import product_update, public_announcement
 
 
 # -- atoms ------------------------------------------------------------------------------------

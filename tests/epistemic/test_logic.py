@@ -398,3 +398,14 @@ def test_factored_rejects_inconsistent_arrays() -> None:
         FactoredBeliefs(own, alive, bad2)
     with pytest.raises(ValueError, match="alive2"):
         FactoredBeliefs(own, alive, alive2[:, :, :2])
+
+
+def test_updates_are_importable_from_logic_as_the_same_objects():
+    # The action models moved to ``updates``; ``logic`` forwards their names (this file
+    # imports them from there), and nothing else.
+    from epizoo.epistemic import logic, updates
+
+    for name in updates.__all__:
+        assert getattr(logic, name) is getattr(updates, name)
+    with pytest.raises(AttributeError, match="no_such_name"):
+        logic.no_such_name  # noqa: B018

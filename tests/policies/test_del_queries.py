@@ -18,7 +18,8 @@ from epizoo import policies
 from epizoo.core import planning
 from epizoo.envs.macros import EXPLORE, FIXED, HOME, MEET
 from epizoo.epistemic import queries
-from epizoo.epistemic.logic import Not, product_update, public_announcement
+from epizoo.epistemic.logic import Not
+from epizoo.epistemic.updates import product_update, public_announcement
 from epizoo.epistemic.view import KnownTask, beliefs_model, found_first
 
 N, ME = 3, 0
