@@ -78,7 +78,8 @@ particles, common belief, partition) for scripted policies.
   goal and end condition. `CONTINUE` is the only valid action while a macro
   runs. One `step()` advances `dt` at a time until some robot's macro ends
   (goal, event: new task, a task learned done, new contact, own fault, a
-  refuted belief; or `macro_max_time`); rewards are summed over the elapsed time.
+  refuted belief, an `EXPLORE` whose robot comes to believe the mission needs no more
+  exploring; or `macro_max_time`); rewards are summed over the elapsed time.
 
 In `primitive` mode robots announce no plan (teammates' particles stay at the
 last known position); in `waypoint` and `macro` modes a robot announces the
@@ -144,6 +145,10 @@ streams, beliefs, running macros): the copy continues the episode bit for bit.
 - v0 (no version bump): a running macro also ends when its robot learns that a task
   is done (it sees it done, or is told), so a robot exploring when the last task
   finishes can decide again at once.
+- v0 (no version bump): a running `EXPLORE` also ends when its robot comes to believe
+  the mission needs no more exploring (every task of the mission known done, and the
+  coverage target reached by its own map plus the rollout's sweeps of its teammates),
+  so a planner can send it home then rather than at `macro_max_time`.
 - v0 (issue 14, no version bump: without `max_robots` nothing changes): the
   `max_robots` scenario field pads observations, masks, macro ids and the state.
 """
@@ -163,10 +168,10 @@ from epizoo.core.mission import make_mission
 from epizoo.core.world import build_world
 from epizoo.envs import actions as act
 from epizoo.envs.belief_obs import OBSERVATION_LEVELS
-from epizoo.envs.macros import TRACKING, MacroController, macro_names
+from epizoo.envs.macros import EXPLORE, TRACKING, MacroController, macro_names
 from epizoo.envs.observations import ObservationEncoder, task_slots
 from epizoo.epistemic.state import BELIEF_MODELS, EpistemicState
-from epizoo.epistemic.view import AgentView
+from epizoo.epistemic.view import AgentView, believed_coverage_of
 
 ACTION_MODES = ("primitive", "waypoint", "macro")
 RENDER_MODES = ("human", "rgb_array")
@@ -425,6 +430,8 @@ class GossipEnv(ParallelEnv, EzPickle):
         else:
             self._controller = act.make_controller(self.action_mode, self.world)
         self._announced: list[np.ndarray | None] = [None] * self.world.n_robots
+        self._believed_done = np.zeros(self.world.n_robots, dtype=bool)
+        self._task_count = self.spec.task_count()
 
     def _advance(self, commands: list[Any]) -> tuple[float, np.ndarray]:
         """One simulation step of ``dt``; returns its reward and who must decide now."""
@@ -442,8 +449,31 @@ class GossipEnv(ParallelEnv, EzPickle):
         events["tasks_seen_done"] = (w.task_progress_seen >= 1.0).sum(axis=1) > prev_done
         ended = np.zeros(w.n_robots, dtype=bool)
         if self.action_mode == "macro":
+            events["mission_believed_done"] = self._mission_believed_done(w)
             ended = self._controller.finish(w, events, self._slots, prev_slots, prev_factor)
         return self.mission.update(w, events), ended
+
+    def _mission_believed_done(self, w) -> np.ndarray:
+        """(N,) the robots running ``EXPLORE`` that came to believe, this step, that the
+        mission needs no more exploring: they know every task of the mission done and
+        believe the coverage target reached (:func:`believed_coverage_of`: their own map,
+        plus the cells the common-belief rollout says teammates swept). Edge-triggered,
+        so a robot that chooses ``EXPLORE`` again is not stopped again. Only the robot's
+        own knowledge; checked only for robots that know every task done."""
+        n = w.n_robots
+        now = np.zeros(n, dtype=bool)
+        spec = self.spec.world
+        if spec.mission == "explore" and spec.coverage_required and self._epi.enabled:
+            explore = self._controller.macro == EXPLORE
+            knows = (w.task_progress_seen >= 1.0).sum(axis=1) >= self._task_count
+            rollout = self._epi.belief_model == "rollout"
+            for i in np.flatnonzero(explore & knows):
+                swept = self._epi.rollout(w, int(i)).swept_at(w.time) if rollout else None
+                now[i] = (believed_coverage_of(w.known[i], swept, int(i))
+                          >= spec.coverage_target - 1e-12)
+        event = now & ~self._believed_done
+        self._believed_done = now
+        return event
 
     def _announce_plans(self) -> None:
         """A robot announces the path its controller follows whenever that path changes."""

@@ -20,8 +20,10 @@ end condition), and :class:`MacroIds` is the one place action ids are computed; 
 a macro is a handler there and its ids here.
 
 Any running macro also ends on an *event* — I learned of a new task, learned
-that a task is done, made a new contact, my own fault struck, or I refuted a belief — or after
-`macro_max_time` seconds. A robot whose macro ended stops and must decide;
+that a task is done, made a new contact, my own fault struck, or I refuted a belief; an
+``EXPLORE`` also when I come to believe the mission needs no more exploring (every task
+known done, the coverage target believed reached: the env's ``mission_believed_done``
+event) — or after `macro_max_time` seconds. A robot whose macro ended stops and must decide;
 while its macro runs, ``CONTINUE`` is its only valid action.
 """
 
@@ -388,6 +390,7 @@ class MacroController:
         event |= world.factor != prev_factor
         event |= events.get("tasks_seen_done", False)
         event |= events["new_refutations"]
+        event |= events.get("mission_believed_done", False)
         timeout = world.time - self.started >= self.max_time - 1e-9
         ended = ~self.deciding & (done | event | timeout)
         self.deciding |= ended

@@ -43,6 +43,17 @@ def proved_coverage(known: np.ndarray, also_sensed: int = 0) -> float:
     return (free + also_sensed) / max(free + int((known == -1).sum()), 1)
 
 
+def believed_coverage_of(known: np.ndarray, swept: np.ndarray | None, me: int) -> float:
+    """Robot ``me``'s belief of the team's coverage (:attr:`AgentView.believed_coverage`)
+    from its map ``known`` and the rollout's ``swept`` map (``None``: no rollout model,
+    what the map alone proves): the unknown cells a teammate's particle swept count as
+    sensed."""
+    if swept is None:
+        return proved_coverage(known)
+    others = (swept >= 0) & (swept != me)
+    return proved_coverage(known, int((others & (known == -1)).sum()))
+
+
 def _static_arrays(world: World, epi: EpistemicState) -> dict:
     """Read-only copies of what no step changes (home, depots, hypotheses, task positions
     and requirements), made once per episode and shared by every view of it."""
@@ -156,10 +167,7 @@ class AgentView:
         as far as I know (my own map) or believe (under the rollout model, the cells the
         common-belief rollout says a teammate's particle sensed since the sync, which my
         map does not show yet). Without the rollout model, what my map alone proves."""
-        if self._swept is None:
-            return proved_coverage(self.known_map)
-        others = (self._swept >= 0) & (self._swept != self.index)
-        return proved_coverage(self.known_map, int((others & (self.known_map == -1)).sum()))
+        return believed_coverage_of(self.known_map, self._swept, self.index)
 
     def partition(self, points: np.ndarray | None = None,
                   hypothesis: int | None = None) -> np.ndarray:

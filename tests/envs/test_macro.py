@@ -136,3 +136,39 @@ def test_macro_ids_encode_and_decode_every_action() -> None:
     for bad in (-1, 9):
         with pytest.raises(ValueError, match=f"macro {bad}; allowed: 0..8"):
             ids.decode(bad)
+
+
+def test_explore_ends_when_its_robot_comes_to_believe_the_mission_needs_no_more_exploring():
+    # The env's mission_believed_done event, spied on during a del episode: each time it
+    # fires for a robot, that robot must decide at once, and its own view shows why (every
+    # task of the mission known done, the coverage target believed reached); del then
+    # heads home. It is edge-triggered: it never fires twice in a row for one robot.
+    from epizoo import policies
+
+    env = policies.make_env("del", "multi_task", n_robots=3)
+    u = env.unwrapped
+    spied, fired = u._mission_believed_done, {}
+
+    def spy(w):
+        out = spied(w)
+        for i in np.flatnonzero(out):
+            fired.setdefault(round(w.time, 6), set()).add(int(i))
+        return out
+
+    u._mission_believed_done = spy
+    target = u.spec.world.coverage_target
+    seen = []
+
+    def recorder(agent, obs, view, action):
+        i = env.possible_agents.index(agent)
+        if i in fired.get(round(u.world.time, 6), ()):
+            seen.append(i)
+            assert obs["action_mask"][CONTINUE] == 0  # the robot decides now
+            assert len(view.tasks) == u.spec.task_count()
+            assert all(t.progress >= 1.0 for t in view.tasks)
+            assert view.believed_coverage >= target - 1e-12
+            assert action == HOME
+
+    policies.run_episode(env, policies.make_team("del", env), seed=17004, recorder=recorder)
+    assert seen, "the event never fired: the test checks nothing"
+    assert len(seen) == sum(len(v) for v in fired.values())
