@@ -293,17 +293,25 @@ def _run_processes(jobs: list[Job], workers: int) -> Iterator[dict[str, Any]]:
     pool = ProcessPoolExecutor(max_workers=workers, initializer=_watch_parent,
                                initargs=(os.getpid(),),
                                mp_context=multiprocessing.get_context("spawn"))
+    finished_all = False
     try:
         futures = {pool.submit(run_job, j) for j in jobs}
         while futures:
             finished, futures = wait(futures, return_when=FIRST_COMPLETED)
             for f in sorted(finished, key=id):
                 yield f.result()
+        finished_all = True
     finally:
-        # Ctrl-C or a broken pool: drop what is queued, stop what is running.
-        for p in list(getattr(pool, "_processes", {}).values()):
-            p.terminate()
-        pool.shutdown(wait=False, cancel_futures=True)
+        if finished_all:
+            # Joined here: a pool left to the interpreter's exit raced it and printed
+            # "OSError: Bad file descriptor" after a study with a learned policy.
+            pool.shutdown(wait=True)
+        else:
+            # Ctrl-C, a broken pool or a consumer that stopped: drop what is queued, stop
+            # what is running.
+            for p in list(getattr(pool, "_processes", {}).values()):
+                p.terminate()
+            pool.shutdown(wait=False, cancel_futures=True)
 
 
 def _run_ray(jobs: list[Job], workers: int, address: str | None) -> Iterator[dict[str, Any]]:
