@@ -263,7 +263,7 @@ class DELPlanner(Policy):
             if j == self.index:
                 continue
             k = self._heading_for(view, int(j), pos)
-            if k is None or out[k] or not self._taken(tasks[k], int(j)):
+            if k is None or out[k] or not self._can_do_alone(tasks[k], int(j)):
                 continue
             model = view.del_model() if model is None else model
             out[k] = not queries.excluded(model, self.index, int(j), h)
@@ -352,8 +352,10 @@ class DELPlanner(Policy):
         only one), so it stays in my allocation with j's believed position beside it."""
         if j is None:
             return False
-        if self.assume_taken == "any":
-            return True
+        return self.assume_taken == "any" or self._can_do_alone(task, j)
+
+    def _can_do_alone(self, task: Any, j: int) -> bool:
+        """Whether robot j alone meets ``task``'s requirement (one robot, of j's kind)."""
         need = np.asarray(task.requirement)
         return int(need.sum()) <= 1 and int(need[self.kinds[j]]) == int(need.sum())
 
