@@ -121,7 +121,13 @@ rollout's meeting threshold τ of (3.7); default 120), `empathy_tracking`
 and second-order particles) are read from the common-belief rollout of the
 team convention from the last global sync (`epizoo.epistemic.rollout`: Voronoi
 frontier assignment on the believed map, simulated sensing, meeting after τ,
-task bundles running at the sync), one particle per speed hypothesis. In
+task bundles running at the sync), one particle per speed hypothesis. A
+teammate I learned of after that sync (we met, or someone who had met it
+told me) is rolled out from that knowledge instead: the same convention, with
+its particle restarted where it was then, moved along its announced plan, with
+the macro it ran (and my empathy particle of a teammate likewise, from what it
+learned of me) — except with `empathy_tracking="always"`, where every robot
+follows its sync particle, so the sync's rollout is what it does. In
 `macro` mode, while the team is not all connected, `EXPLORE` then follows the
 convention the rollout simulates: with `empathy_tracking="always"` it heads
 for its own particle's goals (the predictions come true up to noise and task
@@ -145,6 +151,9 @@ streams, beliefs, running macros): the copy continues the episode bit for bit.
 - v0 (no version bump): a running macro also ends when its robot learns that a task
   is done (it sees it done, or is told), so a robot exploring when the last task
   finishes can decide again at once.
+- v0 (no version bump): under the rollout model, teammates learned of after the last
+  global sync are rolled out from that knowledge (contact rollouts), not from the
+  sync, unless `empathy_tracking="always"`.
 - v0 (no version bump): a running `EXPLORE` also ends when its robot comes to believe
   the mission needs no more exploring (every task of the mission known done, and the
   coverage target reached by its own map plus the rollout's sweeps of its teammates),
@@ -420,7 +429,8 @@ class GossipEnv(ParallelEnv, EzPickle):
         self.world = build_world(self.spec, seed)
         self.mission.reset(self.world)
         self._epi = EpistemicState(self.world, self.belief_order, self.belief_model,
-                                   self.rendezvous_time)
+                                   self.rendezvous_time,
+                                   reanchor=self.empathy_tracking != "always")
         self._slots = np.full((self.world.n_robots, self.world.tasks.n), -1)
         task_slots(self.world, self._slots)
         if self.action_mode == "macro":

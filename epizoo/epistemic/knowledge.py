@@ -53,7 +53,10 @@ class Knowledge:
         self.own_plan = np.full(n, NO_PLAN, dtype=np.int64)
         self.kb_plan = np.full((n, n), NO_PLAN, dtype=np.int64)
         self.kb_arc = np.zeros((n, n))
-        world.kb_extra.extend([self.kb_plan, self.kb_arc])
+        # The macro a teammate ran at kb_time (macro mode; 0 = none known), merged like
+        # its plan: what a contact rollout restarts it with.
+        self.kb_macro = np.zeros((n, n), dtype=np.int64)
+        world.kb_extra.extend([self.kb_plan, self.kb_arc, self.kb_macro])
         world.after_sensing.append(self._write_own_rows)
         # Snapshots start as everyone's initial knowledge (initial positions are known).
         depth = n if second_order else 1
@@ -66,6 +69,7 @@ class Knowledge:
         self.snap_plan = np.full((n, n, depth), NO_PLAN, dtype=np.int64)
         self.snap_arc = np.zeros((n, n, depth))
         self.snap_factor = np.ones((n, n, depth))
+        self.snap_macro = np.zeros((n, n, depth), dtype=np.int64)
         self.told = np.repeat(world.task_known[:, None, :], n, axis=1).copy()
         self.syncs: dict[float, SyncRecord] = {}
         self.status_source = None
@@ -89,6 +93,8 @@ class Knowledge:
         n = len(own)
         self.kb_plan[range(n), range(n)] = own
         self.kb_arc[range(n), range(n)] = 0.0
+        if self.status_source is not None:
+            self.kb_macro[range(n), range(n)] = self.status_source()[0]
         moving = [i for i, pid in enumerate(own) if pid != NO_PLAN]
         if moving:
             pids = [own[i] for i in moving]
@@ -120,10 +126,12 @@ class Knowledge:
             self.snap_plan[hi, hj] = self.kb_plan[hi]
             self.snap_arc[hi, hj] = self.kb_arc[hi]
             self.snap_factor[hi, hj] = world.kb_factor[hi]
+            self.snap_macro[hi, hj] = self.kb_macro[hi]
             self.told[hi, hj] = world.task_known[hi]
         else:  # [i, j, 0] = holder i's own row, wherever j is with i: masked copies
             for snap, kb in ((self.snap_time, world.kb_time), (self.snap_plan, self.kb_plan),
-                             (self.snap_arc, self.kb_arc), (self.snap_factor, world.kb_factor)):
+                             (self.snap_arc, self.kb_arc), (self.snap_factor, world.kb_factor),
+                             (self.snap_macro, self.kb_macro)):
                 np.copyto(snap[:, :, 0], kb.diagonal()[:, None], where=same)
             np.copyto(self.snap_pos[:, :, 0], world.kb_pos.diagonal().T[:, None, :],
                       where=same[..., None])
@@ -134,18 +142,21 @@ class Knowledge:
             self.told[members] = self.told[members].any(axis=0)
         self._record_sync(world)
 
-    def empathy_source(self) -> tuple[np.ndarray, ...]:
+    def empathy_source(self, macro: bool = False) -> tuple[np.ndarray, ...]:
         """(time, pos, plan, arc, factor) of what each j last learned of i, indexed [i, j]
-        (first order: read-only views of the snapshots, which keep only that entry)."""
+        (first order: read-only views of the snapshots, which keep only that entry);
+        ``macro=True`` appends the macro i ran then."""
         if not self.second_order:
-            return (self.snap_time[:, :, 0], self.snap_pos[:, :, 0], self.snap_plan[:, :, 0],
-                    self.snap_arc[:, :, 0], self.snap_factor[:, :, 0])
+            out = (self.snap_time[:, :, 0], self.snap_pos[:, :, 0], self.snap_plan[:, :, 0],
+                   self.snap_arc[:, :, 0], self.snap_factor[:, :, 0])
+            return (*out, self.snap_macro[:, :, 0]) if macro else out
         n = len(self.own_plan)
         k = np.arange(n)[:, None]
         rows, cols = np.arange(n)[:, None], np.arange(n)[None, :]
-        return (self.snap_time[rows, cols, k], self.snap_pos[rows, cols, k],
-                self.snap_plan[rows, cols, k], self.snap_arc[rows, cols, k],
-                self.snap_factor[rows, cols, k])
+        out = (self.snap_time[rows, cols, k], self.snap_pos[rows, cols, k],
+               self.snap_plan[rows, cols, k], self.snap_arc[rows, cols, k],
+               self.snap_factor[rows, cols, k])
+        return (*out, self.snap_macro[rows, cols, k]) if macro else out
 
     def _record_sync(self, world: World) -> None:
         if world.labels.any() and world.time > 0:  # not everyone connected

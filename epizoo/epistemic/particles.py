@@ -26,7 +26,15 @@ announced plans (a robot keeps following its plan, then stays). ``"rollout"``
 empathy and second-order particles are read from the convention rollout of
 the sync record (:mod:`epizoo.epistemic.rollout`), hypothesis b at ``f_b·v``;
 the common belief is its nominal particles and the partition its claims.
-Connected teammates are known exactly in both.
+A teammate i learned of *after* the sync (they met, or a robot that met it
+told i) is read instead from a contact rollout (env arg
+``empathy_tracking="meet"``, the default): the sync's rollout re-anchored at
+that knowledge (:meth:`ConventionRollout.reanchored`: j restarts where it was
+then, moved along its announced plan, with the macro it ran, and the team
+convention goes on from there). The empathy particle likewise: when j
+learned of i after the sync, it is the contact rollout j holds of i (the same
+object, if j learned nothing newer of i since). Connected teammates are known
+exactly in both models.
 
 Refutations are shared within a comm component after the merge (they are
 knowledge like any other), so connected robots hold the same alive sets of
@@ -67,7 +75,8 @@ def rollout_pair(plans: PlanBook, first: tuple[np.ndarray, ...],
 class Particles:
     """Every robot's particles for one world, advanced once per step (O(N²·|B|))."""
 
-    def __init__(self, world: World, knowledge: Knowledge, rollout_of=None) -> None:
+    def __init__(self, world: World, knowledge: Knowledge, rollout_of=None,
+                 contact_of=None) -> None:
         """``rollout_of(world, i)``, if given, returns the convention rollout of robot i's
         own sync record (:mod:`epizoo.epistemic.rollout`): i's particles of disconnected
         teammates are then read from it (``belief_model="rollout"``), else from announced
@@ -76,6 +85,7 @@ class Particles:
         0's for everyone would leak the moment records could differ."""
         s = world.scenario
         self.rollout_of = rollout_of
+        self.contact_of = contact_of
         self.hyp = np.asarray(s.faults.hypotheses, dtype=float)  # (H,)
         self.kb = knowledge
         n, h = world.n_robots, len(self.hyp)
@@ -111,6 +121,8 @@ class Particles:
             roll = self._observer_rollouts(world, apart)  # (N, N, H, 2)
             hi, hj = np.nonzero(apart)
             self.belief[hi, hj] = roll[hi, hj]
+            if self.contact_of is not None:
+                self._contact_beliefs(world, apart)
         self.belief[eye, eye] = world.positions[:, None, :]  # a robot knows where it is
         fresh = world.kb_time != self._last_time
         self._last_time = world.kb_time.copy()
@@ -130,7 +142,7 @@ class Particles:
         self.refuted[eye, eye] = False
         new = self.refuted.sum(axis=(1, 2)) > before
         self.n_refuted += new
-        self._empathy(roll, apart)
+        self._empathy(world, roll, apart)
         if kb.second_order:
             self._second_order(world, roll, apart)
         return new
@@ -150,6 +162,26 @@ class Particles:
             out[i] = by_record[t]
         return out
 
+    def _contact_beliefs(self, world: World, apart: np.ndarray) -> None:
+        """Beliefs of teammates learned of after the sync: their contact rollouts."""
+        kb = self.kb
+        newer = apart & (world.kb_time > world.sync_time[:, None] + 1e-9)
+        for i, j in zip(*np.nonzero(newer), strict=True):
+            state = (world.kb_pos[i, j], kb.kb_plan[i, j], kb.kb_arc[i, j],
+                     world.kb_factor[i, j], kb.kb_macro[i, j])
+            self.belief[i, j] = self.contact_of(world, i, j, world.kb_time[i, j], state
+                                                ).particle(int(j), world.time, self.hyp)
+
+    def _contact_empathy(self, world: World, apart: np.ndarray) -> None:
+        """Empathy from what j learned of me after the sync: the contact rollout j holds of
+        me (the same object, when j learned nothing newer of me since)."""
+        t, pos, plan, arc, factor, macro = self.kb.empathy_source(macro=True)
+        newer = apart & (t > world.sync_time[:, None] + 1e-9)
+        for i, j in zip(*np.nonzero(newer), strict=True):
+            state = (pos[i, j], plan[i, j], arc[i, j], factor[i, j], macro[i, j])
+            self.empathy[i, j] = self.contact_of(world, i, i, t[i, j], state).particle(
+                int(i), world.time, self.hyp)
+
     def _share_refutations(self, world: World, inconsistent: np.ndarray) -> None:
         """perceive(¬track) is knowledge like any other: it travels through the merge.
 
@@ -162,7 +194,7 @@ class Particles:
             union[m] = inconsistent[m[0], m]
             self.refuted[m] = union[None]
 
-    def _empathy(self, roll: np.ndarray | None, apart: np.ndarray) -> None:
+    def _empathy(self, world: World, roll: np.ndarray | None, apart: np.ndarray) -> None:
         """Empathy particles (rolled out with the beliefs in :meth:`update`), read from the
         convention rollout for disconnected teammates."""
         if roll is not None:
@@ -170,6 +202,8 @@ class Particles:
             # (it took part), and a later one it may hold is something I cannot know.
             hi, hj = np.nonzero(apart)
             self.empathy[hi, hj] = roll[hi, hi]
+            if self.contact_of is not None:
+                self._contact_empathy(world, apart)
 
     def _second_order(self, world: World, roll: np.ndarray | None, apart: np.ndarray) -> None:
         kb, n = self.kb, world.n_robots

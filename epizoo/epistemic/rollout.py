@@ -40,6 +40,8 @@ tracks that particle, the one of its own fault hypothesis (L730, L1453).
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
 from epizoo.config import KINDS
@@ -215,6 +217,61 @@ class ConventionRollout:
         at least once since the sync, by ``t`` (what the anchor switch (3.9) checks)."""
         self.advance_to(t)
         return self.first_met <= t + 1e-9
+
+    def particle(self, j: int, t: float, hyp: np.ndarray) -> np.ndarray:
+        """(H, 2): robot j's particle under every speed hypothesis ``hyp`` at ``t``."""
+        self.advance_to(t)
+        f = np.minimum(np.asarray(hyp, dtype=float) / self.known_factor[j], 1.0)
+        k = clip(f * (t - self.t0) / self.dt, 0.0, self.steps)
+        lo = np.floor(k).astype(np.int64)
+        hi = np.minimum(lo + 1, self.steps)
+        w = (k - lo)[:, None]
+        return self._traj[lo, j] * (1 - w) + self._traj[hi, j] * w
+
+    def reanchored(self, j: int, t: float, pos: np.ndarray, path: np.ndarray | None,
+                   status: int, factor: float) -> ConventionRollout:
+        """A copy of this rollout at ``t`` in which robot j's particle restarts from what an
+        observer last learned of it: at ``pos``, at speed factor ``factor``, following
+        ``path`` (the rest of its announced plan; None: none) with ``status``
+        (``EXPLORING``, ``TASK`` or ``HOME``), then the convention with the others.
+
+        Every other particle, the believed map and the meeting clock are this rollout's
+        at ``t``; from there the copy simulates the whole team again (the others react to
+        where j really was). Its clock starts at ``t``: speed hypotheses dilate from there.
+        A deterministic function of this rollout and the arguments, so observers holding
+        the same knowledge of j compute the same copy; it never writes to this one.
+        """
+        self.advance_to(t)
+        c = copy.copy(self)
+        for name in ("map", "swept", "pos", "goal", "cursor", "status", "until", "idle_since",
+                     "needs_goal", "known_factor"):
+            setattr(c, name, getattr(self, name).copy())
+        c.paths = list(self.paths)  # arrays replaced, never written in place
+        c._claims = None
+        c.known_factor[j] = min(max(float(factor), 1e-3), 1.0)
+        c.speed = self.speed / self.known_factor * c.known_factor
+        c.weights = c.speed.min() / c.speed
+        c.t0, c.steps, c.first_met, c._record = float(t), 0, float("inf"), None
+        c.pos[j] = np.asarray(pos, dtype=float)
+        c.until[j] = c.idle_since[j] = np.nan
+        c.status[j] = status
+        if path is not None and len(path) >= 2:
+            c.paths[j], c.cursor[j], c.goal[j] = np.asarray(path, dtype=float), 1, path[-1]
+            c.needs_goal[j] = False
+        else:
+            c.paths[j], c.cursor[j], c.goal[j] = c.pos[j][None].copy(), 1, c.pos[j].copy()
+            c.needs_goal[j] = status == EXPLORING
+            if status == HOME:
+                c._go(j, c.home)
+        if c.meet is not None and status == EXPLORING:  # a meeting is on: j joins it
+            c.status[j], c.needs_goal[j] = MEETING, False
+            c._go(j, c.meet)
+        c._traj = np.empty((64, c.n, 2))
+        c._goals = np.empty((64, c.n, 2))
+        c._status = np.empty((64, c.n), dtype=np.int64)
+        c._traj[0], c._goals[0], c._status[0] = c.pos, c.goal, c.status
+        c._sense()
+        return c
 
     # -- statuses ------------------------------------------------------------------------
     def _start_statuses(self, record) -> None:

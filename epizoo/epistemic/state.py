@@ -9,7 +9,7 @@ from epizoo.epistemic.knowledge import Knowledge
 from epizoo.epistemic.particles import CommonBelief, Particles
 from epizoo.epistemic.plans import PlanBook
 from epizoo.epistemic.queries import AnchorConsensus
-from epizoo.epistemic.rollout import ConventionRollout
+from epizoo.epistemic.rollout import EXPLORING, HOME, TASK, ConventionRollout
 
 _PRUNE_EVERY = 64  # steps between forgetting plans no knowledge base references
 BELIEF_MODELS = ("rollout", "plan")
@@ -22,11 +22,15 @@ class EpistemicState:
     """
 
     def __init__(self, world: World, belief_order: int = 1, belief_model: str = "plan",
-                 rendezvous_time: float = 120.0) -> None:
+                 rendezvous_time: float = 120.0, reanchor: bool = True) -> None:
         """``belief_model``: ``"rollout"`` (disconnected teammates follow the team
         convention rolled out from the last sync, :mod:`epizoo.epistemic.rollout`) or
         ``"plan"`` (they keep following the plan last announced, then stay);
-        ``rendezvous_time``: the rollout's meeting threshold τ of (3.7), seconds."""
+        ``rendezvous_time``: the rollout's meeting threshold τ of (3.7), seconds;
+        ``reanchor`` (rollout model): a teammate I learned of after the sync is rolled
+        out from that knowledge (:meth:`contact_rollout`), not from the sync; off when
+        robots follow their sync particles all the time (``empathy_tracking="always"``),
+        where the sync's rollout is what they do."""
         if belief_order not in (0, 1, 2):
             raise ValueError(f"belief_order={belief_order!r}; allowed: 0 (off), 1, 2")
         if belief_model not in BELIEF_MODELS:
@@ -40,6 +44,7 @@ class EpistemicState:
         self._refuted_none = np.zeros(world.n_robots, dtype=bool)
         self._common: dict[float, CommonBelief] = {}
         self._rollouts: dict[float, ConventionRollout] = {}
+        self._contacts: dict[tuple[float, int, float], ConventionRollout] = {}
         self._anchors: dict[float, AnchorConsensus] = {}
         self.view_static: dict | None = None
         """Read-only arrays no step changes, shared by every ``AgentView`` of the episode
@@ -50,7 +55,8 @@ class EpistemicState:
         self.knowledge = Knowledge(world, self.plans, second_order=belief_order == 2)
         # A bound method, not a lambda, so an env holding it still copies and pickles.
         source = self.rollout if belief_model == "rollout" else None
-        self.particles = Particles(world, self.knowledge, source)
+        contact = self.contact_rollout if source is not None and reanchor else None
+        self.particles = Particles(world, self.knowledge, source, contact)
 
     def after_step(self, world: World) -> np.ndarray:
         """Update after ``world.step``; return (N,) bool: robot refuted a hypothesis now."""
@@ -64,7 +70,48 @@ class EpistemicState:
             self._common = {t: c for t, c in self._common.items() if t in held}
             self._anchors = {t: a for t, a in self._anchors.items() if t in held}
         self._rollouts = {t: r for t, r in self._rollouts.items() if t in self.knowledge.syncs}
+        if self._contacts:
+            held = _contact_keys(world, self.knowledge.snap_time)
+            self._contacts = {k: r for k, r in self._contacts.items() if k in held}
         return new
+
+    def contact_rollout(self, world: World, i: int, j: int, known_at: float,
+                        state: tuple) -> ConventionRollout:
+        """Robot i's convention rollout re-anchored at what it knows of robot j as of
+        ``known_at`` (after its sync): ``state`` = (position then, plan id, arc along it,
+        speed factor, macro id), the KB entries (or the snapshot of what j knew of i when
+        j is i). j restarts from that position moved along its plan to now, with the
+        macro it ran (:meth:`ConventionRollout.reanchored`).
+
+        One object per (sync record, j, ``known_at``), shared by every robot whose
+        knowledge of j has that key: they hold the same entries (one merge gave them), and
+        the first of them asks for it the step after the knowledge was current (when its
+        holders left j), so every holder would build the same copy."""
+        key = (float(world.sync_time[i]), int(j), float(known_at))
+        roll = self._contacts.get(key)
+        if roll is None:
+            roll = self._contacts[key] = self._reanchor(world, i, j, known_at, state)
+        return roll
+
+    def _reanchor(self, world: World, i: int, j: int, known_at: float,
+                  state: tuple) -> ConventionRollout:
+        from epizoo.envs.macros import MacroIds  # macro ids; envs imports this module
+        from epizoo.epistemic.particles import rollout as along
+
+        pos0, pid, arc0, factor, macro = state
+        t = float(world.time)
+        age = np.array([t - known_at])
+        speed = np.array([[world.max_speed[j] * float(factor)]])
+        pos = along(self.plans, np.asarray(pos0, dtype=float)[None],
+                    np.array([pid], dtype=np.int64), np.array([arc0], dtype=float), age,
+                    speed)[0, 0]
+        path = None
+        if int(pid) >= 0:
+            path = _rest_of(self.plans.points(int(pid)), float(arc0 + speed[0, 0] * age[0]),
+                            pos)
+        family = MacroIds.for_scenario(world.scenario).decode(int(macro))[0]
+        status = {"TASK": TASK, "HOME": HOME}.get(family, EXPLORING)
+        return self.rollout(world, i).reanchored(j, t, pos, path, status, float(factor))
 
     def rollout(self, world: World, i: int) -> ConventionRollout:
         """The convention rollout of robot i's sync record; one object per record, shared
@@ -125,3 +172,27 @@ class RolloutMeeting:
         r = self.roll
         scale = float(np.minimum(self.hyp[b] / r.known_factor, 1.0).min())
         return r.met_by(r.t0 + scale * (t - r.t0))
+
+
+def _contact_keys(world: World, snap_time: np.ndarray) -> set[tuple[float, int, float]]:
+    """Keys of the contact rollouts some robot holds now: its knowledge of a teammate, or
+    its record of what a teammate knew of it, newer than its sync."""
+    hi, hj = np.nonzero(world.kb_time > world.sync_time[:, None] + 1e-9)
+    keys = {(float(world.sync_time[i]), int(j), float(world.kb_time[i, j]))
+            for i, j in zip(hi, hj, strict=True)}
+    snap = snap_time[:, :, 0] if snap_time.shape[2] == 1 else snap_time[
+        np.arange(len(snap_time))[:, None], np.arange(len(snap_time))[None, :],
+        np.arange(len(snap_time))[:, None]]
+    hi, hj = np.nonzero(snap > world.sync_time[:, None] + 1e-9)  # what j knew of i
+    keys.update((float(world.sync_time[i]), int(i), float(snap[i, j]))
+                for i, j in zip(hi, hj, strict=True))
+    return keys
+
+
+def _rest_of(points: np.ndarray, arc: float, pos: np.ndarray) -> np.ndarray | None:
+    """``pos`` then the plan's points beyond arc length ``arc`` (None: at its end)."""
+    cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
+    if arc >= cum[-1] - 1e-9:
+        return None
+    k = int(np.searchsorted(cum, arc, side="right"))
+    return np.vstack([np.asarray(pos, dtype=float)[None], points[k:]])

@@ -86,8 +86,9 @@ def test_rollout_explores_the_believed_map_and_meets_after_the_threshold():
 
 
 def test_disconnected_particles_are_read_from_the_rollout():
-    env, *_ = _disconnected_del_env()
+    env, *_ = _disconnected_del_env(empathy_tracking="always")  # no contact rollouts
     w, p = env.world, env._epi.particles
+    assert p.contact_of is None
     apart = np.argwhere(w.labels[:, None] != w.labels[None, :])
     assert len(apart)
     for i, j in apart:  # observer i reads the rollout of its own sync record
