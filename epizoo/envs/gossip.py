@@ -151,15 +151,15 @@ streams, beliefs, running macros): the copy continues the episode bit for bit.
 - v0 (no version bump): a running macro also ends when its robot learns that a task
   is done (it sees it done, or is told), so a robot exploring when the last task
   finishes can decide again at once.
-- v0 (no version bump): under the rollout model, teammates learned of after the last
-  global sync are rolled out from that knowledge (contact rollouts), not from the
-  sync, unless `empathy_tracking="always"`.
 - v0 (no version bump): a running `EXPLORE` also ends when its robot comes to believe
   the mission needs no more exploring (every task of the mission known done, and the
   coverage target reached by its own map plus the rollout's sweeps of its teammates),
   so a planner can send it home then rather than at `macro_max_time`.
 - v0 (issue 14, no version bump: without `max_robots` nothing changes): the
   `max_robots` scenario field pads observations, masks, macro ids and the state.
+- v0 (no version bump): under the rollout model, teammates learned of after the last
+  global sync are rolled out from that knowledge (contact rollouts), not from the
+  sync, unless `empathy_tracking="always"`.
 """
 
 from __future__ import annotations

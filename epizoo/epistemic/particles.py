@@ -82,7 +82,13 @@ class Particles:
         teammates are then read from it (``belief_model="rollout"``), else from announced
         plans. Each observer reads its own record, never another robot's: today every
         robot holds the same one (a global sync reaches all at once), but reading robot
-        0's for everyone would leak the moment records could differ."""
+        0's for everyone would leak the moment records could differ.
+
+        ``contact_of(world, i, j, known_at, state)``, if given (with ``rollout_of``),
+        returns the contact rollout of what i knows of j as of ``known_at``
+        (:meth:`EpistemicState.contact_rollout`): i's particles of a disconnected j it
+        learned of after its sync, and its empathy particle when j learned of i after
+        it, are read from that instead."""
         s = world.scenario
         self.rollout_of = rollout_of
         self.contact_of = contact_of
