@@ -456,26 +456,28 @@ class GossipEnv(ParallelEnv, EzPickle):
         events = w.step(velocity)
         task_slots(w, self._slots)
         events["new_refutations"] = self._epi.after_step(w)
-        events["tasks_seen_done"] = (w.task_progress_seen >= 1.0).sum(axis=1) > prev_done
+        seen_done = (w.task_progress_seen >= 1.0).sum(axis=1)
+        events["tasks_seen_done"] = seen_done > prev_done
         ended = np.zeros(w.n_robots, dtype=bool)
         if self.action_mode == "macro":
-            events["mission_believed_done"] = self._mission_believed_done(w)
+            events["mission_believed_done"] = self._mission_believed_done(w, seen_done)
             ended = self._controller.finish(w, events, self._slots, prev_slots, prev_factor)
         return self.mission.update(w, events), ended
 
-    def _mission_believed_done(self, w) -> np.ndarray:
+    def _mission_believed_done(self, w, seen_done: np.ndarray) -> np.ndarray:
         """(N,) the robots running ``EXPLORE`` that came to believe, this step, that the
         mission needs no more exploring: they know every task of the mission done and
         believe the coverage target reached (:func:`believed_coverage_of`: their own map,
         plus the cells the common-belief rollout says teammates swept). Edge-triggered,
         so a robot that chooses ``EXPLORE`` again is not stopped again. Only the robot's
-        own knowledge; checked only for robots that know every task done."""
+        own knowledge (``seen_done``: how many tasks each knows done); checked only for
+        robots that know every task done."""
         n = w.n_robots
         now = np.zeros(n, dtype=bool)
         spec = self.spec.world
         if spec.mission == "explore" and spec.coverage_required and self._epi.enabled:
             explore = self._controller.macro == EXPLORE
-            knows = (w.task_progress_seen >= 1.0).sum(axis=1) >= self._task_count
+            knows = seen_done >= self._task_count
             rollout = self._epi.belief_model == "rollout"
             for i in np.flatnonzero(explore & knows):
                 swept = self._epi.rollout(w, int(i)).swept_at(w.time) if rollout else None

@@ -72,6 +72,11 @@ def rollout_pair(plans: PlanBook, first: tuple[np.ndarray, ...],
     return out[:len(first[0])], out[len(first[0]):]
 
 
+def newer_than_sync(world: World, times: np.ndarray) -> np.ndarray:
+    """(N, N) bool: ``times[i, j]`` (knowledge held by robot i) is newer than i's sync."""
+    return times > world.sync_time[:, None] + 1e-9
+
+
 class Particles:
     """Every robot's particles for one world, advanced once per step (O(N²·|B|))."""
 
@@ -171,22 +176,30 @@ class Particles:
     def _contact_beliefs(self, world: World, apart: np.ndarray) -> None:
         """Beliefs of teammates learned of after the sync: their contact rollouts."""
         kb = self.kb
-        newer = apart & (world.kb_time > world.sync_time[:, None] + 1e-9)
-        for i, j in zip(*np.nonzero(newer), strict=True):
-            state = (world.kb_pos[i, j], kb.kb_plan[i, j], kb.kb_arc[i, j],
-                     world.kb_factor[i, j], kb.kb_macro[i, j])
-            self.belief[i, j] = self.contact_of(world, i, j, world.kb_time[i, j], state
-                                                ).particle(int(j), world.time, self.hyp)
+        source = (world.kb_time, world.kb_pos, kb.kb_plan, kb.kb_arc, world.kb_factor,
+                  kb.kb_macro)
+        self._read_contacts(world, apart, source, self.belief, subject_is_holder=False)
 
     def _contact_empathy(self, world: World, apart: np.ndarray) -> None:
         """Empathy from what j learned of me after the sync: the contact rollout j holds of
         me (the same object, when j learned nothing newer of me since)."""
-        t, pos, plan, arc, factor, macro = self.kb.empathy_source(macro=True)
-        newer = apart & (t > world.sync_time[:, None] + 1e-9)
-        for i, j in zip(*np.nonzero(newer), strict=True):
-            state = (pos[i, j], plan[i, j], arc[i, j], factor[i, j], macro[i, j])
-            self.empathy[i, j] = self.contact_of(world, i, i, t[i, j], state).particle(
-                int(i), world.time, self.hyp)
+        source = self.kb.empathy_source(macro=True)
+        self._read_contacts(world, apart, source, self.empathy, subject_is_holder=True)
+
+    def _read_contacts(self, world: World, apart: np.ndarray, source: tuple, out: np.ndarray,
+                       subject_is_holder: bool) -> None:
+        """``out[i, j]`` = the contact rollout's particle of its subject (j, or i itself) for
+        every disconnected pair whose ``source`` entry (time, pos, plan, arc, factor, macro;
+        indexed [i, j]) is newer than i's sync; read once per rollout."""
+        t = source[0]
+        read: dict[int, np.ndarray] = {}
+        for i, j in zip(*np.nonzero(apart & newer_than_sync(world, t)), strict=True):
+            subject = int(i) if subject_is_holder else int(j)
+            roll = self.contact_of(world, i, subject, t[i, j],
+                                   tuple(col[i, j] for col in source[1:]))
+            if id(roll) not in read:
+                read[id(roll)] = roll.particle(subject, world.time, self.hyp)
+            out[i, j] = read[id(roll)]
 
     def _share_refutations(self, world: World, inconsistent: np.ndarray) -> None:
         """perceive(¬track) is knowledge like any other: it travels through the merge.

@@ -91,6 +91,14 @@ class PlanBook:
     def length(self, pid: int) -> float:
         return float(self._cum[pid][-1])
 
+    def rest(self, pid: int, arc: float, start: np.ndarray) -> np.ndarray | None:
+        """``start`` then plan ``pid``'s points beyond arc length ``arc`` (None: at its end)."""
+        cum = self._cum[pid]
+        if arc >= cum[-1] - 1e-9:
+            return None
+        k = int(np.searchsorted(cum, arc, side="right"))
+        return np.vstack([np.asarray(start, dtype=float)[None], self._pts[pid][k:]])
+
     def _segments(self, pid: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Plan ``pid``'s segment starts, vectors and squared lengths (floored at 1e-12),
         derived once: robots project onto their plans every step."""

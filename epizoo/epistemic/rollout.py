@@ -150,13 +150,16 @@ class ConventionRollout:
         """
         self.advance_to(t)
         f = np.broadcast_to(np.asarray(factor, dtype=float), (self.n,))
-        f = np.minimum(f / self.known_factor, 1.0)
+        return self._read(np.minimum(f / self.known_factor, 1.0), t, np.arange(self.n))
+
+    def _read(self, f: np.ndarray, t: float, robots: np.ndarray | int) -> np.ndarray:
+        """Trajectory points of ``robots`` read at ``t0 + f·(t − t0)`` (``f`` relative to
+        the rolled-out speed, at most 1), interpolated between steps."""
         k = clip(f * (t - self.t0) / self.dt, 0.0, self.steps)
         lo = np.floor(k).astype(np.int64)
         hi = np.minimum(lo + 1, self.steps)
         w = (k - lo)[:, None]
-        idx = np.arange(self.n)
-        return self._traj[lo, idx] * (1 - w) + self._traj[hi, idx] * w
+        return self._traj[lo, robots] * (1 - w) + self._traj[hi, robots] * w
 
     def hypotheses(self, t: float, hyp: np.ndarray) -> np.ndarray:
         """(N, H, 2): every robot's particle under every speed hypothesis ``hyp`` (H,)."""
@@ -221,12 +224,8 @@ class ConventionRollout:
     def particle(self, j: int, t: float, hyp: np.ndarray) -> np.ndarray:
         """(H, 2): robot j's particle under every speed hypothesis ``hyp`` at ``t``."""
         self.advance_to(t)
-        f = np.minimum(np.asarray(hyp, dtype=float) / self.known_factor[j], 1.0)
-        k = clip(f * (t - self.t0) / self.dt, 0.0, self.steps)
-        lo = np.floor(k).astype(np.int64)
-        hi = np.minimum(lo + 1, self.steps)
-        w = (k - lo)[:, None]
-        return self._traj[lo, j] * (1 - w) + self._traj[hi, j] * w
+        return self._read(np.minimum(np.asarray(hyp, dtype=float) / self.known_factor[j], 1.0),
+                          t, j)
 
     def reanchored(self, j: int, t: float, pos: np.ndarray, path: np.ndarray | None,
                    status: int, factor: float) -> ConventionRollout:

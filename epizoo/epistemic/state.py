@@ -6,7 +6,7 @@ import numpy as np
 
 from epizoo.core.world import World
 from epizoo.epistemic.knowledge import Knowledge
-from epizoo.epistemic.particles import CommonBelief, Particles
+from epizoo.epistemic.particles import CommonBelief, Particles, newer_than_sync
 from epizoo.epistemic.plans import PlanBook
 from epizoo.epistemic.queries import AnchorConsensus
 from epizoo.epistemic.rollout import EXPLORING, HOME, TASK, ConventionRollout
@@ -71,7 +71,7 @@ class EpistemicState:
             self._anchors = {t: a for t, a in self._anchors.items() if t in held}
         self._rollouts = {t: r for t, r in self._rollouts.items() if t in self.knowledge.syncs}
         if self._contacts:
-            held = _contact_keys(world, self.knowledge.snap_time)
+            held = _contact_keys(world, self.knowledge.empathy_source()[0])
             self._contacts = {k: r for k, r in self._contacts.items() if k in held}
         return new
 
@@ -87,7 +87,7 @@ class EpistemicState:
         knowledge of j has that key: they hold the same entries (one merge gave them), and
         the first of them asks for it the step after the knowledge was current (when its
         holders left j), so every holder would build the same copy."""
-        key = (float(world.sync_time[i]), int(j), float(known_at))
+        key = contact_key(world, i, j, known_at)
         roll = self._contacts.get(key)
         if roll is None:
             roll = self._contacts[key] = self._reanchor(world, i, j, known_at, state)
@@ -107,8 +107,7 @@ class EpistemicState:
                     speed)[0, 0]
         path = None
         if int(pid) >= 0:
-            path = _rest_of(self.plans.points(int(pid)), float(arc0 + speed[0, 0] * age[0]),
-                            pos)
+            path = self.plans.rest(int(pid), float(arc0 + speed[0, 0] * age[0]), pos)
         family = MacroIds.for_scenario(world.scenario).decode(int(macro))[0]
         status = {"TASK": TASK, "HOME": HOME}.get(family, EXPLORING)
         return self.rollout(world, i).reanchored(j, t, pos, path, status, float(factor))
@@ -174,25 +173,18 @@ class RolloutMeeting:
         return r.met_by(r.t0 + scale * (t - r.t0))
 
 
-def _contact_keys(world: World, snap_time: np.ndarray) -> set[tuple[float, int, float]]:
+def contact_key(world: World, i: int, j: int, known_at: float) -> tuple[float, int, float]:
+    """The key of robot i's contact rollout of j: (i's sync, j, when that knowledge was
+    current)."""
+    return float(world.sync_time[i]), int(j), float(known_at)
+
+
+def _contact_keys(world: World, learned: np.ndarray) -> set[tuple[float, int, float]]:
     """Keys of the contact rollouts some robot holds now: its knowledge of a teammate, or
-    its record of what a teammate knew of it, newer than its sync."""
-    hi, hj = np.nonzero(world.kb_time > world.sync_time[:, None] + 1e-9)
-    keys = {(float(world.sync_time[i]), int(j), float(world.kb_time[i, j]))
-            for i, j in zip(hi, hj, strict=True)}
-    snap = snap_time[:, :, 0] if snap_time.shape[2] == 1 else snap_time[
-        np.arange(len(snap_time))[:, None], np.arange(len(snap_time))[None, :],
-        np.arange(len(snap_time))[:, None]]
-    hi, hj = np.nonzero(snap > world.sync_time[:, None] + 1e-9)  # what j knew of i
-    keys.update((float(world.sync_time[i]), int(i), float(snap[i, j]))
-                for i, j in zip(hi, hj, strict=True))
+    what a teammate learned of it (``learned[i, j]``: when j last learned of i), newer
+    than its sync."""
+    keys = {contact_key(world, i, j, world.kb_time[i, j])
+            for i, j in zip(*np.nonzero(newer_than_sync(world, world.kb_time)), strict=True)}
+    keys.update(contact_key(world, i, i, learned[i, j])
+                for i, j in zip(*np.nonzero(newer_than_sync(world, learned)), strict=True))
     return keys
-
-
-def _rest_of(points: np.ndarray, arc: float, pos: np.ndarray) -> np.ndarray | None:
-    """``pos`` then the plan's points beyond arc length ``arc`` (None: at its end)."""
-    cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
-    if arc >= cum[-1] - 1e-9:
-        return None
-    k = int(np.searchsorted(cum, arc, side="right"))
-    return np.vstack([np.asarray(pos, dtype=float)[None], points[k:]])

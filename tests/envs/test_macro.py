@@ -149,8 +149,8 @@ def test_explore_ends_when_its_robot_comes_to_believe_the_mission_needs_no_more_
     u = env.unwrapped
     spied, fired = u._mission_believed_done, {}
 
-    def spy(w):
-        out = spied(w)
+    def spy(w, *rest):
+        out = spied(w, *rest)
         for i in np.flatnonzero(out):
             fired.setdefault(round(w.time, 6), set()).add(int(i))
         return out

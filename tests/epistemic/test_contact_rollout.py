@@ -60,7 +60,7 @@ def test_holders_of_the_same_knowledge_share_one_contact_rollout():
         obs, infos = _step(env, team, obs, infos)
         if not env.agents:
             break
-        assert set(epi._contacts) <= _contact_keys(w, epi.knowledge.snap_time)  # pruned
+        assert set(epi._contacts) <= _contact_keys(w, epi.knowledge.empathy_source()[0])  # pruned
         pairs = _contacts_after_sync(w)
         for i, j in pairs:
             for k, jj in pairs:
