@@ -106,8 +106,17 @@ def _line_free(trav: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
     """:func:`line_is_free` on a traversable mask, endpoints in cells: every cell the
     segment touches is in the grid and traversable (read directly: one segment meets
     few cells, so this beats a prefix table over the whole map)."""
-    if abs(float(b[0]) - float(a[0])) <= _SCALAR_COLUMNS:
-        return _line_free_scalar(trav, float(a[0]), float(a[1]), float(b[0]), float(b[1]))
+    return line_free_cells(trav, float(a[0]), float(a[1]), float(b[0]), float(b[1]))
+
+
+def line_free_cells(trav: np.ndarray, ax: float, ay: float, bx: float, by: float) -> bool:
+    """:func:`line_is_free` with the endpoints as Python floats in cell units (metres
+    divided by the cell size) on a validated 2-D bool mask: for callers that test one
+    segment per robot per step, where the checks and array conversions cost more than
+    the test."""
+    if abs(bx - ax) <= _SCALAR_COLUMNS:
+        return _line_free_scalar(trav, ax, ay, bx, by)
+    a, b = np.array([ax, ay]), np.array([bx, by])
     cols, r_lo, r_hi = _touched_runs(a, b)
     h, w = trav.shape
     if cols[0] < 0 or cols[-1] >= w or r_lo.min() < 0 or r_hi.max() >= h:

@@ -176,8 +176,12 @@ class WaypointController:
         path, k = self.paths[i], self.cursor[i]
         if path is None or k >= len(path):
             return False
-        return not sight.line_is_free(traversable(world, i), world.positions[i], path[k],
-                                         world.cell_size)
+        cs = world.cell_size
+        (x, y), (gx, gy) = world.positions[i].tolist(), path[k].tolist()
+        # line_is_free's test on the same floats (x / cs is its division, element by
+        # element), without its per-call checks and array conversions.
+        return not sight.line_free_cells(traversable(world, i), x / cs, y / cs, gx / cs,
+                                         gy / cs)
 
     def _follow(self, world: World, i: int, speed: float, dt: float) -> np.ndarray:
         path = self.paths[i]
