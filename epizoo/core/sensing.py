@@ -41,41 +41,45 @@ def _visible(mask: np.ndarray, rs: slice, cs: slice, x: float, y: float,
 
 
 class Sensor:
-    """Every robot's known map and own-sensing record, updated for the whole team at once.
+    """Every robot's known map and own-sensing record, for E worlds of one map size at once.
 
     The maps live inside arrays padded by one lidar window on every side, so
     each robot's window is a fixed ``K x K`` block that never leaves the
-    array and the update is a single gather/scatter instead of a Python
-    loop with edge cases. ``known``, ``sensed_by`` and ``covered`` are views
-    of the unpadded interiors.
+    array and the update is a single gather/scatter over all ``E x N`` robots
+    instead of a Python loop with edge cases. ``truth`` is ``(E, H, W)`` (each
+    world's true occupancy); ``known`` ``(E, N, H, W)``, ``sensed_by`` (the
+    same) and ``covered`` ``(E, H, W)`` are views of the unpadded interiors.
     """
 
     def __init__(self, truth: np.ndarray, n: int, radius: float, cell_size: float,
                  line_of_sight: bool = False) -> None:
-        H, W = truth.shape
+        E, H, W = truth.shape
         self.K = 2 * int(np.ceil(radius / cell_size)) + 3
         P = self.P = self.K
         self.radius, self.cell_size, self.los = radius, cell_size, line_of_sight
-        self.truth_p = np.pad(truth, P, constant_values=True).astype(np.int8)
+        pad = ((0, 0), (P, P), (P, P))
+        self.truth_p = np.pad(truth, pad, constant_values=True).astype(np.int8)
         self.inside_p = np.pad(np.ones((H, W), dtype=bool), P, constant_values=False)
-        self.known_p = np.full((n, H + 2 * P, W + 2 * P), UNKNOWN, dtype=np.int8)
-        self.sensed_p = np.zeros((n, H + 2 * P, W + 2 * P), dtype=bool)
-        self.covered_p = np.zeros((H + 2 * P, W + 2 * P), dtype=bool)
-        self.offsets = np.arange(self.K) - self.K // 2
         Hp, Wp = self.inside_p.shape
+        self.known_p = np.full((E, n, Hp, Wp), UNKNOWN, dtype=np.int8)
+        self.sensed_p = np.zeros((E, n, Hp, Wp), dtype=bool)
+        self.covered_p = np.zeros((E, Hp, Wp), dtype=bool)
+        self.offsets = np.arange(self.K) - self.K // 2
         self._plane = Hp * Wp  # cells of one padded map
-        # Flat offsets of a window's cells from its top-left cell, and of each robot's map.
+        # Flat offsets of a window's cells from its top-left cell, of each robot's map in
+        # the stacked maps, and of each world's plane (truth, covered).
         self._window = (np.arange(self.K)[:, None] * Wp + np.arange(self.K)[None, :])
-        self._map_base = np.arange(n) * self._plane
+        self._map_base = (np.arange(E * n) * self._plane).reshape(E, n)
+        self._world_base = np.repeat(np.arange(E) * self._plane, n)  # per robot: its world
         self._interior = (P, P + H - self.K, P, P + W - self.K)  # top-left rows/cols inside
         self._link_views()
 
     def _link_views(self) -> None:
         P, (H, W) = self.P, self.inside_p.shape
         H, W = H - 2 * P, W - 2 * P
-        self.known = self.known_p[:, P:P + H, P:P + W]
-        self.sensed_by = self.sensed_p[:, P:P + H, P:P + W]
-        self.covered = self.covered_p[P:P + H, P:P + W]
+        self.known = self.known_p[..., P:P + H, P:P + W]
+        self.sensed_by = self.sensed_p[..., P:P + H, P:P + W]
+        self.covered = self.covered_p[..., P:P + H, P:P + W]
         self._flat = (self.known_p.reshape(-1), self.sensed_p.reshape(-1),
                       self.covered_p.reshape(-1), self.truth_p.reshape(-1))
 
@@ -88,41 +92,57 @@ class Sensor:
         self.__dict__.update(state)
         self._link_views()
 
-    def sense(self, positions: np.ndarray) -> np.ndarray:
+    def sense(self, positions: np.ndarray, worlds: np.ndarray | None = None) -> np.ndarray:
         """Write the true value of every cell within r_s into each robot's map.
 
-        Returns (N,) counts of cells each robot newly learned by sensing.
+        ``positions``: ``(E', N, 2)``, the robots of the worlds numbered ``worlds``
+        (ascending; default: all E).
+        Returns ``(E', N)`` counts of cells each robot newly learned by sensing.
         """
-        cs, P, n = self.cell_size, self.P, len(positions)
-        cells = np.floor(positions[:, ::-1] / cs).astype(np.int64)  # (N, 2) row, col
-        rows = cells[:, :1] + self.offsets[None, :] + P  # (N, K) padded indices
+        cs, P = self.cell_size, self.P
+        E, n = positions.shape[:2]
+        map_base, world_base = self._map_base, self._world_base
+        if worlds is not None:
+            map_base = map_base[worlds]
+            world_base = world_base.reshape(-1, n)[worlds].reshape(-1)
+        pos = positions.reshape(E * n, 2)
+        cells = np.floor(pos[:, ::-1] / cs).astype(np.int64)  # (E*N, 2) row, col
+        rows = cells[:, :1] + self.offsets[None, :] + P  # (E*N, K) padded indices
         cols = cells[:, 1:] + self.offsets[None, :] + P
-        dy = (rows - P + 0.5) * cs - positions[:, 1:2]
-        dx = (cols - P + 0.5) * cs - positions[:, 0:1]
+        dy = (rows - P + 0.5) * cs - pos[:, 1:2]
+        dx = (cols - P + 0.5) * cs - pos[:, 0:1]
         R, C = rows[:, :, None], cols[:, None, :]
         mask = (dy[:, :, None] ** 2 + dx[:, None, :] ** 2 <= self.radius ** 2)
         r_lo, r_hi, c_lo, c_hi = self._interior
         top, left = rows[:, 0], cols[:, 0]
         if not (top.min() >= r_lo and top.max() <= r_hi and left.min() >= c_lo
                 and left.max() <= c_hi):  # a window reaches past the map's edge
-            mask &= self.inside_p[R, C]
+            mask &= self.inside_p[R, C]  # (a no-op for the windows inside the map)
         if self.los:
-            for i in range(n):
-                mask[i] = _visible_window(mask[i], rows[i], cols[i], P, positions[i],
-                                          self.truth_p, cs)
+            for k in range(E * n):
+                mask[k] = _visible_window(mask[k], rows[k], cols[k], P, pos[k],
+                                          self.truth_p[world_base[k] // self._plane], cs)
         # Only the sensed cells, as flat index lists: gathering and scattering them costs
         # less than rewriting each whole window (and unlike a masked ``|=`` over the
         # windows, overlapping robots' cells cannot overwrite one another).
         known, sensed, covered, truth = self._flat
         cell = (top * self.inside_p.shape[1] + left)[:, None, None] + self._window
-        mine = (cell + self._map_base[:, None, None])[mask]  # in the stacked maps
-        cell = cell[mask]
+        mine = (cell + map_base.reshape(-1)[:, None, None])[mask]  # in the stacked maps
+        cell = (cell + world_base[:, None, None])[mask]  # in its world
         unknown = known[mine] == UNKNOWN
-        gained = np.bincount(mine[unknown] // self._plane, minlength=n)
+        learned = mine[unknown] // self._plane  # the robot (its map's number) of each
+        gained = (np.bincount(learned, minlength=E * n) if worlds is None
+                  else _counts(learned, map_base.reshape(-1) // self._plane))
         known[mine] = truth[cell]
         sensed[mine] = True
         covered[cell] = True
-        return gained
+        return gained.reshape(E, n)
+
+
+def _counts(maps: np.ndarray, which: np.ndarray) -> np.ndarray:
+    """How often each of the map numbers ``which`` (ascending, a superset of ``maps``'s
+    values) occurs in ``maps``."""
+    return np.bincount(np.searchsorted(which, maps), minlength=len(which))
 
 
 def _visible_window(mask: np.ndarray, rows_p: np.ndarray, cols_p: np.ndarray, P: int,

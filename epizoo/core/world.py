@@ -8,19 +8,23 @@ robot *knows* lives in an array whose first axis is the holder: ``known``,
 ``task_known``, ``kb_*``. The true state (``occupancy``, ``positions``,
 ``tasks``) is never copied into a robot's rows except by its own sensing or
 by a merge with teammates in range.
+
+A world's per-step arrays are row ``e`` of a :class:`~epizoo.core.batch.WorldBatch`
+(its own batch of one unless a vector env put it in a bigger one), which holds the
+dynamics: one implementation for one world and for E.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from epizoo.config import KINDS, Scenario
-from epizoo.core import comm, maps, sensing
+from epizoo.core import maps, sensing
+from epizoo.core.batch import BOUND, WorldBatch
 from epizoo.core.fastnp import clip, unit_steps
-from epizoo.core.tasks import Tasks, advance_tasks, make_tasks, present_counts
+from epizoo.core.tasks import Tasks, make_tasks
 
 UGV, UAV = KINDS.index("ugv"), KINDS.index("uav")
 
@@ -81,25 +85,16 @@ class World:
     starts: np.ndarray = field(init=False)  # (N, 2) start depots: the initial positions
 
     def __post_init__(self) -> None:
-        n, (_H, _W), t = len(self.kinds), self.occupancy.shape, self.tasks.n
+        n, (H, W), t = len(self.kinds), self.occupancy.shape, self.tasks.n
         self.starts = self.positions.copy()
         if self.ends is None:
             self.ends = np.repeat(np.asarray(self.home, dtype=float)[None], n, axis=0)
         self.factor = np.ones(n)
-        w = self.scenario.world
-        self._sensor = sensing.Sensor(self.occupancy, n, self.sensing_radius, w.cell_size,
-                                      w.line_of_sight)
-        self.known, self.sensed_by, self.covered = (
-            self._sensor.known, self._sensor.sensed_by, self._sensor.covered)
-        self._free = ~self.occupancy
+        self.known = np.full((n, H, W), sensing.UNKNOWN, dtype=np.int8)
+        self.sensed_by = np.zeros((n, H, W), dtype=bool)
+        self.covered = np.zeros((H, W), dtype=bool)
         self.free_cells = int((~self.occupancy).sum())
-        # Fixed for the episode, so built once rather than every step.
-        self._ugv = np.flatnonzero(self.kinds == UGV)
-        self._map_max = np.array([_W, _H]) * self.cell_size - 1e-6
-        self._eye = np.eye(n, dtype=bool)
-        self.off_diagonal = ~self._eye
         self._occupied = self.occupancy.tolist()  # rows of Python bools (:meth:`_slide`)
-        self._index = np.arange(n)
         self._kind_onehot = np.eye(len(KINDS), dtype=np.int64)[self.kinds]  # present_counts
         self.task_known = np.zeros((n, t), dtype=bool)
         if self.scenario.tasks.known_a_priori:
@@ -115,19 +110,22 @@ class World:
         self.sees = np.zeros((n, n), dtype=bool)
         self.distance = np.zeros(n)
         self.contacts = np.zeros(n, dtype=np.int64)
+        self.off_diagonal = ~np.eye(n, dtype=bool)
+        WorldBatch([self])  # the arrays above become views of its rows
         self._observe()
         self._communicate()
 
     def __getstate__(self) -> dict:
-        """deepcopy/pickle: ``known``, ``sensed_by`` and ``covered`` are views of the
-        sensor's padded arrays, re-linked on restore (a copied view would be detached)."""
-        return {k: v for k, v in self.__dict__.items()
-                if k not in ("known", "sensed_by", "covered")}
+        """deepcopy/pickle: the state without its batch (the fields that are views of
+        the batch's rows are saved as arrays of their own); restored in a batch of one."""
+        state = {k: v for k, v in self.__dict__.items() if k not in ("_batch", "_row")}
+        for name in (*BOUND, "known", "sensed_by", "covered"):
+            state[name] = np.array(state[name])
+        return state
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
-        self.known, self.sensed_by, self.covered = (
-            self._sensor.known, self._sensor.sensed_by, self._sensor.covered)
+        WorldBatch([self])
 
     # -- derived quantities -------------------------------------------------
     @property
@@ -215,32 +213,17 @@ class World:
         Commands faster than a robot's current speed limit are scaled down to
         it (that is the robot's physics, e.g. a fault, not input clipping).
         Returns the step's events: ``newly_done`` tasks, ``new_contacts`` and
-        ``cells_gained`` per robot.
+        ``cells_gained`` per robot. (The step of this world's batch of one:
+        :class:`~epizoo.core.batch.WorldBatch` has the dynamics.)
         """
-        dt = self.scenario.world.dt
-        self._apply_faults()
-        v = np.asarray(velocity, dtype=float).reshape(self.n_robots, 2)
-        speed = np.hypot(v[:, 0], v[:, 1])
-        limit = self.speed_limit()
-        scale = np.where(speed > limit, limit / np.maximum(speed, 1e-12), 1.0)
-        disp = v * scale[:, None] * dt
-        moving = (speed > 0) & (limit > 0)
-        std = self.scenario.robots.noise_std * math.sqrt(dt)
-        noise = self.rng.normal(0.0, std, size=disp.shape)
-        disp = disp + noise * moving[:, None]  # actuation noise: a parked robot stays put
-        old = self.positions.copy()
-        self.positions = self._move(old, disp)
-        self.distance += np.hypot(*(self.positions - old).T)
-        self.time += dt
-        self.steps += 1
-        counts = present_counts(self.tasks, self.positions, self.kinds, self.task_radius,
-                                self._kind_onehot)
-        newly = advance_tasks(self.tasks, counts, self.scenario.tasks.progress, dt, self.time)
-        gained = self._observe()
-        for hook in self.after_sensing:
-            hook(self)
-        new_contacts = self._communicate()
-        return {"newly_done": newly, "new_contacts": new_contacts, "cells_gained": gained}
+        v = np.asarray(velocity, dtype=float).reshape(1, self.n_robots, 2)
+        return self._solo().step(v)[0]
+
+    def _solo(self) -> WorldBatch:
+        if self._batch.size != 1:
+            raise RuntimeError(f"this world is row {self._row} of a batch of "
+                               f"{self._batch.size}; step it through the batch")
+        return self._batch
 
     def _apply_faults(self) -> None:
         if len(self.faults.time) == 0:
@@ -249,36 +232,9 @@ class World:
         for r, f in zip(self.faults.robot[due], self.faults.factor[due], strict=False):
             self.factor[r] = min(self.factor[r], f)
 
-    def _move(self, start: np.ndarray, disp: np.ndarray) -> np.ndarray:
-        """Move along ``disp``; a UGV that meets an obstacle slides along it.
-
-        Segments are sampled every quarter cell so a fast UGV cannot tunnel
-        through a one-cell wall. A blocked UGV stops at the last free sample,
-        then spends the rest of its step on the x part, then the y part, of
-        the remaining displacement (axis-separated sliding, so grazing a
-        corner does not pin it in place).
-        """
-        target = clip(start + disp, 0.0, self._map_max)  # the map's walls
-        out = target.copy()
-        ugv = self._ugv
-        if len(ugv) == 0:
-            return out
-        # A sample count fixed per world, not taken from this step's longest move: a
-        # robot's motion must not depend on what its teammates did (decentralization).
-        r = self.scenario.robots
-        reach = max(r.ugv_speed, r.uav_speed) * self.scenario.world.dt + 6 * r.noise_std
-        stop, hit = self._advance(start[ugv], target[ugv] - start[ugv], reach)
-        for u in np.flatnonzero(hit):
-            x, y = stop[u].tolist()
-            rx, ry = (target[ugv[u]] - stop[u]).tolist()
-            x, y = self._slide(x, y, rx, 0.0)
-            x, y = self._slide(x, y, 0.0, ry)
-            out[ugv[u], 0], out[ugv[u], 1] = x, y
-        return out
-
     def _slide(self, x: float, y: float, dx: float, dy: float) -> tuple[float, float]:
-        """:meth:`_advance` of the one segment (x, y) -> +(dx, dy) along one axis, in
-        Python floats: the same samples and floating-point operations (a blocked robot's
+        """``WorldBatch._advance`` of the one segment (x, y) -> +(dx, dy) along one axis,
+        in Python floats: the same samples and floating-point operations (a blocked robot's
         two slides cost one small array step each otherwise)."""
         cs = self.cell_size
         H, W = self.occupancy.shape
@@ -293,78 +249,14 @@ class World:
             last = (px, py)
         return last
 
-    def _advance(self, start: np.ndarray, seg: np.ndarray,
-                 reach: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Last free sample along each segment (M, 2), and which were blocked.
-
-        Samples are a quarter cell apart for segments up to ``reach`` metres
-        (default: the longest segment given).
-        """
-        cs = self.cell_size
-        H, W = self.occupancy.shape
-        longest = np.abs(seg).max(initial=0) if reach is None else reach
-        n = int(np.ceil(longest / (0.25 * cs))) + 1
-        s = unit_steps(n + 1)[1:]  # (S,) excludes the start point
-        pts = start[:, None, :] + seg[:, None, :] * s[None, :, None]  # (M, S, 2)
-        rows = clip((pts[..., 1] // cs).astype(int), 0, H - 1)
-        cols = clip((pts[..., 0] // cs).astype(int), 0, W - 1)
-        blocked = self.occupancy[rows, cols]
-        hit = blocked.any(axis=1)
-        end = pts[:, -1].copy()
-        if not hit.any():
-            return end, hit
-        first = np.argmax(blocked, axis=1)
-        for m in np.flatnonzero(hit):
-            end[m] = pts[m, first[m] - 1] if first[m] > 0 else start[m]
-        return end, hit
-
-    # -- knowledge ------------------------------------------------------------
+    # -- knowledge (tests call these after teleporting robots) --------------------
     def _observe(self) -> np.ndarray:
-        """Own sensing: map cells, tasks and robots within r_s (and in sight, with
-        ``line_of_sight``: walls hide robots and tasks as they hide cells)."""
-        r = self.sensing_radius
-        gained = self._sensor.sense(self.positions)
-        covered_free = int(np.count_nonzero(self.covered & self._free))
-        self._coverage = 1.0 if self.free_cells == 0 else covered_free / self.free_cells
-        target = self.scenario.world.coverage_target
-        if self.coverage_time != self.coverage_time and self._coverage >= target - 1e-12:
-            self.coverage_time = float(self.time)  # nan != nan: not reached before
-        see_task = self.in_sight(sensing.within(self.positions, self.tasks.pos, r),
-                                 self.tasks.pos[None])
-        self.task_known |= see_task
-        prog = self.tasks.progress()
-        self.task_progress_seen = np.where(see_task, prog[None, :], self.task_progress_seen)
-        # Squared distances between robots, shared with the links of _communicate.
-        self._pair_d2 = ((self.positions[:, None, :] - self.positions[None, :, :]) ** 2).sum(-1)
-        self.sees = self.in_sight((self._pair_d2 <= r * r) & self.off_diagonal,  # within's rule
-                                  self.positions[None])
-        holder, subject = np.nonzero(self.sees | self._eye)
-        self.kb_time[holder, subject] = self.time
-        self.kb_pos[holder, subject] = self.positions[subject]
-        own = self._index
-        self.kb_factor[own, own] = self.factor  # a robot knows its own fault
-        return gained
+        """Own sensing of this world alone (:meth:`WorldBatch.observe`)."""
+        return self._solo().observe()[0]
 
     def _communicate(self) -> np.ndarray:
-        """Link by disc range, then merge everything inside each component."""
-        adj = comm.links_from_d2(self._pair_d2, self.comm_radius, self.off_diagonal)
-        new_contacts = (adj & ~self.links).sum(axis=1)
-        self.contacts += new_contacts
-        self.links = adj
-        self.labels = comm.components(adj)
-        self.groups = comm.groups(self.labels)
-        for members in self.groups:
-            # The whole team as one component (often, near home): slices, not gathers.
-            rows = slice(None) if len(members) == self.n_robots else members
-            self.known[rows] = self.known[rows].max(axis=0)
-            self.task_known[rows] = self.task_known[rows].any(axis=0)
-            self.task_progress_seen[rows] = self.task_progress_seen[rows].max(axis=0)
-            comm.merge_latest(self.kb_time, [self.kb_pos, self.kb_factor, *self.kb_extra],
-                              members)
-            self.sync_time[members] = self.sync_time[members].max()
-        if not self.labels.any():
-            self.sync_time[:] = self.time  # everyone connected: a global sync
-        return new_contacts
+        """Links and merges of this world alone (:meth:`WorldBatch.communicate`)."""
+        return self._solo().communicate()[0]
 
 
 def _start_positions(home: np.ndarray, n: int, radius: float, occ: np.ndarray,

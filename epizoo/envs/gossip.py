@@ -239,6 +239,9 @@ class GossipEnv(ParallelEnv, EzPickle):
         self._window = None
         self._episode_rng: np.random.Generator | None = None
         self._started = False  # state() and agent_view() need reset() first, as step() does
+        self._batch_row: tuple[Any, int] | None = None
+        """``(WorldBatch, e)`` when a vector env steps this env's world in row e of its
+        batch: each new episode's world is put there (:meth:`_new_episode`)."""
         self.mission = make_mission(self.spec)
         """The scenario's mission rules (termination, success, reward): ``epizoo.core.mission``."""
         # A sample world fixes every shape; spaces are built from its observation.
@@ -264,6 +267,7 @@ class GossipEnv(ParallelEnv, EzPickle):
         """
         state = self.__dict__.copy()
         state["_window"] = None
+        state["_batch_row"] = None  # a copy steps its world alone (World.__getstate__)
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
@@ -342,10 +346,19 @@ class GossipEnv(ParallelEnv, EzPickle):
         :meth:`reset_arrays`; ``reward`` is the team reward (every robot's).
         The same episode as :meth:`step` with the same actions, bit for bit.
         """
+        return self._end_arrays(self._run(self._begin_arrays(actions)))
+
+    def _begin_arrays(self, actions: np.ndarray) -> list[Any]:
+        """:meth:`step_arrays` up to the simulation: the checked commands."""
         self._require_reset("step_arrays()")
         if not self.agents:
             raise RuntimeError("step_arrays() called on a finished episode; call reset() first")
-        reward, success, truncate, duration = self._run(self._validated_rows(actions))
+        return self._validated_rows(actions)
+
+    def _end_arrays(self, result: tuple[float, bool, bool, float]
+                    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, np.ndarray]]:
+        """:meth:`step_arrays` after the simulation (:meth:`_run`'s ``result``)."""
+        reward, success, truncate, duration = result
         self._observe_blocks()
         if success or truncate:
             self.agents = []
@@ -355,12 +368,26 @@ class GossipEnv(ParallelEnv, EzPickle):
 
     def _run(self, commands: list[Any]) -> tuple[float, bool, bool, float]:
         """Advance one ``step()``: ``(reward, success, truncated, simulated seconds)``."""
+        steps = self._steps(commands)
+        velocity = next(steps)
+        try:
+            while True:
+                velocity = steps.send(self.world.step(velocity))
+        except StopIteration as done:
+            return done.value
+
+    def _steps(self, commands: list[Any]):
+        """:meth:`_run` as a generator: it yields each ``dt`` step's velocities and is sent
+        that world step's events, so a batch of envs can step all their worlds together
+        (:class:`~epizoo.vector.GossipVectorEnv`); it returns what :meth:`_run` does."""
         if self.action_mode == "macro":
             for i in np.flatnonzero(self._controller.deciding):
                 self._controller.start(self.world, int(i), commands[i], self._slots)
         reward, success, truncate, t0 = 0.0, False, False, self.world.time
         while True:
-            reward_step, ended = self._advance(commands)
+            velocity, before = self._before_world(commands)
+            events = yield velocity
+            reward_step, ended = self._after_world(events, before)
             reward += reward_step
             success = self.mission.success(self.world)
             truncate = not success and self._out_of_time()
@@ -427,6 +454,9 @@ class GossipEnv(ParallelEnv, EzPickle):
     # -- helpers --------------------------------------------------------------------
     def _new_episode(self, seed: int | None) -> None:
         self.world = build_world(self.spec, seed)
+        if self._batch_row is not None:
+            batch, row = self._batch_row
+            batch.replace(row, self.world)
         self.mission.reset(self.world)
         self._epi = EpistemicState(self.world, self.belief_order, self.belief_model,
                                    self.rendezvous_time,
@@ -443,17 +473,22 @@ class GossipEnv(ParallelEnv, EzPickle):
         self._believed_done = np.zeros(self.world.n_robots, dtype=bool)
         self._task_count = self.spec.task_count()
 
-    def _advance(self, commands: list[Any]) -> tuple[float, np.ndarray]:
-        """One simulation step of ``dt``; returns its reward and who must decide now."""
+    def _before_world(self, commands: list[Any]) -> tuple[np.ndarray, tuple]:
+        """A ``dt`` step up to the world's: the velocities, and what the rest needs."""
         w = self.world
         if self.action_mode == "macro":
             velocity = self._controller.velocities(w)
         else:
             velocity = self._controller.velocities(w, commands)
         self._announce_plans()
-        prev_slots, prev_factor = self._slots.copy(), w.factor.copy()
         prev_done = (w.task_progress_seen >= 1.0).sum(axis=1)  # tasks each robot knows done
-        events = w.step(velocity)
+        return velocity, (self._slots.copy(), w.factor.copy(), prev_done)
+
+    def _after_world(self, events: dict[str, np.ndarray], before: tuple
+                     ) -> tuple[float, np.ndarray]:
+        """The rest of the ``dt`` step after the world's: its reward and who must decide."""
+        w = self.world
+        prev_slots, prev_factor, prev_done = before
         task_slots(w, self._slots)
         events["new_refutations"] = self._epi.after_step(w)
         seen_done = (w.task_progress_seen >= 1.0).sum(axis=1)

@@ -10,8 +10,12 @@ Each of the E environments is a :class:`~epizoo.envs.gossip.GossipEnv`, driven
 through its array form (:meth:`~epizoo.envs.gossip.GossipEnv.step_arrays`), so
 there is one implementation of the dynamics: env ``e`` of a vector env plays
 exactly the episode a ``GossipEnv`` with the same arguments and seed plays
-(tested). The E environments are stepped one after another in this process;
-what the vector env adds is the batched interface (struct of arrays, one
+(tested). Their worlds are the rows of one
+:class:`~epizoo.core.batch.WorldBatch`: each ``dt``, motion, sensing, the robots'
+distances, sightings and links of all E worlds are computed together (in
+macro mode an env whose robots must decide waits for the others); the rest
+of a step (controllers, the epistemic layer, observations) runs env by env.
+On top the vector env gives the batched interface (struct of arrays, one
 policy call for all E×N robots, partial and automatic resets) that
 :class:`~epizoo.vector.torchrl_env.GossipTorchEnv` and trainers build on.
 
@@ -44,6 +48,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from epizoo.core.batch import WorldBatch
 from epizoo.envs.gossip import GossipEnv
 
 MASK_KEY = "action_mask"
@@ -68,6 +73,9 @@ class GossipVectorEnv:
                              "(render one env through venv.envs[e])")
         self.envs = [GossipEnv(scenario, **env_kwargs) for _ in range(int(num_envs))]
         """The E environments (read-only use: ``agent_view``, ``belief_errors``, ``world``)."""
+        self._batch = WorldBatch([env.world for env in self.envs])
+        for e, env in enumerate(self.envs):
+            env._batch_row = (self._batch, e)  # each new episode's world joins row e
         self.autoreset = bool(autoreset)
         first = self.envs[0]
         self.num_envs = len(self.envs)
@@ -121,8 +129,10 @@ class GossipVectorEnv:
         rows, reward = [], np.zeros(self.num_envs)
         terminated = np.zeros(self.num_envs, dtype=bool)
         truncated = np.zeros(self.num_envs, dtype=bool)
-        for e, env in enumerate(self.envs):
-            blocks, reward[e], terminated[e], truncated[e], inf = env.step_arrays(actions[e])
+        commands = [env._begin_arrays(actions[e]) for e, env in enumerate(self.envs)]
+        for e, (env, result) in enumerate(zip(self.envs, self._simulate(commands),
+                                              strict=True)):
+            blocks, reward[e], terminated[e], truncated[e], inf = env._end_arrays(result)
             self._last_info[e] = inf
             rows.append((blocks, inf))
         obs, info = self._stack([r[0] for r in rows]), self._stack([r[1] for r in rows])
@@ -134,6 +144,26 @@ class GossipVectorEnv:
                 obs, info = self.reset(mask=ended)
             info = {**info, **final}
         return obs, reward, terminated, truncated, info
+
+    def _simulate(self, commands: list[list[Any]]) -> list[tuple[float, bool, bool, float]]:
+        """Every env's step (``GossipEnv._steps``) with all their worlds stepped together
+        each ``dt``; in macro mode an env whose robots must decide waits for the others."""
+        steps = [env._steps(c) for env, c in zip(self.envs, commands, strict=True)]
+        velocity = [next(s) for s in steps]
+        results: list[Any] = [None] * self.num_envs
+        running = list(range(self.num_envs))
+        while running:
+            some = None if len(running) == self.num_envs else np.array(running)
+            events = self._batch.step(np.stack([velocity[e] for e in running]), some)
+            still = []
+            for e, ev in zip(running, events, strict=True):
+                try:
+                    velocity[e] = steps[e].send(ev)
+                    still.append(e)
+                except StopIteration as done:
+                    results[e] = done.value
+            running = still
+        return results
 
     def state(self) -> np.ndarray:
         """``(E, S)`` true global states: for centralized critics only."""

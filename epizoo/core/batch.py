@@ -1,0 +1,291 @@
+"""E worlds of one scenario stepped together: their state as ``(E, ...)`` arrays.
+
+A :class:`~epizoo.core.world.World` does not own the arrays its step changes: they
+are row ``e`` of a :class:`WorldBatch` (struct of arrays: positions ``(E, N, 2)``,
+known maps ``(E, N, H, W)``, knowledge bases ``(E, N, N, ...)``, links ``(E, N, N)``
+...), and ``World.step`` is the step of its own batch of one. So there is one
+implementation of the dynamics. Motion, sensing, the robots' mutual distances,
+sightings and links are computed for every robot of every world in single array
+operations; what each world does alone (its fault schedule, process noise, tasks,
+merges inside its components, the epistemic layer's hooks) runs world by world.
+Element-wise numpy on a leading axis computes each row with the same floating-point
+operations, so E worlds stepped as a batch play exactly the episodes they play stepped
+one by one (``tests/core/test_batch.py``).
+
+``step(velocity, worlds=...)`` advances only some worlds (macro mode, where envs
+whose robots are deciding wait for the others).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from epizoo.config import KINDS
+from epizoo.core import comm, sensing
+from epizoo.core.fastnp import clip, unit_steps
+from epizoo.core.tasks import advance_tasks, present_counts
+
+if TYPE_CHECKING:
+    from epizoo.core.world import World
+
+BOUND = ("positions", "factor", "distance", "contacts", "task_known", "task_progress_seen",
+         "kb_time", "kb_pos", "kb_factor", "sync_time", "links", "labels", "sees")
+"""World fields that are views of the batch's rows (besides the sensor's maps)."""
+
+UGV = KINDS.index("ugv")
+
+
+class WorldBatch:
+    """The per-step state of ``worlds`` (same scenario, so the same shapes), stacked.
+
+    Building a batch copies each world's state into row ``e`` and makes that world's
+    fields views of it; :meth:`replace` puts a new world (a reset) in a row.
+    """
+
+    def __init__(self, worlds: list[World]) -> None:
+        first = worlds[0]
+        self.scenario = s = first.scenario
+        self.worlds = list(worlds)
+        n = first.n_robots
+        for w in worlds:
+            _check_shapes(first, w)
+        for name in BOUND:
+            setattr(self, name, np.stack([getattr(w, name) for w in worlds]))
+        self.occupancy = np.stack([w.occupancy for w in worlds])
+        self.free = ~self.occupancy
+        self.max_speed = np.stack([w.max_speed for w in worlds]).astype(float)
+        self.kinds = np.stack([w.kinds for w in worlds])
+        self.sensor = sensing.Sensor(self.occupancy, n, s.robots.sensing_radius,
+                                     s.world.cell_size, s.world.line_of_sight)
+        for e, w in enumerate(worlds):
+            self._copy_maps(e, w)
+        self._derive()
+        for e, w in enumerate(worlds):
+            self._bind(e, w)
+        # Fixed for the scenario, so computed once rather than every step.
+        H, W = first.occupancy.shape
+        self.cell_size, self.dt = s.world.cell_size, s.world.dt
+        self._map_max = np.array([W, H]) * self.cell_size - 1e-6
+        self._eye = np.eye(n, dtype=bool)
+        self.off_diagonal = ~self._eye
+        self._own = np.arange(n)
+        r = s.robots
+        # A sample count fixed per world, not taken from this step's longest move: a
+        # robot's motion must not depend on what its teammates did (decentralization).
+        reach = max(r.ugv_speed, r.uav_speed) * s.world.dt + 6 * r.noise_std
+        self._samples = int(np.ceil(reach / (0.25 * self.cell_size))) + 1
+        self._noise_std = r.noise_std * math.sqrt(s.world.dt)
+
+    @property
+    def size(self) -> int:
+        return len(self.worlds)
+
+    # -- rows -----------------------------------------------------------------------
+    def replace(self, e: int, world: World) -> None:
+        """Put ``world`` (a new episode of the same scenario) in row ``e``. The world it
+        replaces keeps its state in a batch of its own."""
+        _check_shapes(self.worlds[0], world)
+        old = self.worlds[e]
+        if old is not world and old._batch is self:
+            WorldBatch([old])  # detach: it must not share the row with the new world
+        for name in BOUND:
+            getattr(self, name)[e] = getattr(world, name)
+        self.occupancy[e] = world.occupancy
+        self.free[e] = ~world.occupancy
+        self.max_speed[e] = world.max_speed
+        self.kinds[e] = world.kinds
+        P, (H, W) = self.sensor.P, world.occupancy.shape
+        self.sensor.truth_p[e, P:P + H, P:P + W] = world.occupancy
+        self._copy_maps(e, world)
+        self.worlds[e] = world
+        self._derive()
+        self._bind(e, world)
+
+    def _copy_maps(self, e: int, world: World) -> None:
+        self.sensor.known[e] = world.known
+        self.sensor.sensed_by[e] = world.sensed_by
+        self.sensor.covered[e] = world.covered
+
+    def _derive(self) -> None:
+        self._ugv = np.nonzero(self.kinds == UGV)  # (world, robot) of every UGV
+
+    def _bind(self, e: int, world: World) -> None:
+        for name in BOUND:
+            setattr(world, name, getattr(self, name)[e])
+        world.known, world.sensed_by = self.sensor.known[e], self.sensor.sensed_by[e]
+        world.covered = self.sensor.covered[e]
+        world._batch, world._row = self, e
+
+    # -- dynamics -------------------------------------------------------------------
+    def step(self, velocity: np.ndarray, worlds: np.ndarray | None = None
+             ) -> list[dict[str, np.ndarray]]:
+        """Advance worlds ``worlds`` (ascending row numbers; default all) by ``dt`` under
+        commanded velocities ``(E', N, 2)`` m/s: :meth:`World.step` for each, the same
+        events in a list."""
+        rows = slice(None) if worlds is None else np.asarray(worlds)
+        members = self.worlds if worlds is None else [self.worlds[e] for e in worlds]
+        dt = self.dt
+        for w in members:
+            w._apply_faults()
+        n = self.positions.shape[1]
+        v = np.asarray(velocity, dtype=float).reshape(len(members), n, 2)
+        speed = np.hypot(v[..., 0], v[..., 1])
+        factor = self.factor[rows]
+        limit = self.max_speed[rows] * factor
+        scale = np.where(speed > limit, limit / np.maximum(speed, 1e-12), 1.0)
+        disp = v * scale[..., None] * dt
+        moving = (speed > 0) & (limit > 0)
+        noise = [w.rng.normal(0.0, self._noise_std, size=(n, 2)) for w in members]
+        noise = noise[0][None] if len(noise) == 1 else np.stack(noise)
+        disp = disp + noise * moving[..., None]  # actuation noise: a parked robot stays put
+        old = self.positions[rows].copy()  # (a view when every world steps)
+        new = self._move(old, disp, rows)
+        self.positions[rows] = new
+        gap = new - old
+        self.distance[rows] += np.hypot(gap[..., 0], gap[..., 1])
+        events = []
+        mode = self.scenario.tasks.progress
+        for w in members:
+            w.time += dt
+            w.steps += 1
+            counts = present_counts(w.tasks, w.positions, w.kinds, w.task_radius,
+                                    w._kind_onehot)
+            events.append({"newly_done": advance_tasks(w.tasks, counts, mode, dt, w.time)})
+        gained = self.observe(worlds)
+        for w in members:
+            for hook in w.after_sensing:
+                hook(w)
+        new_contacts = self.communicate(worlds)
+        for k, ev in enumerate(events):
+            ev["new_contacts"], ev["cells_gained"] = new_contacts[k], gained[k]
+        return events
+
+    def _move(self, start: np.ndarray, disp: np.ndarray, rows) -> np.ndarray:
+        """Move along ``disp``; a UGV that meets an obstacle slides along it.
+
+        Segments are sampled every quarter cell so a fast UGV cannot tunnel
+        through a one-cell wall. A blocked UGV stops at the last free sample,
+        then spends the rest of its step on the x part, then the y part, of
+        the remaining displacement (axis-separated sliding, so grazing a
+        corner does not pin it in place).
+        """
+        target = clip(start + disp, 0.0, self._map_max)  # the map's walls
+        out = target.copy()
+        if isinstance(rows, slice):
+            we, wi = self._ugv  # world (row of start), robot
+            world_of = we
+        else:
+            pick = np.isin(self._ugv[0], rows)
+            world_of, wi = self._ugv[0][pick], self._ugv[1][pick]
+            we = np.searchsorted(rows, world_of)  # its row in start
+        if len(wi) == 0:
+            return out
+        stop, hit = self._advance(world_of, start[we, wi], target[we, wi] - start[we, wi])
+        for m in np.flatnonzero(hit):
+            e, i = int(we[m]), int(wi[m])
+            x, y = stop[m].tolist()
+            rx, ry = (target[e, i] - stop[m]).tolist()
+            w = self.worlds[int(world_of[m])]
+            x, y = w._slide(x, y, rx, 0.0)
+            x, y = w._slide(x, y, 0.0, ry)
+            out[e, i, 0], out[e, i, 1] = x, y
+        return out
+
+    def _advance(self, world_of: np.ndarray, start: np.ndarray, seg: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """Last free sample along each segment (M, 2) of a robot of world ``world_of``,
+        and which were blocked."""
+        cs = self.cell_size
+        H, W = self.occupancy.shape[1:]
+        s = unit_steps(self._samples + 1)[1:]  # (S,) excludes the start point
+        pts = start[:, None, :] + seg[:, None, :] * s[None, :, None]  # (M, S, 2)
+        r = clip((pts[..., 1] // cs).astype(int), 0, H - 1)
+        c = clip((pts[..., 0] // cs).astype(int), 0, W - 1)
+        blocked = self.occupancy[world_of[:, None], r, c]
+        hit = blocked.any(axis=1)
+        end = pts[:, -1].copy()
+        if not hit.any():
+            return end, hit
+        first = np.argmax(blocked, axis=1)
+        for m in np.flatnonzero(hit):
+            end[m] = pts[m, first[m] - 1] if first[m] > 0 else start[m]
+        return end, hit
+
+    # -- knowledge ------------------------------------------------------------------
+    def observe(self, worlds: np.ndarray | None = None) -> np.ndarray:
+        """Own sensing: map cells, tasks and robots within r_s (and in sight, with
+        ``line_of_sight``: walls hide robots and tasks as they hide cells). Returns
+        ``(E', N)`` cells each robot newly learned."""
+        rows = slice(None) if worlds is None else np.asarray(worlds)
+        members = self.worlds if worlds is None else [self.worlds[e] for e in worlds]
+        r = self.scenario.robots.sensing_radius
+        pos = self.positions[rows]
+        gained = self.sensor.sense(pos, None if worlds is None else rows)
+        target = self.scenario.world.coverage_target
+        # Squared distances between robots, shared with the links of communicate().
+        self._pair_d2 = d2 = ((pos[:, :, None, :] - pos[:, None, :, :]) ** 2).sum(-1)
+        sees = (d2 <= r * r) & self.off_diagonal  # sensing.within's rule
+        los = self.scenario.world.line_of_sight
+        free = self.free if worlds is None else self.free[rows]
+        for k, w in enumerate(members):
+            covered_free = int(np.count_nonzero(w.covered & free[k]))
+            w._coverage = 1.0 if w.free_cells == 0 else covered_free / w.free_cells
+            if w.coverage_time != w.coverage_time and w._coverage >= target - 1e-12:
+                w.coverage_time = float(w.time)  # nan != nan: not reached before
+            see_task = w.in_sight(sensing.within(w.positions, w.tasks.pos, r),
+                                  w.tasks.pos[None])
+            w.task_known |= see_task
+            np.copyto(w.task_progress_seen, w.tasks.progress()[None, :], where=see_task)
+            if los:
+                sees[k] = w.in_sight(sees[k], w.positions[None])
+        self.sees[rows] = sees
+        e, holder, subject = np.nonzero(sees | self._eye)
+        if worlds is None:
+            self.kb_time[e, holder, subject] = (members[0].time if len(members) == 1 else
+                                                np.array([w.time for w in members])[e])
+            self.kb_pos[e, holder, subject] = pos[e, subject]
+            self.kb_factor[:, self._own, self._own] = self.factor  # a robot knows its fault
+        else:
+            at = rows[e]
+            self.kb_time[at, holder, subject] = np.array([w.time for w in members])[e]
+            self.kb_pos[at, holder, subject] = pos[e, subject]
+            self.kb_factor[rows[:, None], self._own, self._own] = self.factor[rows]
+        return gained
+
+    def communicate(self, worlds: np.ndarray | None = None) -> np.ndarray:
+        """Link by disc range, then merge everything inside each component. Returns
+        ``(E', N)`` new links per robot. Needs :meth:`observe` of the same worlds first
+        (it reuses the distances)."""
+        rows = slice(None) if worlds is None else np.asarray(worlds)
+        members = self.worlds if worlds is None else [self.worlds[e] for e in worlds]
+        adj = comm.links_from_d2(self._pair_d2, self.scenario.robots.comm_radius,
+                                 self.off_diagonal)
+        new_contacts = (adj & ~self.links[rows]).sum(axis=2)
+        self.contacts[rows] += new_contacts
+        self.links[rows] = adj
+        for k, w in enumerate(members):
+            w.labels[...] = comm.components(adj[k])
+            w.groups = comm.groups(w.labels)
+            n = len(w.labels)
+            for group in w.groups:
+                # The whole team as one component (often, near home): slices, not gathers.
+                sel = slice(None) if len(group) == n else group
+                w.known[sel] = w.known[sel].max(axis=0)
+                w.task_known[sel] = w.task_known[sel].any(axis=0)
+                w.task_progress_seen[sel] = w.task_progress_seen[sel].max(axis=0)
+                comm.merge_latest(w.kb_time, [w.kb_pos, w.kb_factor, *w.kb_extra], group)
+                w.sync_time[group] = w.sync_time[group].max()
+            if not w.labels.any():
+                w.sync_time[:] = w.time  # everyone connected: a global sync
+        return new_contacts
+
+
+def _check_shapes(first: World, other: World) -> None:
+    a = (first.n_robots, first.occupancy.shape, first.tasks.n)
+    b = (other.n_robots, other.occupancy.shape, other.tasks.n)
+    if a != b:
+        raise ValueError(f"a world with (robots, grid, tasks) = {b} cannot join a batch of "
+                         f"{a}; allowed: worlds of one scenario")

@@ -1,0 +1,115 @@
+"""WorldBatch: E worlds stepped together are the same worlds stepped one by one."""
+
+from __future__ import annotations
+
+import copy
+import pickle
+
+import numpy as np
+import pytest
+
+from epizoo.config import make_scenario
+from epizoo.core.batch import BOUND, WorldBatch
+from epizoo.core.world import build_world
+
+FIELDS = (*BOUND, "known", "sensed_by", "covered")
+# Obstacles, UGVs and UAVs, walls that hide robots and tasks, faults early in the episode.
+SCENARIOS = {
+    "plain": dict(n_robots=4, width=20.0, height=20.0, n_obstacles=(4, 6), n_tasks=3),
+    "hetero_sight": dict(scenario="hetero", width=24.0, height=24.0, line_of_sight=True,
+                         n_faults=1, fault_window=(0.0, 0.05)),
+}
+
+
+def scenario(name: str):
+    kw = dict(SCENARIOS[name])
+    return make_scenario(kw.pop("scenario", "multi_task"), **kw)
+
+
+def assert_same_world(a, b) -> None:
+    for name in FIELDS:
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    assert (a.time, a.steps, a.coverage()) == (b.time, b.steps, b.coverage())
+    np.testing.assert_array_equal(a.tasks.remaining, b.tasks.remaining)
+    assert [g.tolist() for g in a.groups] == [g.tolist() for g in b.groups]
+
+
+def velocities(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
+    """Headings held for a while, fast enough to run UGVs into walls (and slide)."""
+    return rng.normal(0.0, 4.0, size=shape)
+
+
+@pytest.mark.parametrize("name", sorted(SCENARIOS))
+def test_batched_worlds_equal_worlds_stepped_alone(name: str) -> None:
+    spec, seeds = scenario(name), [3, 4, 5, 6]
+    batched = [build_world(spec, s) for s in seeds]
+    alone = [build_world(spec, s) for s in seeds]
+    batch = WorldBatch(batched)
+    rng = np.random.default_rng(0)
+    slid = 0
+    for t in range(120):
+        if t % 15 == 0:
+            v = velocities(rng, (len(seeds), spec.robots.n_robots, 2))
+        events = batch.step(v)
+        for e, w in enumerate(alone):
+            target = w.positions + v[e] * spec.world.dt
+            ev = w.step(v[e])
+            slid += int((np.abs(w.positions - target) > 0.2).any())
+            for key, value in ev.items():
+                np.testing.assert_array_equal(events[e][key], value, err_msg=key)
+            assert_same_world(batched[e], w)
+    assert slid > 0  # blocked moves were exercised
+
+
+def test_stepping_some_worlds_leaves_the_others_as_they_were() -> None:
+    spec = scenario("plain")
+    batched = [build_world(spec, s) for s in range(3)]
+    alone = [build_world(spec, s) for s in range(3)]
+    batch = WorldBatch(batched)
+    rng = np.random.default_rng(1)
+    for t in range(60):
+        some = np.array([e for e in range(3) if (t + e) % 3])  # each world skips some steps
+        v = velocities(rng, (len(some), spec.robots.n_robots, 2))
+        events = batch.step(v, some)
+        for k, e in enumerate(some):
+            ev = alone[e].step(v[k])
+            np.testing.assert_array_equal(events[k]["cells_gained"], ev["cells_gained"])
+        for e in range(3):
+            assert_same_world(batched[e], alone[e])
+
+
+def test_replace_puts_a_new_world_in_the_row_and_detaches_the_old_one() -> None:
+    spec = scenario("plain")
+    worlds = [build_world(spec, s) for s in range(2)]
+    batch = WorldBatch(worlds)
+    batch.step(np.ones((2, spec.robots.n_robots, 2)))
+    old, new, twin = worlds[1], build_world(spec, 9), build_world(spec, 9)
+    before = copy.deepcopy(old)
+    batch.replace(1, new)
+    assert batch.worlds[1] is new and new.positions.base is not None
+    assert_same_world(old, before)  # its state survives, in a batch of its own
+    old.step(np.zeros((spec.robots.n_robots, 2)))  # and it steps alone
+    for _ in range(20):
+        v = np.full((2, spec.robots.n_robots, 2), 1.5)
+        batch.step(v)
+        twin.step(v[1])
+    assert_same_world(new, twin)
+
+
+def test_a_world_of_a_batch_refuses_to_step_alone_and_copies_step_alone() -> None:
+    spec = scenario("plain")
+    worlds = [build_world(spec, s) for s in range(2)]
+    WorldBatch(worlds)
+    with pytest.raises(RuntimeError, match="row 0 of a batch of 2"):
+        worlds[0].step(np.zeros((spec.robots.n_robots, 2)))
+    for clone in (copy.deepcopy(worlds[0]), pickle.loads(pickle.dumps(worlds[0]))):
+        assert_same_world(clone, worlds[0])
+        clone.step(np.ones((spec.robots.n_robots, 2)))  # its own batch: the original stays
+        assert worlds[0].steps == 0 and clone.steps == 1
+
+
+def test_worlds_of_other_shapes_cannot_join() -> None:
+    a = build_world(scenario("plain"), 0)
+    b = build_world(make_scenario("multi_task", n_robots=3, width=20.0, height=20.0), 0)
+    with pytest.raises(ValueError, match=r"\(robots, grid, tasks\) = \(3,"):
+        WorldBatch([a, b])
