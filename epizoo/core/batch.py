@@ -117,31 +117,43 @@ class WorldBatch:
             setattr(world, name, getattr(self, name)[e])
         world.known, world.sensed_by = self.sensor.known[e], self.sensor.sensed_by[e]
         world.covered = self.sensor.covered[e]
+        world._free = self.free[e]
         world._batch, world._row = self, e
 
     # -- dynamics -------------------------------------------------------------------
+    def _select(self, worlds: np.ndarray | None) -> tuple[int | slice | np.ndarray, list]:
+        """``(rows, members)``: how to index the stacked arrays for worlds ``worlds``
+        (``None``: all), and those worlds. A batch of one indexes row 0, so every
+        kernel below runs on that world's own ``(N, ...)`` views (numpy's per-call cost
+        grows with the number of axes); the kernels index from the end (``...``,
+        negative axes), so the same code serves ``(N, ...)`` and ``(E', N, ...)``."""
+        if len(self.worlds) == 1:
+            return 0, self.worlds
+        if worlds is None:
+            return slice(None), self.worlds
+        rows = np.asarray(worlds)
+        return rows, [self.worlds[e] for e in rows]
+
     def step(self, velocity: np.ndarray, worlds: np.ndarray | None = None
              ) -> list[dict[str, np.ndarray]]:
         """Advance worlds ``worlds`` (ascending row numbers; default all) by ``dt`` under
         commanded velocities ``(E', N, 2)`` m/s: :meth:`World.step` for each, the same
         events in a list."""
-        rows = slice(None) if worlds is None else np.asarray(worlds)
-        members = self.worlds if worlds is None else [self.worlds[e] for e in worlds]
+        rows, members = self._select(worlds)
         dt = self.dt
         for w in members:
             w._apply_faults()
-        n = self.positions.shape[1]
-        v = np.asarray(velocity, dtype=float).reshape(len(members), n, 2)
+        old = self.positions[rows].copy()  # (a view unless some worlds are picked)
+        n = old.shape[-2]
+        v = np.asarray(velocity, dtype=float).reshape(old.shape)
         speed = np.hypot(v[..., 0], v[..., 1])
-        factor = self.factor[rows]
-        limit = self.max_speed[rows] * factor
+        limit = self.max_speed[rows] * self.factor[rows]
         scale = np.where(speed > limit, limit / np.maximum(speed, 1e-12), 1.0)
         disp = v * scale[..., None] * dt
         moving = (speed > 0) & (limit > 0)
         noise = [w.rng.normal(0.0, self._noise_std, size=(n, 2)) for w in members]
-        noise = noise[0][None] if len(noise) == 1 else np.stack(noise)
+        noise = noise[0].reshape(old.shape) if len(noise) == 1 else np.stack(noise)
         disp = disp + noise * moving[..., None]  # actuation noise: a parked robot stays put
-        old = self.positions[rows].copy()  # (a view when every world steps)
         new = self._move(old, disp, rows)
         self.positions[rows] = new
         gap = new - old
@@ -154,11 +166,11 @@ class WorldBatch:
             counts = present_counts(w.tasks, w.positions, w.kinds, w.task_radius,
                                     w._kind_onehot)
             events.append({"newly_done": advance_tasks(w.tasks, counts, mode, dt, w.time)})
-        gained = self.observe(worlds)
+        gained = self.observe(worlds).reshape(-1, n)
         for w in members:
             for hook in w.after_sensing:
                 hook(w)
-        new_contacts = self.communicate(worlds)
+        new_contacts = self.communicate(worlds).reshape(-1, n)
         for k, ev in enumerate(events):
             ev["new_contacts"], ev["cells_gained"] = new_contacts[k], gained[k]
         return events
@@ -174,24 +186,26 @@ class WorldBatch:
         """
         target = clip(start + disp, 0.0, self._map_max)  # the map's walls
         out = target.copy()
-        if isinstance(rows, slice):
-            we, wi = self._ugv  # world (row of start), robot
-            world_of = we
+        if isinstance(rows, int):  # one world: its UGVs' indices in (N, 2)
+            at, world_of = (self._ugv[1],), self._ugv[0]
+        elif isinstance(rows, slice):
+            at = world_of = self._ugv  # (world, robot) in (E, N, 2)
+            world_of = self._ugv[0]
         else:
             pick = np.isin(self._ugv[0], rows)
-            world_of, wi = self._ugv[0][pick], self._ugv[1][pick]
-            we = np.searchsorted(rows, world_of)  # its row in start
-        if len(wi) == 0:
+            world_of = self._ugv[0][pick]
+            at = (np.searchsorted(rows, world_of), self._ugv[1][pick])  # rows of start
+        if len(world_of) == 0:
             return out
-        stop, hit = self._advance(world_of, start[we, wi], target[we, wi] - start[we, wi])
+        stop, hit = self._advance(world_of, start[at], target[at] - start[at])
         for m in np.flatnonzero(hit):
-            e, i = int(we[m]), int(wi[m])
+            robot = tuple(int(i[m]) for i in at)
             x, y = stop[m].tolist()
-            rx, ry = (target[e, i] - stop[m]).tolist()
+            rx, ry = (target[robot] - stop[m]).tolist()
             w = self.worlds[int(world_of[m])]
             x, y = w._slide(x, y, rx, 0.0)
             x, y = w._slide(x, y, 0.0, ry)
-            out[e, i, 0], out[e, i, 1] = x, y
+            out[(*robot, 0)], out[(*robot, 1)] = x, y
         return out
 
     def _advance(self, world_of: np.ndarray, start: np.ndarray, seg: np.ndarray
@@ -204,7 +218,8 @@ class WorldBatch:
         pts = start[:, None, :] + seg[:, None, :] * s[None, :, None]  # (M, S, 2)
         r = clip((pts[..., 1] // cs).astype(int), 0, H - 1)
         c = clip((pts[..., 0] // cs).astype(int), 0, W - 1)
-        blocked = self.occupancy[world_of[:, None], r, c]
+        blocked = (self.occupancy[0][r, c] if len(self.worlds) == 1
+                   else self.occupancy[world_of[:, None], r, c])
         hit = blocked.any(axis=1)
         end = pts[:, -1].copy()
         if not hit.any():
@@ -218,20 +233,21 @@ class WorldBatch:
     def observe(self, worlds: np.ndarray | None = None) -> np.ndarray:
         """Own sensing: map cells, tasks and robots within r_s (and in sight, with
         ``line_of_sight``: walls hide robots and tasks as they hide cells). Returns
-        ``(E', N)`` cells each robot newly learned."""
-        rows = slice(None) if worlds is None else np.asarray(worlds)
-        members = self.worlds if worlds is None else [self.worlds[e] for e in worlds]
+        ``(E', N)`` cells each robot newly learned (``(N,)`` in a batch of one)."""
+        rows, members = self._select(worlds)
+        picked = isinstance(rows, np.ndarray)
         r = self.scenario.robots.sensing_radius
         pos = self.positions[rows]
-        gained = self.sensor.sense(pos, None if worlds is None else rows)
+        n = pos.shape[-2]
+        gained = self.sensor.sense(pos, rows if picked else None)
         target = self.scenario.world.coverage_target
         # Squared distances between robots, shared with the links of communicate().
-        self._pair_d2 = d2 = ((pos[:, :, None, :] - pos[:, None, :, :]) ** 2).sum(-1)
+        self._pair_d2 = d2 = ((pos[..., :, None, :] - pos[..., None, :, :]) ** 2).sum(-1)
         sees = (d2 <= r * r) & self.off_diagonal  # sensing.within's rule
         los = self.scenario.world.line_of_sight
-        free = self.free if worlds is None else self.free[rows]
+        each_sees = sees.reshape(-1, n, n) if los else None  # row k: members[k]'s (views)
         for k, w in enumerate(members):
-            covered_free = int(np.count_nonzero(w.covered & free[k]))
+            covered_free = int(np.count_nonzero(w.covered & w._free))
             w._coverage = 1.0 if w.free_cells == 0 else covered_free / w.free_cells
             if w.coverage_time != w.coverage_time and w._coverage >= target - 1e-12:
                 w.coverage_time = float(w.time)  # nan != nan: not reached before
@@ -240,36 +256,41 @@ class WorldBatch:
             w.task_known |= see_task
             np.copyto(w.task_progress_seen, w.tasks.progress()[None, :], where=see_task)
             if los:
-                sees[k] = w.in_sight(sees[k], w.positions[None])
+                each_sees[k] = w.in_sight(each_sees[k], w.positions[None])
         self.sees[rows] = sees
-        e, holder, subject = np.nonzero(sees | self._eye)
-        if worlds is None:
-            self.kb_time[e, holder, subject] = (members[0].time if len(members) == 1 else
-                                                np.array([w.time for w in members])[e])
-            self.kb_pos[e, holder, subject] = pos[e, subject]
-            self.kb_factor[:, self._own, self._own] = self.factor  # a robot knows its fault
-        else:
-            at = rows[e]
-            self.kb_time[at, holder, subject] = np.array([w.time for w in members])[e]
-            self.kb_pos[at, holder, subject] = pos[e, subject]
+        seen = np.nonzero(sees | self._eye)  # ([world,] holder, subject)
+        subject = seen[-1]
+        if picked:  # gathered rows: write into the stacked arrays at their worlds' rows
+            at = (rows[seen[0]], *seen[1:])
+            self.kb_time[at] = np.array([w.time for w in members])[seen[0]]
+            self.kb_pos[at] = pos[seen[0], subject]
             self.kb_factor[rows[:, None], self._own, self._own] = self.factor[rows]
+        elif len(members) == 1:  # one world: its own (N, N) rows
+            w = members[0]
+            w.kb_time[seen] = w.time
+            w.kb_pos[seen] = pos[subject]
+            w.kb_factor[self._own, self._own] = w.factor  # a robot knows its own fault
+        else:
+            self.kb_time[seen] = np.array([w.time for w in members])[seen[0]]
+            self.kb_pos[seen] = pos[seen[0], subject]
+            self.kb_factor[:, self._own, self._own] = self.factor
         return gained
 
     def communicate(self, worlds: np.ndarray | None = None) -> np.ndarray:
         """Link by disc range, then merge everything inside each component. Returns
-        ``(E', N)`` new links per robot. Needs :meth:`observe` of the same worlds first
-        (it reuses the distances)."""
-        rows = slice(None) if worlds is None else np.asarray(worlds)
-        members = self.worlds if worlds is None else [self.worlds[e] for e in worlds]
+        ``(E', N)`` new links per robot (``(N,)`` in a batch of one). Needs
+        :meth:`observe` of the same worlds first (it reuses the distances)."""
+        rows, members = self._select(worlds)
         adj = comm.links_from_d2(self._pair_d2, self.scenario.robots.comm_radius,
                                  self.off_diagonal)
-        new_contacts = (adj & ~self.links[rows]).sum(axis=2)
+        new_contacts = (adj & ~self.links[rows]).sum(axis=-1)
         self.contacts[rows] += new_contacts
         self.links[rows] = adj
+        n = adj.shape[-1]
+        each_adj = adj.reshape(-1, n, n)
         for k, w in enumerate(members):
-            w.labels[...] = comm.components(adj[k])
+            w.labels[...] = comm.components(each_adj[k])
             w.groups = comm.groups(w.labels)
-            n = len(w.labels)
             for group in w.groups:
                 # The whole team as one component (often, near home): slices, not gathers.
                 sel = slice(None) if len(group) == n else group

@@ -71,6 +71,7 @@ class Sensor:
         self._window = (np.arange(self.K)[:, None] * Wp + np.arange(self.K)[None, :])
         self._map_base = (np.arange(E * n) * self._plane).reshape(E, n)
         self._world_base = np.repeat(np.arange(E) * self._plane, n)  # per robot: its world
+        self._single = E == 1  # then every world offset is 0, and no sum is needed
         self._interior = (P, P + H - self.K, P, P + W - self.K)  # top-left rows/cols inside
         self._link_views()
 
@@ -96,11 +97,12 @@ class Sensor:
         """Write the true value of every cell within r_s into each robot's map.
 
         ``positions``: ``(E', N, 2)``, the robots of the worlds numbered ``worlds``
-        (ascending; default: all E).
-        Returns ``(E', N)`` counts of cells each robot newly learned by sensing.
+        (ascending; default: all E), or ``(N, 2)`` for a sensor of one world.
+        Returns ``positions.shape[:-1]`` counts of cells each robot newly learned.
         """
         cs, P = self.cell_size, self.P
-        E, n = positions.shape[:2]
+        n = self.known_p.shape[1]
+        E = positions.size // (2 * n)
         map_base, world_base = self._map_base, self._world_base
         if worlds is not None:
             map_base = map_base[worlds]
@@ -128,7 +130,7 @@ class Sensor:
         known, sensed, covered, truth = self._flat
         cell = (top * self.inside_p.shape[1] + left)[:, None, None] + self._window
         mine = (cell + map_base.reshape(-1)[:, None, None])[mask]  # in the stacked maps
-        cell = (cell + world_base[:, None, None])[mask]  # in its world
+        cell = cell[mask] if self._single else (cell + world_base[:, None, None])[mask]
         unknown = known[mine] == UNKNOWN
         learned = mine[unknown] // self._plane  # the robot (its map's number) of each
         gained = (np.bincount(learned, minlength=E * n) if worlds is None
@@ -136,7 +138,7 @@ class Sensor:
         known[mine] = truth[cell]
         sensed[mine] = True
         covered[cell] = True
-        return gained.reshape(E, n)
+        return gained.reshape(positions.shape[:-1])
 
 
 def _counts(maps: np.ndarray, which: np.ndarray) -> np.ndarray:

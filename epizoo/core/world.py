@@ -216,8 +216,7 @@ class World:
         ``cells_gained`` per robot. (The step of this world's batch of one:
         :class:`~epizoo.core.batch.WorldBatch` has the dynamics.)
         """
-        v = np.asarray(velocity, dtype=float).reshape(1, self.n_robots, 2)
-        return self._solo().step(v)[0]
+        return self._solo().step(velocity)[0]
 
     def _solo(self) -> WorldBatch:
         if self._batch.size != 1:
@@ -252,11 +251,11 @@ class World:
     # -- knowledge (tests call these after teleporting robots) --------------------
     def _observe(self) -> np.ndarray:
         """Own sensing of this world alone (:meth:`WorldBatch.observe`)."""
-        return self._solo().observe()[0]
+        return self._solo().observe()
 
     def _communicate(self) -> np.ndarray:
         """Links and merges of this world alone (:meth:`WorldBatch.communicate`)."""
-        return self._solo().communicate()[0]
+        return self._solo().communicate()
 
 
 def _start_positions(home: np.ndarray, n: int, radius: float, occ: np.ndarray,
