@@ -14,46 +14,45 @@ from __future__ import annotations
 import numpy as np
 
 from epizoo.core.fastnp import clip
-from epizoo.core.world import World
-from epizoo.epistemic.state import EpistemicState
+from epizoo.envs.frame import Frame
 
 OBSERVATION_LEVELS = ("belief", "oracle", "minimal")
 BELIEF_FIELDS = ("dx", "dy", "alive", "age")
 EMPATHY_FIELDS = ("dx", "dy", "age")
 
 
-def belief_blocks(world: World, epi: EpistemicState, level: str, extent: np.ndarray,
-                  max_time: float) -> dict[str, np.ndarray]:
-    """(N, …) arrays keyed ``beliefs`` (N, N, H, 4), ``empathy`` (N, N, 3) and, with
+def belief_blocks(f: Frame, level: str, extent: np.ndarray, max_time: float
+                  ) -> dict[str, np.ndarray]:
+    """(…, N, …) arrays keyed ``beliefs`` (N, N, H, 4), ``empathy`` (N, N, 3) and, with
     second-order beliefs, ``beliefs2`` (N, N, N, 3); row i uses robot i's rows only."""
-    p, n = epi.particles, world.n_robots
-    h = len(p.hyp)
-    here = world.positions[:, None, :]
+    n, h = f.positions.shape[-2], f.belief.shape[-2]
+    lead = f.lead
+    here = f.positions[..., :, None, :]
     if level == "oracle":
-        true = np.broadcast_to(world.positions[None, :, None, :], (n, n, h, 2))
-        belief, alive = true, np.ones((n, n, h))
-        age = np.zeros((n, n))
-        emp, emp_age = np.broadcast_to(here, (n, n, 2)), np.zeros((n, n))
+        true = np.broadcast_to(f.positions[..., None, :, None, :], (*lead, n, n, h, 2))
+        belief, alive = true, np.ones((*lead, n, n, h))
+        age = np.zeros((*lead, n, n))
+        emp, emp_age = np.broadcast_to(here, (*lead, n, n, 2)), np.zeros((*lead, n, n))
     else:
-        belief, alive = p.belief, ~p.refuted
-        age = world.time - world.kb_time
-        emp, emp_age = p.tracked_empathy(world), p.empathy_age
+        belief, alive = f.belief, ~f.refuted
+        age = f.time[..., None, None] - f.kb_time
+        emp, emp_age = f.empathy, f.empathy_age
     # Fields written into one buffer per block (concatenating broadcast views costs more).
-    beliefs = np.empty((n, n, h, 4))
-    np.divide(belief - here[:, :, None, :], extent, out=beliefs[..., :2])
+    beliefs = np.empty((*lead, n, n, h, 4))
+    np.divide(belief - here[..., None, :], extent, out=beliefs[..., :2])
     beliefs[..., 2] = alive
     beliefs[..., 3] = (age / max_time)[..., None]
-    empathy = np.empty((n, n, 3))
+    empathy = np.empty((*lead, n, n, 3))
     np.divide(emp - here, extent, out=empathy[..., :2])
     np.divide(emp_age, max_time, out=empathy[..., 2])
     out = {"beliefs": beliefs, "empathy": empathy}
-    if epi.belief_order == 2:
+    if f.belief_order == 2:
         if level == "oracle":
-            sec = np.broadcast_to(world.positions[None, None], (n, n, n, 2))
-            sec_age = np.zeros((n, n, n))
+            sec = np.broadcast_to(f.positions[..., None, None, :, :], (*lead, n, n, n, 2))
+            sec_age = np.zeros((*lead, n, n, n))
         else:
-            sec, sec_age = p.second, p.second_age
-        out["beliefs2"] = np.concatenate([(sec - here[:, :, None, :]) / extent,
+            sec, sec_age = f.second, f.second_age
+        out["beliefs2"] = np.concatenate([(sec - here[..., None, :]) / extent,
                                           (sec_age / max_time)[..., None]], axis=-1)
     if level == "minimal":
         out = {k: np.zeros_like(v) for k, v in out.items()}
@@ -61,11 +60,11 @@ def belief_blocks(world: World, epi: EpistemicState, level: str, extent: np.ndar
             for k, v in out.items()}
 
 
-def told_bits(world: World, epi: EpistemicState, slots: np.ndarray,
-              max_tasks: int) -> np.ndarray:
-    """(N, max_tasks, N): robot i believes robot j knows the task in i's slot."""
-    n = world.n_robots
-    out = np.zeros((n, max_tasks, n), dtype=np.float32)
-    holder, task = np.nonzero(slots >= 0)
-    out[holder, slots[holder, task]] = epi.knowledge.told[holder, :, task]
+def told_bits(f: Frame, max_tasks: int) -> np.ndarray:
+    """(…, N, max_tasks, N): robot i believes robot j knows the task in i's slot."""
+    n = f.positions.shape[-2]
+    out = np.zeros((*f.lead, n, max_tasks, n), dtype=np.float32)
+    known = np.nonzero(f.slots >= 0)  # ([env,] holder, task)
+    env, holder, task = known[:-2], known[-2], known[-1]
+    out[(*env, holder, f.slots[known])] = f.told[(*env, holder, slice(None), task)]
     return out

@@ -355,11 +355,13 @@ class GossipEnv(ParallelEnv, EzPickle):
             raise RuntimeError("step_arrays() called on a finished episode; call reset() first")
         return self._validated_rows(actions)
 
-    def _end_arrays(self, result: tuple[float, bool, bool, float]
+    def _end_arrays(self, result: tuple[float, bool, bool, float], observed: bool = False
                     ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, np.ndarray]]:
-        """:meth:`step_arrays` after the simulation (:meth:`_run`'s ``result``)."""
+        """:meth:`step_arrays` after the simulation (:meth:`_run`'s ``result``);
+        ``observed``: the caller already set the observation (:meth:`_adopt_blocks`)."""
         reward, success, truncate, duration = result
-        self._observe_blocks()
+        if not observed:
+            self._observe_blocks()
         if success or truncate:
             self.agents = []
         if self.render_mode == "human":
@@ -566,11 +568,21 @@ class GossipEnv(ParallelEnv, EzPickle):
     def _observe_blocks(self) -> dict[str, np.ndarray]:
         """Every robot's observation as ``(N, ...)`` blocks; the mask shown is kept, as the
         next actions are checked against it."""
-        mask = (self._controller.masks(self.world, self._slots)
-                if self.action_mode == "macro" else None)
+        mask = self._action_mask()
         self._mask = mask
         self._blocks = self._encoder.observe_blocks(self.world, self._slots, self._epi, mask)
         return self._blocks
+
+    def _action_mask(self) -> np.ndarray | None:
+        """The macro mask of the next decision (``None`` outside macro mode)."""
+        if self.action_mode != "macro":
+            return None
+        return self._controller.masks(self.world, self._slots)
+
+    def _adopt_blocks(self, blocks: dict[str, np.ndarray], mask: np.ndarray | None) -> None:
+        """Take ``blocks`` (built by a vector env from this env's state, with ``mask``
+        from :meth:`_action_mask`) as this step's observation."""
+        self._mask, self._blocks = mask, blocks
 
     def _observations(self) -> dict[str, dict[str, np.ndarray]]:
         obs = self._encoder.split(self._observe_blocks())

@@ -19,6 +19,7 @@ from epizoo.config import KINDS
 from epizoo.core.fastnp import clip
 from epizoo.core.world import World
 from epizoo.envs.belief_obs import belief_blocks, told_bits
+from epizoo.envs.frame import Frame
 from epizoo.epistemic.state import EpistemicState
 
 SELF_FIELDS = ("x", "y", "is_ugv", "is_uav", "speed_factor", "time", "since_sync", "at_home")
@@ -68,6 +69,8 @@ class ObservationEncoder:
         self.map_view = s.world.map_view
         self.crop = s.world.crop_cells
         self.max_time = s.world.max_time
+        self.cell_size = world.cell_size
+        self.off_diagonal = ~np.eye(self.n, dtype=bool)
 
     # -- spaces -----------------------------------------------------------------
     def observation_space(self, sample: dict[str, np.ndarray]) -> spaces.Dict:
@@ -92,34 +95,42 @@ class ObservationEncoder:
         Row ``i`` of each block reads only robot ``i``'s own knowledge rows
         (except ``observation_level="oracle"``, an ablation).
         """
-        links = self._links(world)
+        return self.observe_frame(Frame.of_world(world, slots, epi), mask)
+
+    def observe_frame(self, f: Frame, mask: np.ndarray | None = None
+                      ) -> dict[str, np.ndarray]:
+        """:meth:`observe_blocks` from a :class:`~epizoo.envs.frame.Frame`: ``(N, …)``
+        blocks for one env, ``(E, N, …)`` for E (the same values row by row: every block
+        is built indexing from the end)."""
+        links = self._links(f)
         blocks = {
-            "self": self._self(world), "map": self._maps(world),
-            "team": self._team(world, links),
-            "tasks": self._tasks(world, slots, self.n if epi.enabled else 0),
+            "self": self._self(f), "map": self._maps(f),
+            "team": self._team(f, links),
+            "tasks": self._tasks(f, self.n if f.epistemic else 0),
             "links": links,
         }
-        if epi.enabled:
+        if f.epistemic:
             # The told-bits fill the task block's last N columns (written in place).
-            blocks["tasks"][..., len(TASK_FIELDS):] = told_bits(world, epi, slots,
-                                                                 self.max_tasks)
-            blocks.update(belief_blocks(world, epi, self.level, self.extent, self.max_time))
+            blocks["tasks"][..., len(TASK_FIELDS):] = told_bits(f, self.max_tasks)
+            blocks.update(belief_blocks(f, self.level, self.extent, self.max_time))
         if self.level == "oracle":
+            pos = f.positions
             blocks["team"][..., :2] = clip(
-                (world.positions[None] - world.positions[:, None]) / self.extent, -1, 1)
+                (pos[..., None, :, :] - pos[..., :, None, :]) / self.extent, -1, 1)
             blocks["team"][..., 2] = 0.0
         if self.padded:
-            blocks = self._pad(blocks)
+            blocks = self._pad(blocks, len(f.lead))
         if mask is not None:
             blocks["action_mask"] = mask
         return blocks
 
-    def _pad(self, blocks: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """Teammate axes padded with zero rows to ``max_robots``, and the ``present`` key."""
+    def _pad(self, blocks: dict[str, np.ndarray], lead: int) -> dict[str, np.ndarray]:
+        """Teammate axes padded with zero rows to ``max_robots``, and the ``present`` key
+        (``lead``: how many axes come before the observer's)."""
         extra = self.slots - self.n
         out = {}
         for key, value in blocks.items():
-            axes = _TEAM_AXES.get(key, ())
+            axes = tuple(a + lead for a in _TEAM_AXES.get(key, ()))
             if key == "tasks" and value.shape[-1] > len(TASK_FIELDS):
                 axes = (value.ndim - 1,)  # the told-bits, one column per teammate
             if axes and extra:  # zeros, then the block in its corner (np.pad: ~4x slower)
@@ -130,63 +141,68 @@ class ObservationEncoder:
                 grown[tuple(slice(0, k) for k in value.shape)] = value
                 value = grown
             out[key] = value
-        present = np.zeros((self.n, self.slots), dtype=np.float32)
-        present[:, :self.n] = 1.0
+        shape = (*next(iter(blocks.values())).shape[:lead], self.n, self.slots)
+        present = np.zeros(shape, dtype=np.float32)
+        present[..., :self.n] = 1.0
         out["present"] = present
         return out
 
-    def _self(self, world: World) -> np.ndarray:
+    def _self(self, f: Frame) -> np.ndarray:
         # Columns written into one buffer (np.column_stack is slow Python on small rows);
         # clipping into float32 rounds as clip-then-astype does.
         k = _ONE_HOT_KIND.shape[1]
-        v = np.empty((self.n, 6 + k))
-        np.divide(world.positions, self.extent, out=v[:, :2])
-        v[:, 2:2 + k] = _ONE_HOT_KIND[world.kinds]
-        v[:, 2 + k] = world.factor
-        v[:, 3 + k] = world.time / self.max_time
-        np.divide(world.time - world.sync_time, self.max_time, out=v[:, 4 + k])
-        v[:, 5 + k] = world.at_home()
+        v = np.empty((*f.lead, self.n, 6 + k))
+        np.divide(f.positions, self.extent, out=v[..., :2])
+        v[..., 2:2 + k] = _ONE_HOT_KIND[f.kinds]
+        v[..., 2 + k] = f.factor
+        time = f.time[..., None]
+        v[..., 3 + k] = time / self.max_time
+        np.divide(time - f.sync_time, self.max_time, out=v[..., 4 + k])
+        v[..., 5 + k] = f.at_home
         return clip(v, 0.0, 1.0, out=np.empty(v.shape, dtype=np.float32))
 
-    def _maps(self, world: World) -> np.ndarray:
+    def _maps(self, f: Frame) -> np.ndarray:
         if self.map_view == "full":
-            return world.known.astype(np.float32)
-        h = self.crop // 2
-        padded = np.pad(world.known, ((0, 0), (h, h), (h, h)), constant_values=1)
-        cells = (world.positions[:, ::-1] // world.cell_size).astype(int)
-        return np.stack([padded[i, r:r + self.crop, c:c + self.crop]
-                         for i, (r, c) in enumerate(cells)]).astype(np.float32)
+            return f.known.astype(np.float32)
+        h, c = self.crop // 2, self.crop
+        known = f.known.reshape(-1, *f.known.shape[-2:])  # every robot's map, in order
+        padded = np.pad(known, ((0, 0), (h, h), (h, h)), constant_values=1)
+        cells = (f.positions.reshape(-1, 2)[:, ::-1] // self.cell_size).astype(int)
+        crops = np.stack([padded[i, r:r + c, q:q + c] for i, (r, q) in enumerate(cells)])
+        return crops.reshape(*f.known.shape[:-2], c, c).astype(np.float32)
 
-    def _team(self, world: World, links: np.ndarray) -> np.ndarray:
-        out = np.empty((self.n, self.n, 5))
-        np.divide(world.kb_pos - world.positions[:, None, :], self.extent,
+    def _team(self, f: Frame, links: np.ndarray) -> np.ndarray:
+        out = np.empty((*f.lead, self.n, self.n, 5))
+        np.divide(f.kb_pos - f.positions[..., :, None, :], self.extent,
                   out=out[..., :2])  # (N, N, 2) relative positions
-        np.divide(world.time - world.kb_time, self.max_time, out=out[..., 2])  # age
-        out[..., 3] = world.kb_factor
+        np.divide(f.time[..., None, None] - f.kb_time, self.max_time, out=out[..., 2])  # age
+        out[..., 3] = f.kb_factor
         out[..., 4] = links
         return clip(out, -1.0, 1.0, out=np.empty(out.shape, dtype=np.float32))
 
-    def _tasks(self, world: World, slots: np.ndarray, extra: int = 0) -> np.ndarray:
-        """(N, max_tasks, len(TASK_FIELDS) + extra): the task fields, ``extra`` zero
+    def _tasks(self, f: Frame, extra: int = 0) -> np.ndarray:
+        """(…, N, max_tasks, len(TASK_FIELDS) + extra): the task fields, ``extra`` zero
         columns after them (for the told-bits)."""
-        out = np.zeros((self.n, self.max_tasks, len(TASK_FIELDS) + extra), dtype=np.float32)
-        holder, task = np.nonzero(slots >= 0)
+        out = np.zeros((*f.lead, self.n, self.max_tasks, len(TASK_FIELDS) + extra),
+                       dtype=np.float32)
+        known = np.nonzero(f.slots >= 0)  # ([env,] holder, task)
+        env, holder, task = known[:-2], known[-2], known[-1]
         if len(holder) == 0:
             return out
-        t = world.tasks
-        rows = slots[holder, task]
-        seen = world.task_progress_seen[holder, task]
+        rows = f.slots[known]
+        seen = f.task_progress_seen[known]
         block = np.empty((len(holder), len(TASK_FIELDS)))
-        np.divide(t.pos[task] - world.positions[holder], self.extent, out=block[:, :2])
-        np.divide(t.requirement[task], self.slots, out=block[:, 2:4])
+        np.divide(f.task_pos[(*env, task)] - f.positions[(*env, holder)], self.extent,
+                  out=block[:, :2])
+        np.divide(f.task_requirement[(*env, task)], self.slots, out=block[:, 2:4])
         block[:, 4] = seen
         block[:, 5] = 1.0
         block[:, 6] = seen >= 1.0
-        out[holder, rows, :len(TASK_FIELDS)] = block
+        out[(*env, holder, rows, slice(0, len(TASK_FIELDS)))] = block
         return out
 
-    def _links(self, world: World) -> np.ndarray:
-        linked = (world.labels[:, None] == world.labels[None, :]) & world.off_diagonal
+    def _links(self, f: Frame) -> np.ndarray:
+        linked = (f.labels[..., :, None] == f.labels[..., None, :]) & self.off_diagonal
         return linked.astype(np.float32)
 
     # -- centralized state ------------------------------------------------------

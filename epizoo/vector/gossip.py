@@ -49,6 +49,7 @@ import numpy as np
 from gymnasium import spaces
 
 from epizoo.core.batch import WorldBatch
+from epizoo.envs.frame import Frame
 from epizoo.envs.gossip import GossipEnv
 
 MASK_KEY = "action_mask"
@@ -129,13 +130,13 @@ class GossipVectorEnv:
         rows, reward = [], np.zeros(self.num_envs)
         terminated = np.zeros(self.num_envs, dtype=bool)
         truncated = np.zeros(self.num_envs, dtype=bool)
-        commands = [env._begin_arrays(actions[e]) for e, env in enumerate(self.envs)]
-        for e, (env, result) in enumerate(zip(self.envs, self._simulate(commands),
-                                              strict=True)):
-            blocks, reward[e], terminated[e], truncated[e], inf = env._end_arrays(result)
+        results = self._simulate(self._commands(actions))
+        obs = self._observe()
+        for e, (env, result) in enumerate(zip(self.envs, results, strict=True)):
+            _, reward[e], terminated[e], truncated[e], inf = env._end_arrays(result, True)
             self._last_info[e] = inf
-            rows.append((blocks, inf))
-        obs, info = self._stack([r[0] for r in rows]), self._stack([r[1] for r in rows])
+            rows.append(inf)
+        info = self._stack(rows)
         ended = terminated | truncated
         self._ended |= ended
         if self.autoreset:
@@ -144,6 +145,28 @@ class GossipVectorEnv:
                 obs, info = self.reset(mask=ended)
             info = {**info, **final}
         return obs, reward, terminated, truncated, info
+
+    def _commands(self, actions: np.ndarray) -> list[list[Any]]:
+        """Every env's checked commands: the whole ``(E, N, ...)`` array tested at once
+        (valid ids, or finite waypoints in the map) and split into the rows each env's
+        own check returns; anything else goes through each env's check, which names
+        the bad value."""
+        if actions.shape[:2] == (self.num_envs, self.n_agents):
+            space = self.single_action_space
+            if self.action_mode == "waypoint":
+                if actions.shape[2:] == (2,) and actions.dtype.kind == "f":
+                    a = np.array(actions, dtype=float)  # a copy: later edits cannot reach it
+                    if (np.isfinite(a).all() and (a >= space.low).all()
+                            and (a <= space.high).all()):
+                        return [list(rows) for rows in a]
+            elif actions.ndim == 2 and actions.dtype.kind in "iu":
+                ok = (actions >= 0).all() and (actions < space.n).all()
+                if ok and self.action_mode == "macro":
+                    masks = np.stack([env._mask for env in self.envs])
+                    ok = bool(np.take_along_axis(masks, actions[..., None], -1).all())
+                if ok:
+                    return actions.tolist()
+        return [env._begin_arrays(actions[e]) for e, env in enumerate(self.envs)]
 
     def _simulate(self, commands: list[list[Any]]) -> list[tuple[float, bool, bool, float]]:
         """Every env's step (``GossipEnv._steps``) with all their worlds stepped together
@@ -164,6 +187,17 @@ class GossipVectorEnv:
                     results[e] = done.value
             running = still
         return results
+
+    def _observe(self) -> dict[str, np.ndarray]:
+        """Every env's observation, built for all E at once from the batch's stacked
+        arrays (:class:`~epizoo.envs.frame.Frame`); each env keeps its rows."""
+        envs = self.envs
+        masks = [env._action_mask() for env in envs]
+        stacked = None if masks[0] is None else np.stack(masks)
+        obs = envs[0]._encoder.observe_frame(Frame.of_envs(self._batch, envs), stacked)
+        for e, env in enumerate(envs):
+            env._adopt_blocks({k: v[e] for k, v in obs.items()}, masks[e])
+        return obs
 
     def state(self) -> np.ndarray:
         """``(E, S)`` true global states: for centralized critics only."""

@@ -159,6 +159,15 @@ def test_bad_calls_name_the_problem() -> None:
         prim.step(np.full((1, 3), 9))
     with pytest.raises(ValueError, match="macro mode only"):
         prim.action_masks()
+    with pytest.raises(ValueError, match="not in Discrete"):
+        prim.step(np.array([[0, -1, 2]]))
+    way = GossipVectorEnv("laptop", 2, action_mode="waypoint")
+    way.reset(seed=0)
+    for bad in (np.nan, -1.0, 1e6):
+        acts = np.full((2, 3, 2), 5.0)
+        acts[1, 2, 0] = bad
+        with pytest.raises(ValueError, match="robot_2 is not a waypoint in the map"):
+            way.step(acts)
 
 
 def vector_digest(seed: int, mode: str = "macro", steps: int = 30) -> str:
@@ -192,3 +201,29 @@ def test_array_infos_are_copies_of_the_worlds_counters() -> None:
     before = env.world.distance.copy()
     info["distance"][:] = -1.0
     np.testing.assert_array_equal(env.world.distance, before)
+
+
+@pytest.mark.parametrize(("mode", "extra"), [
+    ("primitive", dict(belief_order=2, max_robots=5)),
+    ("macro", dict(map_view="crop", crop_cells=7, max_robots=4)),
+    ("waypoint", dict(observation_level="oracle", belief_order=2)),
+    ("primitive", dict(belief_order=0)),
+])
+def test_batched_observations_equal_the_single_envs_in_every_layout(mode, extra) -> None:
+    """The vector env builds all E observations at once (epizoo.envs.frame.Frame): the
+    same blocks as each env's own, with padding, second-order beliefs, cropped maps,
+    the oracle ablation and no beliefs at all."""
+    E, seed = 3, 5
+    venv = GossipVectorEnv("multi_task", E, action_mode=mode, **SMALL, **extra)
+    singles = [GossipEnv("multi_task", action_mode=mode, **SMALL, **extra) for _ in range(E)]
+    venv.reset(seed=seed)
+    for e, env in enumerate(singles):
+        env.reset(seed=seed + e)
+    rng = np.random.default_rng(3)
+    for _ in range(12):
+        actions = venv.sample_actions(rng)
+        obs, _, term, trunc, _ = venv.step(actions)
+        for e, env in enumerate(singles):
+            assert_rows_equal(obs, e, single_step(env, actions[e])[0])
+        if (term | trunc).any():
+            break
