@@ -152,7 +152,7 @@ class WorldBatch:
         disp = v * scale[..., None] * dt
         moving = (speed > 0) & (limit > 0)
         noise = [w.rng.normal(0.0, self._noise_std, size=(n, 2)) for w in members]
-        noise = noise[0].reshape(old.shape) if len(noise) == 1 else np.stack(noise)
+        noise = noise[0] if old.ndim == 2 else np.stack(noise)
         disp = disp + noise * moving[..., None]  # actuation noise: a parked robot stays put
         new = self._move(old, disp, rows)
         self.positions[rows] = new
@@ -166,11 +166,14 @@ class WorldBatch:
             counts = present_counts(w.tasks, w.positions, w.kinds, w.task_radius,
                                     w._kind_onehot)
             events.append({"newly_done": advance_tasks(w.tasks, counts, mode, dt, w.time)})
-        gained = self.observe(worlds).reshape(-1, n)
+        single = old.ndim == 2  # a batch of one: (N, ...) results, not (E', N, ...)
+        gained = self.observe(worlds)
+        gained = (gained,) if single else gained
         for w in members:
             for hook in w.after_sensing:
                 hook(w)
-        new_contacts = self.communicate(worlds).reshape(-1, n)
+        new_contacts = self.communicate(worlds)
+        new_contacts = (new_contacts,) if single else new_contacts
         for k, ev in enumerate(events):
             ev["new_contacts"], ev["cells_gained"] = new_contacts[k], gained[k]
         return events
@@ -287,9 +290,8 @@ class WorldBatch:
         self.contacts[rows] += new_contacts
         self.links[rows] = adj
         n = adj.shape[-1]
-        each_adj = adj.reshape(-1, n, n)
-        for k, w in enumerate(members):
-            w.labels[...] = comm.components(each_adj[k])
+        for w, links in zip(members, (adj,) if adj.ndim == 2 else adj, strict=True):
+            w.labels[...] = comm.components(links)
             w.groups = comm.groups(w.labels)
             for group in w.groups:
                 # The whole team as one component (often, near home): slices, not gathers.

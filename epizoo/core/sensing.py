@@ -69,7 +69,7 @@ class Sensor:
         # Flat offsets of a window's cells from its top-left cell, of each robot's map in
         # the stacked maps, and of each world's plane (truth, covered).
         self._window = (np.arange(self.K)[:, None] * Wp + np.arange(self.K)[None, :])
-        self._map_base = (np.arange(E * n) * self._plane).reshape(E, n)
+        self._map_base = np.arange(E * n) * self._plane  # each robot's map, robots in order
         self._world_base = np.repeat(np.arange(E) * self._plane, n)  # per robot: its world
         self._single = E == 1  # then every world offset is 0, and no sum is needed
         self._interior = (P, P + H - self.K, P, P + W - self.K)  # top-left rows/cols inside
@@ -105,9 +105,9 @@ class Sensor:
         E = positions.size // (2 * n)
         map_base, world_base = self._map_base, self._world_base
         if worlds is not None:
-            map_base = map_base[worlds]
+            map_base = map_base.reshape(-1, n)[worlds]
             world_base = world_base.reshape(-1, n)[worlds].reshape(-1)
-        pos = positions.reshape(E * n, 2)
+        pos = positions if positions.ndim == 2 else positions.reshape(E * n, 2)
         cells = np.floor(pos[:, ::-1] / cs).astype(np.int64)  # (E*N, 2) row, col
         rows = cells[:, :1] + self.offsets[None, :] + P  # (E*N, K) padded indices
         cols = cells[:, 1:] + self.offsets[None, :] + P
@@ -129,7 +129,8 @@ class Sensor:
         # windows, overlapping robots' cells cannot overwrite one another).
         known, sensed, covered, truth = self._flat
         cell = (top * self.inside_p.shape[1] + left)[:, None, None] + self._window
-        mine = (cell + map_base.reshape(-1)[:, None, None])[mask]  # in the stacked maps
+        mine = (cell + (map_base if worlds is None else map_base.reshape(-1))[:, None, None]
+                )[mask]  # in the stacked maps
         cell = cell[mask] if self._single else (cell + world_base[:, None, None])[mask]
         unknown = known[mine] == UNKNOWN
         learned = mine[unknown] // self._plane  # the robot (its map's number) of each
@@ -138,7 +139,7 @@ class Sensor:
         known[mine] = truth[cell]
         sensed[mine] = True
         covered[cell] = True
-        return gained.reshape(positions.shape[:-1])
+        return gained if positions.ndim == 2 else gained.reshape(positions.shape[:-1])
 
 
 def _counts(maps: np.ndarray, which: np.ndarray) -> np.ndarray:

@@ -57,16 +57,22 @@ def rollout(plans: PlanBook, pos: np.ndarray, plan: np.ndarray, arc: np.ndarray,
 
     ``speed`` is (S…, H) metres per second; ``age`` (S…) seconds.
     """
-    if plan.size == 0 or plan.max() == NO_PLAN:  # nothing announced (primitive mode)
+    if _no_plans(plan):  # nothing announced (primitive mode)
         return pos[..., None, :] + np.zeros((*speed.shape, 2))  # what moving by 0 gives
     ds = speed * np.maximum(age, 0.0)[..., None]
     return pos[..., None, :] + plans.displacement(plan, arc, ds)
+
+
+def _no_plans(plan: np.ndarray) -> bool:
+    return plan.size == 0 or plan.max() == NO_PLAN
 
 
 def rollout_pair(plans: PlanBook, first: tuple[np.ndarray, ...],
                  second: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray]:
     """:func:`rollout` of two (pos, plan, arc, age, speed) sets of the same shapes, with one
     plan lookup for both (the same values: every entry is moved on its own)."""
+    if _no_plans(first[1]) and _no_plans(second[1]):  # no lookup to share (primitive mode)
+        return rollout(plans, *first), rollout(plans, *second)
     both = [np.concatenate([a, b]) for a, b in zip(first, second, strict=True)]
     out = rollout(plans, *both)
     return out[:len(first[0])], out[len(first[0]):]

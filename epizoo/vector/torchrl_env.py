@@ -26,8 +26,9 @@ of *its* robots must decide, so every frame of every env has a decision, and
 a robot mid-macro is flagged by ``info["decision"] == 0`` (its mask allows
 only ``CONTINUE``), which ``train/mappo.py`` leaves out of the loss.
 
-The E envs are stepped one after another in this process (``GossipVectorEnv``);
-run several collector workers for parallelism across cores.
+The E envs' worlds are stepped together each ``dt`` and their observations built
+at once (``GossipVectorEnv``: one process); run several collector workers for
+parallelism across cores.
 """
 
 from __future__ import annotations
