@@ -124,9 +124,10 @@ class WorldBatch:
     def _select(self, worlds: np.ndarray | None) -> tuple[int | slice | np.ndarray, list]:
         """``(rows, members)``: how to index the stacked arrays for worlds ``worlds``
         (``None``: all), and those worlds. A batch of one indexes row 0, so every
-        kernel below runs on that world's own ``(N, ...)`` views (numpy's per-call cost
-        grows with the number of axes); the kernels index from the end (``...``,
-        negative axes), so the same code serves ``(N, ...)`` and ``(E', N, ...)``."""
+        kernel below runs on that world's own ``(N, ...)`` views (a single env pays
+        for no leading axis and no world index arrays); the kernels index from the end
+        (``...``, negative axes), so the same code serves ``(N, ...)`` and
+        ``(E', N, ...)``. Picked rows are gathered, and written back by index."""
         if len(self.worlds) == 1:
             return 0, self.worlds
         if worlds is None:
@@ -143,7 +144,7 @@ class WorldBatch:
         dt = self.dt
         for w in members:
             w._apply_faults()
-        old = self.positions[rows].copy()  # (a view unless some worlds are picked)
+        old = self.positions[rows].copy()  # (indexing gives a view unless rows are picked)
         n = old.shape[-2]
         v = np.asarray(velocity, dtype=float).reshape(old.shape)
         speed = np.hypot(v[..., 0], v[..., 1])
@@ -192,8 +193,7 @@ class WorldBatch:
         if isinstance(rows, int):  # one world: its UGVs' indices in (N, 2)
             at, world_of = (self._ugv[1],), self._ugv[0]
         elif isinstance(rows, slice):
-            at = world_of = self._ugv  # (world, robot) in (E, N, 2)
-            world_of = self._ugv[0]
+            at, world_of = self._ugv, self._ugv[0]  # (world, robot) in (E, N, 2)
         else:
             pick = np.isin(self._ugv[0], rows)
             world_of = self._ugv[0][pick]
