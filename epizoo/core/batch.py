@@ -289,21 +289,65 @@ class WorldBatch:
         new_contacts = (adj & ~self.links[rows]).sum(axis=-1)
         self.contacts[rows] += new_contacts
         self.links[rows] = adj
-        n = adj.shape[-1]
-        for w, links in zip(members, (adj,) if adj.ndim == 2 else adj, strict=True):
-            w.labels[...] = comm.components(links)
-            w.groups = comm.groups(w.labels)
-            for group in w.groups:
-                # The whole team as one component (often, near home): slices, not gathers.
-                sel = slice(None) if len(group) == n else group
-                w.known[sel] = w.known[sel].max(axis=0)
-                w.task_known[sel] = w.task_known[sel].any(axis=0)
-                w.task_progress_seen[sel] = w.task_progress_seen[sel].max(axis=0)
-                comm.merge_latest(w.kb_time, [w.kb_pos, w.kb_factor, *w.kb_extra], group)
-                w.sync_time[group] = w.sync_time[group].max()
+        if adj.ndim == 2:
+            self._merge_one(members[0], adj)
+        else:
+            self._merge_many(rows, members, adj)
+        for w in members:
             if not w.labels.any():
                 w.sync_time[:] = w.time  # everyone connected: a global sync
         return new_contacts
+
+    def _merge_one(self, w: World, links: np.ndarray) -> None:
+        """One world's merges, component by component (a few array calls per group)."""
+        n = len(links)
+        w.labels[...] = comm.components(links)
+        w.groups = comm.groups(w.labels)
+        for group in w.groups:
+            # The whole team as one component (often, near home): slices, not gathers.
+            sel = slice(None) if len(group) == n else group
+            w.known[sel] = w.known[sel].max(axis=0)
+            w.task_known[sel] = w.task_known[sel].any(axis=0)
+            w.task_progress_seen[sel] = w.task_progress_seen[sel].max(axis=0)
+            comm.merge_latest(w.kb_time, [w.kb_pos, w.kb_factor, *w.kb_extra], group)
+            w.sync_time[group] = w.sync_time[group].max()
+
+    def _merge_many(self, rows: slice | np.ndarray, members: list, adj: np.ndarray) -> None:
+        """:meth:`_merge_one` of every world of ``rows`` at once: the same values.
+
+        Each robot takes, for every subject, the entry of the member of its component
+        with the newest time (the subject itself when it is a member; ties to the lowest
+        index), which is :func:`comm.merge_latest`'s rule with the components as masks;
+        a robot alone keeps its own rows. The known maps merge group by group as in a
+        single world (gathering every robot's whole map would cost more)."""
+        labels = comm.components_many(adj)
+        self.labels[rows] = labels
+        same = labels[..., :, None] == labels[..., None, :]  # (E', N, N): one component
+        e = np.arange(len(members))[:, None, None]
+        subject = self._own[None, None, :]
+        # kb_time is never negative, so -inf (a non-member) never wins an argmax.
+        times = np.where(same[..., :, :, None], self.kb_time[rows][..., None, :, :], -np.inf)
+        best = np.where(same, subject, times.argmax(axis=-2))  # (E', holder, subject)
+        for name in ("kb_time", "kb_pos", "kb_factor"):
+            arr = getattr(self, name)
+            arr[rows] = arr[rows][e, best, subject]
+        for k in range(len(members[0].kb_extra)):
+            merged = np.stack([w.kb_extra[k] for w in members])[e, best, subject]
+            for m, w in enumerate(members):
+                w.kb_extra[k][...] = merged[m]
+        known = self.task_known[rows]
+        self.task_known[rows] = (same[..., None] & known[..., None, :, :]).any(axis=-2)
+        seen = self.task_progress_seen[rows]
+        self.task_progress_seen[rows] = np.where(same[..., None], seen[..., None, :, :],
+                                                 -np.inf).max(axis=-2)
+        sync = self.sync_time[rows]
+        self.sync_time[rows] = np.where(same, sync[..., None, :], -np.inf).max(axis=-1)
+        n = adj.shape[-1]
+        for w in members:
+            w.groups = comm.groups(w.labels)
+            for group in w.groups:
+                sel = slice(None) if len(group) == n else group
+                w.known[sel] = w.known[sel].max(axis=0)
 
 
 def _check_shapes(first: World, other: World) -> None:

@@ -60,6 +60,19 @@ def components(adj: np.ndarray) -> np.ndarray:
     return np.array(out)
 
 
+def components_many(adj: np.ndarray) -> np.ndarray:
+    """:func:`components` of a stack of ``(..., N, N)`` adjacency matrices at once: the
+    reachability closure by repeated boolean squaring (``ceil(log2(N - 1))`` products
+    cover every path), each robot labelled by the lowest index it reaches."""
+    n = adj.shape[-1]
+    reach = adj | np.eye(n, dtype=bool)
+    hops = 1
+    while hops < n - 1:
+        reach = np.matmul(reach, reach)
+        hops *= 2
+    return reach.argmax(axis=-1)
+
+
 def groups(labels: np.ndarray) -> list[np.ndarray]:
     """Members of every component with two or more robots, lowest label first."""
     members: dict[int, list[int]] = {}

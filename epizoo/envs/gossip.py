@@ -492,7 +492,8 @@ class GossipEnv(ParallelEnv, EzPickle):
         w = self.world
         prev_slots, prev_factor, prev_done = before
         task_slots(w, self._slots)
-        events["new_refutations"] = self._epi.after_step(w)
+        if "new_refutations" not in events:  # (a vector env updates its envs' layers at once)
+            events["new_refutations"] = self._epi.after_step(w)
         seen_done = (w.task_progress_seen >= 1.0).sum(axis=1)
         events["tasks_seen_done"] = seen_done > prev_done
         ended = np.zeros(w.n_robots, dtype=bool)

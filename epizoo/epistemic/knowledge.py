@@ -95,6 +95,8 @@ class Knowledge:
         self.kb_arc[range(n), range(n)] = 0.0
         if self.status_source is not None:
             self.kb_macro[range(n), range(n)] = self.status_source()[0]
+        if not self.plans.announced_any:
+            return  # no plan anywhere (primitive mode): no arc to project
         moving = [i for i, pid in enumerate(own) if pid != NO_PLAN]
         if moving:
             pids = [own[i] for i in moving]

@@ -57,7 +57,7 @@ def rollout(plans: PlanBook, pos: np.ndarray, plan: np.ndarray, arc: np.ndarray,
 
     ``speed`` is (S…, H) metres per second; ``age`` (S…) seconds.
     """
-    if _no_plans(plan):  # nothing announced (primitive mode)
+    if not plans.announced_any or _no_plans(plan):  # nothing announced (primitive mode)
         return pos[..., None, :] + np.zeros((*speed.shape, 2))  # what moving by 0 gives
     ds = speed * np.maximum(age, 0.0)[..., None]
     return pos[..., None, :] + plans.displacement(plan, arc, ds)
@@ -71,7 +71,8 @@ def rollout_pair(plans: PlanBook, first: tuple[np.ndarray, ...],
                  second: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray]:
     """:func:`rollout` of two (pos, plan, arc, age, speed) sets of the same shapes, with one
     plan lookup for both (the same values: every entry is moved on its own)."""
-    if _no_plans(first[1]) and _no_plans(second[1]):  # no lookup to share (primitive mode)
+    if not plans.announced_any or (_no_plans(first[1]) and _no_plans(second[1])):
+        # no lookup to share (primitive mode)
         return rollout(plans, *first), rollout(plans, *second)
     both = [np.concatenate([a, b]) for a, b in zip(first, second, strict=True)]
     out = rollout(plans, *both)
@@ -124,6 +125,51 @@ class Particles:
     # -- per step -------------------------------------------------------------------
     def update(self, world: World) -> np.ndarray:
         """Recompute particles; return (N,) bool: robot i refuted a new hypothesis."""
+        roll, apart = self._predict(world)
+        inconsistent = self._inconsistent_of(world)
+        fresh = world.kb_time != self._last_time
+        self._last_time = world.kb_time.copy()
+        new = _refute(self.refuted, fresh, inconsistent, self.belief, world.positions,
+                      world.sensing_radius ** 2, ~world.sees & world.off_diagonal,
+                      world.in_sight, lambda: self._share_refutations(world, inconsistent))
+        self._finish(world, roll, apart, new)
+        return new
+
+    @staticmethod
+    def update_all(parts: list[Particles], worlds: list) -> list[np.ndarray]:
+        """:meth:`update` of every ``parts[k]`` on ``worlds[k]`` (E worlds of one scenario),
+        the same results, with the refutation test of all of them as one set of array
+        operations on their stacked rows (a vector env's E envs)."""
+        if len(parts) == 1:
+            return [parts[0].update(worlds[0])]
+        preds = [p._predict(w) for p, w in zip(parts, worlds, strict=True)]
+        inconsistent = np.stack([p._inconsistent_of(w)
+                                 for p, w in zip(parts, worlds, strict=True)])
+        times = np.stack([w.kb_time for w in worlds])
+        fresh = times != np.stack([p._last_time for p in parts])
+        refuted = np.stack([p.refuted for p in parts])
+        first = worlds[0]
+        labels = np.stack([w.labels for w in worlds])
+
+        def sight(mask: np.ndarray, points: np.ndarray) -> np.ndarray:
+            if not first.scenario.world.line_of_sight:
+                return mask  # World.in_sight's rule without walls
+            return np.stack([w.in_sight(m, x) for w, m, x in zip(worlds, mask, points,
+                                                                  strict=True)])
+
+        new = _refute(refuted, fresh, inconsistent, np.stack([p.belief for p in parts]),
+                      np.stack([w.positions for w in worlds]), first.sensing_radius ** 2,
+                      ~np.stack([w.sees for w in worlds]) & first.off_diagonal, sight,
+                      lambda: _share_stacked(refuted, inconsistent, labels))
+        for e, (p, w, (roll, apart)) in enumerate(zip(parts, worlds, preds, strict=True)):
+            p.refuted[...] = refuted[e]
+            p._last_time = times[e]  # (a row of a new array: nothing else holds it)
+            p._finish(w, roll, apart, new[e])
+        return list(new)
+
+    def _predict(self, world: World) -> tuple[np.ndarray | None, np.ndarray]:
+        """Belief and empathy particles of this step (before refutation); returns the
+        observer rollouts (or None) and the (N, N) disconnected pairs."""
         kb = self.kb
         age = world.time - world.kb_time
         t, pos, plan, arc, _ = kb.empathy_source()
@@ -141,28 +187,23 @@ class Particles:
             if self.contact_of is not None:
                 self._contact_beliefs(world, apart)
         self.belief[eye, eye] = world.positions[:, None, :]  # a robot knows where it is
-        fresh = world.kb_time != self._last_time
-        self._last_time = world.kb_time.copy()
+        return roll, apart
+
+    def _inconsistent_of(self, world: World) -> np.ndarray:
+        """(N, N, H): hypotheses faster than the fault robot i was told j has."""
         key = world.kb_factor.tobytes()  # told faults change rarely: recomputed then only
         if key != self._factor_key:
             self._factor_key = key
             self._inconsistent = self.hyp[None, None, :] > world.kb_factor[..., None] + 1e-9
-        inconsistent = self._inconsistent
-        self.refuted[fresh] = inconsistent[fresh]
-        before = self.refuted.sum(axis=(1, 2))
-        d2 = ((self.belief - world.positions[:, None, None, :]) ** 2).sum(-1)
-        covered = world.in_sight(d2 <= world.sensing_radius ** 2, self.belief)  # walls hide
-        unseen = ~world.sees & world.off_diagonal
-        self.refuted |= covered & (unseen & ~fresh)[..., None]
-        self.refuted |= inconsistent
-        self._share_refutations(world, inconsistent)
-        self.refuted[eye, eye] = False
-        new = self.refuted.sum(axis=(1, 2)) > before
+        return self._inconsistent
+
+    def _finish(self, world: World, roll: np.ndarray | None, apart: np.ndarray,
+                new: np.ndarray) -> None:
+        """After the refutation test: counts, empathy and second-order particles."""
         self.n_refuted += new
         self._empathy(world, roll, apart)
-        if kb.second_order:
+        if self.kb.second_order:
             self._second_order(world, roll, apart)
-        return new
 
     def _observer_rollouts(self, world: World, apart: np.ndarray) -> np.ndarray:
         """(N, N, H, 2): row i is the rollout of i's own sync record at every hypothesis
@@ -260,6 +301,39 @@ class Particles:
             return self.empathy[:, :, 0].copy()
         n = world.n_robots
         return self.empathy[np.arange(n)[:, None], np.arange(n)[None, :], b[:, None]]
+
+
+def _refute(refuted: np.ndarray, fresh: np.ndarray, inconsistent: np.ndarray,
+            belief: np.ndarray, positions: np.ndarray, r2: float, unseen: np.ndarray,
+            sight, share) -> np.ndarray:
+    """perceive(¬track) on ``refuted`` ([E,] N, N, H) in place; returns ([E,] N) bool: the
+    robots that refuted a new hypothesis. Arrays index from the end, so one code serves a
+    world and a stack of worlds: ``fresh`` ([E,] N, N) knowledge newer than last step's,
+    ``belief`` ([E,] N, N, H, 2), ``positions`` ([E,] N, 2), ``unseen`` ([E,] N, N) the
+    teammates each robot does not see, ``sight(mask, points)`` the line-of-sight filter,
+    ``share()`` the merge of refutations inside each comm component."""
+    refuted[fresh] = inconsistent[fresh]
+    before = refuted.sum(axis=(-2, -1))
+    d2 = ((belief - positions[..., :, None, None, :]) ** 2).sum(-1)
+    covered = sight(d2 <= r2, belief)  # walls hide
+    refuted |= covered & (unseen & ~fresh)[..., None]
+    refuted |= inconsistent
+    share()
+    eye = np.arange(refuted.shape[-3])
+    refuted[..., eye, eye, :] = False
+    return refuted.sum(axis=(-2, -1)) > before
+
+
+def _share_stacked(refuted: np.ndarray, inconsistent: np.ndarray, labels: np.ndarray) -> None:
+    """:meth:`Particles._share_refutations` of E worlds at once (``(E, N, N, H)``, labels
+    ``(E, N)``): each robot takes the union of its component's rows (a boolean product
+    with the component masks); of a member, what the fault the component's lowest robot
+    was told of rules out. A robot alone keeps its rows (its diagonal is cleared after)."""
+    e, n, _, h = refuted.shape
+    same = labels[:, :, None] == labels[:, None, :]
+    union = np.matmul(same, refuted.reshape(e, n, n * h)).reshape(e, n, n, h)
+    lowest = np.take_along_axis(inconsistent, labels[:, :, None, None], axis=1)
+    refuted[...] = np.where(same[..., None], lowest, union)
 
 
 class CommonBelief:

@@ -77,6 +77,12 @@ class PlanBook:
         self._tab_pts[slot, :k] = pts
         return slot
 
+    @property
+    def announced_any(self) -> bool:
+        """Some plan was announced this episode (else every plan id anywhere is
+        ``NO_PLAN``: primitive mode)."""
+        return self._next > 0
+
     def points(self, pid: int) -> np.ndarray:
         return self._pts[pid]
 

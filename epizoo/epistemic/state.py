@@ -59,11 +59,31 @@ class EpistemicState:
         self.particles = Particles(world, self.knowledge, source, contact)
 
     def after_step(self, world: World) -> np.ndarray:
-        """Update after ``world.step``; return (N,) bool: robot refuted a hypothesis now."""
+        """Update after ``world.step``; return (N,) bool: robot i refuted a hypothesis now."""
         if not self.enabled:
             return self._refuted_none
         self.knowledge.after_merge(world)
         new = self.particles.update(world)
+        self._forget(world)
+        return new
+
+    @staticmethod
+    def after_step_all(states: list[EpistemicState], worlds: list[World]) -> list[np.ndarray]:
+        """:meth:`after_step` of every ``states[k]`` after ``worlds[k]``'s step (the envs
+        of a vector env: one scenario and the same settings), the same results, with the
+        particles' refutation test of all of them done at once
+        (:meth:`Particles.update_all`)."""
+        if not states[0].enabled:
+            return [s._refuted_none for s in states]
+        for s, w in zip(states, worlds, strict=True):
+            s.knowledge.after_merge(w)
+        news = Particles.update_all([s.particles for s in states], worlds)
+        for s, w in zip(states, worlds, strict=True):
+            s._forget(w)
+        return news
+
+    def _forget(self, world: World) -> None:
+        """Drop the plans, beliefs and rollouts of records no robot holds any more."""
         if world.steps % _PRUNE_EVERY == 0:
             self.plans.prune(self.knowledge.referenced_plans())
             held = set(self.knowledge.syncs)
@@ -73,7 +93,6 @@ class EpistemicState:
         if self._contacts:
             held = _contact_keys(world, self.knowledge.empathy_source()[0])
             self._contacts = {k: r for k, r in self._contacts.items() if k in held}
-        return new
 
     def contact_rollout(self, world: World, i: int, j: int, known_at: float,
                         state: tuple) -> ConventionRollout:

@@ -51,6 +51,7 @@ from gymnasium import spaces
 from epizoo.core.batch import WorldBatch
 from epizoo.envs.frame import Frame
 from epizoo.envs.gossip import GossipEnv
+from epizoo.epistemic.state import EpistemicState
 
 MASK_KEY = "action_mask"
 
@@ -178,6 +179,10 @@ class GossipVectorEnv:
         while running:
             some = None if len(running) == self.num_envs else np.array(running)
             events = self._batch.step(np.stack([velocity[e] for e in running]), some)
+            refutations = EpistemicState.after_step_all(
+                [self.envs[e]._epi for e in running], [self.envs[e].world for e in running])
+            for ev, new in zip(events, refutations, strict=True):
+                ev["new_refutations"] = new
             still = []
             for e, ev in zip(running, events, strict=True):
                 try:

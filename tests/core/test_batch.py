@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from epizoo.config import make_scenario
+from epizoo.core import comm
 from epizoo.core.batch import BOUND, WorldBatch
 from epizoo.core.world import build_world
 
@@ -113,3 +114,49 @@ def test_worlds_of_other_shapes_cannot_join() -> None:
     b = build_world(make_scenario("multi_task", n_robots=3, width=20.0, height=20.0), 0)
     with pytest.raises(ValueError, match=r"\(robots, grid, tasks\) = \(3,"):
         WorldBatch([a, b])
+
+
+def test_components_of_a_stack_equal_each_graphs_components() -> None:
+    rng = np.random.default_rng(7)
+    for n in (1, 2, 3, 5, 8, 13):
+        # Sparse random graphs and paths in shuffled order (the longest hop chains).
+        graphs = []
+        for _ in range(40):
+            a = rng.random((n, n)) < 0.15
+            graphs.append((a | a.T) & ~np.eye(n, dtype=bool))
+            order, chain = rng.permutation(n), np.zeros((n, n), dtype=bool)
+            chain[order[:-1], order[1:]] = True
+            graphs.append(chain | chain.T)
+        stacked = comm.components_many(np.stack(graphs))
+        for adj, labels in zip(graphs, stacked, strict=True):
+            np.testing.assert_array_equal(labels, comm.components(adj))
+
+
+def test_batched_merges_carry_the_registered_knowledge_columns() -> None:
+    """Columns registered in ``kb_extra`` (the epistemic layer's plans, arcs, macros)
+    merge with the same newest-wins rule in a batch as in a world alone."""
+    spec, seeds = scenario("plain"), [11, 12, 13]
+    n = spec.robots.n_robots
+    batched = [build_world(spec, s) for s in seeds]
+    alone = [build_world(spec, s) for s in seeds]
+    rng = np.random.default_rng(3)
+    for a, b in zip(batched, alone, strict=True):
+        for col in (rng.integers(0, 50, size=(n, n)), rng.random((n, n))):
+            a.kb_extra.append(col.copy())
+            b.kb_extra.append(col.copy())
+    batch = WorldBatch(batched)
+    merged = 0
+    for t in range(80):
+        v = velocities(rng, (len(seeds), n, 2)) * (0.2 if t % 20 < 10 else 1.0)
+        batch.step(v)
+        for e, w in enumerate(alone):
+            w.step(v[e])
+            assert_same_world(batched[e], w)
+            for x, y in zip(batched[e].kb_extra, w.kb_extra, strict=True):
+                np.testing.assert_array_equal(x, y)
+            merged += len(w.groups)
+            for col in w.kb_extra:  # new values each step, so merges move them around
+                col[np.arange(n), np.arange(n)] += 1
+            for col in batched[e].kb_extra:
+                col[np.arange(n), np.arange(n)] += 1
+    assert merged > 0

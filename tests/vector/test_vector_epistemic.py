@@ -1,0 +1,67 @@
+"""The vector env's batched epistemic update (``EpistemicState.after_step_all``) leaves
+every env's knowledge and particles exactly as the single env's own update does."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from epizoo.envs.gossip import GossipEnv
+from epizoo.vector import GossipVectorEnv
+
+# Refutations need a teammate out of comm range whose believed place a robot sweeps:
+# wide maps, short comm range; faults make hypotheses inconsistent with what robots are told.
+CASES = {
+    "primitive_faults": ("multi_task", "primitive", dict(
+        n_robots=5, width=30.0, height=30.0, comm_radius=6.0, n_faults=2,
+        fault_window=(0.0, 0.1), max_time=400.0)),
+    "primitive_sight_second_order": ("hetero", "primitive", dict(
+        width=30.0, height=30.0, comm_radius=6.0, line_of_sight=True, belief_order=2,
+        n_faults=1, fault_window=(0.0, 0.1), max_time=400.0)),
+    "macro_rollout": ("multi_task", "macro", dict(
+        n_robots=4, width=30.0, height=30.0, comm_radius=6.0, n_faults=1,
+        fault_window=(0.0, 0.2), max_time=400.0)),
+}
+PARTICLES = ("refuted", "n_refuted", "belief", "empathy", "_last_time")
+KNOWLEDGE = ("kb_plan", "kb_arc", "kb_macro", "snap_time", "snap_pos", "snap_plan",
+             "snap_arc", "snap_factor", "snap_macro", "told")
+
+
+def assert_same_epistemic(a: GossipEnv, b: GossipEnv) -> None:
+    pa, pb = a._epi.particles, b._epi.particles
+    for name in PARTICLES:
+        np.testing.assert_array_equal(getattr(pa, name), getattr(pb, name), err_msg=name)
+    if a._epi.knowledge.second_order:
+        np.testing.assert_array_equal(pa.second, pb.second, err_msg="second")
+    for name in KNOWLEDGE:
+        np.testing.assert_array_equal(getattr(a._epi.knowledge, name),
+                                      getattr(b._epi.knowledge, name), err_msg=name)
+    for name in ("kb_time", "kb_pos", "kb_factor", "sync_time", "labels", "task_known"):
+        np.testing.assert_array_equal(getattr(a.world, name), getattr(b.world, name),
+                                      err_msg=name)
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_batched_epistemic_update_equals_each_envs_own(case: str) -> None:
+    scenario, mode, kw = CASES[case]
+    E, seed = 3, 40
+    venv = GossipVectorEnv(scenario, E, action_mode=mode, **kw)
+    singles = [GossipEnv(scenario, action_mode=mode, **kw) for _ in range(E)]
+    venv.reset(seed=seed)
+    for e, env in enumerate(singles):
+        env.reset(seed=seed + e)
+    rng = np.random.default_rng(1)
+    refutations = merges = 0
+    for _ in range(120 if mode == "macro" else 250):
+        actions = venv.sample_actions(rng)
+        if mode == "primitive":  # headings held for a while, so robots drift apart
+            actions = np.where(rng.random(actions.shape) < 0.9, actions % 5, actions)
+        _, _, term, trunc, info = venv.step(actions)
+        for e, env in enumerate(singles):
+            env.step_arrays(actions[e])
+            assert_same_epistemic(venv.envs[e], env)
+            merges += len(env.world.groups)
+        refutations = int(info["refuted"].sum())
+        if (term | trunc).any():
+            break
+    assert refutations > 0 and merges > 0  # the refutation test and merges were exercised
