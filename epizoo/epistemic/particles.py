@@ -142,10 +142,15 @@ class Particles:
         operations on their stacked rows (a vector env's E envs)."""
         if len(parts) == 1:
             return [parts[0].update(worlds[0])]
-        preds = [p._predict(w) for p, w in zip(parts, worlds, strict=True)]
+        times = np.stack([w.kb_time for w in worlds])
+        if any(p.kb.plans.announced_any for p in parts):
+            preds = [p._predict(w) for p, w in zip(parts, worlds, strict=True)]
+            belief = np.stack([p.belief for p in parts])
+        else:  # nothing announced anywhere (primitive mode): every rollout in one go
+            belief = _rest_all(parts, worlds)
+            preds = [p._predict(w, rolled=True) for p, w in zip(parts, worlds, strict=True)]
         inconsistent = np.stack([p._inconsistent_of(w)
                                  for p, w in zip(parts, worlds, strict=True)])
-        times = np.stack([w.kb_time for w in worlds])
         fresh = times != np.stack([p._last_time for p in parts])
         refuted = np.stack([p.refuted for p in parts])
         first = worlds[0]
@@ -157,27 +162,31 @@ class Particles:
             return np.stack([w.in_sight(m, x) for w, m, x in zip(worlds, mask, points,
                                                                   strict=True)])
 
-        new = _refute(refuted, fresh, inconsistent, np.stack([p.belief for p in parts]),
+        new = _refute(refuted, fresh, inconsistent, belief,
                       np.stack([w.positions for w in worlds]), first.sensing_radius ** 2,
                       ~np.stack([w.sees for w in worlds]) & first.off_diagonal, sight,
                       lambda: _share_stacked(refuted, inconsistent, labels))
         for e, (p, w, (roll, apart)) in enumerate(zip(parts, worlds, preds, strict=True)):
-            p.refuted[...] = refuted[e]
-            p._last_time = times[e]  # (a row of a new array: nothing else holds it)
+            # Rows of new arrays: nothing else holds a particle array between steps.
+            p.refuted, p._last_time = refuted[e], times[e]
             p._finish(w, roll, apart, new[e])
         return list(new)
 
-    def _predict(self, world: World) -> tuple[np.ndarray | None, np.ndarray]:
+    def _predict(self, world: World, rolled: bool = False
+                 ) -> tuple[np.ndarray | None, np.ndarray]:
         """Belief and empathy particles of this step (before refutation); returns the
-        observer rollouts (or None) and the (N, N) disconnected pairs."""
+        observer rollouts (or None) and the (N, N) disconnected pairs. ``rolled``: the
+        plan rollouts and own rows are already in place (:func:`_rest_all`)."""
         kb = self.kb
-        age = world.time - world.kb_time
-        t, pos, plan, arc, _ = kb.empathy_source()
-        self.empathy_age = world.time - t
-        self.belief, self.empathy = rollout_pair(
-            kb.plans, (world.kb_pos, kb.kb_plan, kb.kb_arc, age, self._belief_speed),
-            (pos, plan, arc, self.empathy_age, self._empathy_speed))
-        eye = self._index
+        if not rolled:
+            age = world.time - world.kb_time
+            t, pos, plan, arc, _ = kb.empathy_source()
+            self.empathy_age = world.time - t
+            self.belief, self.empathy = rollout_pair(
+                kb.plans, (world.kb_pos, kb.kb_plan, kb.kb_arc, age, self._belief_speed),
+                (pos, plan, arc, self.empathy_age, self._empathy_speed))
+            eye = self._index
+            self.belief[eye, eye] = world.positions[:, None, :]  # a robot knows where it is
         apart = world.labels[:, None] != world.labels[None, :]  # (N, N) disconnected pairs
         roll = None
         if self.rollout_of is not None and apart.any():
@@ -185,8 +194,7 @@ class Particles:
             hi, hj = np.nonzero(apart)
             self.belief[hi, hj] = roll[hi, hj]
             if self.contact_of is not None:
-                self._contact_beliefs(world, apart)
-        self.belief[eye, eye] = world.positions[:, None, :]  # a robot knows where it is
+                self._contact_beliefs(world, apart)  # (off the diagonal, as roll's rows)
         return roll, apart
 
     def _inconsistent_of(self, world: World) -> np.ndarray:
@@ -301,6 +309,24 @@ class Particles:
             return self.empathy[:, :, 0].copy()
         n = world.n_robots
         return self.empathy[np.arange(n)[:, None], np.arange(n)[None, :], b[:, None]]
+
+
+def _rest_all(parts: list[Particles], worlds: list) -> np.ndarray:
+    """:meth:`Particles._predict`'s rollouts for E worlds in which no plan was announced:
+    every particle stays where it was last known (what moving by 0 gives), a robot's own
+    row is where it is. Each ``parts[e]``'s belief, empathy and empathy age become row e
+    of new stacked arrays; returns the stacked beliefs ``(E, N, N, H, 2)``."""
+    e, n, h = len(parts), len(worlds[0].positions), len(parts[0].hyp)
+    sources = [p.kb.empathy_source() for p in parts]
+    belief = np.stack([w.kb_pos for w in worlds])[..., None, :] + np.zeros((e, n, n, h, 2))
+    empathy = np.stack([s[1] for s in sources])[..., None, :] + np.zeros((e, n, n, h, 2))
+    eye = np.arange(n)
+    belief[:, eye, eye] = np.stack([w.positions for w in worlds])[:, :, None, :]
+    age = (np.array([float(w.time) for w in worlds])[:, None, None]
+           - np.stack([s[0] for s in sources]))
+    for k, p in enumerate(parts):
+        p.belief, p.empathy, p.empathy_age = belief[k], empathy[k], age[k]
+    return belief
 
 
 def _refute(refuted: np.ndarray, fresh: np.ndarray, inconsistent: np.ndarray,

@@ -75,8 +75,7 @@ class EpistemicState:
         (:meth:`Particles.update_all`)."""
         if not states[0].enabled:
             return [s._refuted_none for s in states]
-        for s, w in zip(states, worlds, strict=True):
-            s.knowledge.after_merge(w)
+        Knowledge.after_merge_all([s.knowledge for s in states], worlds)
         news = Particles.update_all([s.particles for s in states], worlds)
         for s, w in zip(states, worlds, strict=True):
             s._forget(w)
