@@ -5,9 +5,12 @@ are row ``e`` of a :class:`WorldBatch` (struct of arrays: positions ``(E, N, 2)`
 known maps ``(E, N, H, W)``, knowledge bases ``(E, N, N, ...)``, links ``(E, N, N)``
 ...), and ``World.step`` is the step of its own batch of one. So there is one
 implementation of the dynamics. Motion, sensing, the robots' mutual distances,
-sightings and links are computed for every robot of every world in single array
-operations; what each world does alone (its fault schedule, process noise, tasks,
-merges inside its components, the epistemic layer's hooks) runs world by world.
+sightings, links, components and the knowledge merges inside them, and the tasks'
+work are computed for every robot of every world in single array operations (a
+batch of one runs the same kernels on its world's own ``(N, ...)`` rows, or, where a
+loop over a world's few components is cheaper, :func:`comm.merge_world`); what each
+world does alone (its fault schedule, process noise, the merge of its known maps,
+the epistemic layer's hooks) runs world by world.
 Element-wise numpy on a leading axis computes each row with the same floating-point
 operations, so E worlds stepped as a batch play exactly the episodes they play stepped
 one by one (``tests/core/test_batch.py``).
@@ -26,7 +29,15 @@ import numpy as np
 from epizoo.config import KINDS
 from epizoo.core import comm, sensing
 from epizoo.core.fastnp import clip, unit_steps
-from epizoo.core.tasks import advance_tasks, present_counts
+from epizoo.core.tasks import (
+    TASK_FIXED,
+    TASK_STATE,
+    advance_tasks,
+    counts_near,
+    drain,
+    present_counts,
+    progress_of,
+)
 
 if TYPE_CHECKING:
     from epizoo.core.world import World
@@ -58,6 +69,9 @@ class WorldBatch:
         self.free = ~self.occupancy
         self.max_speed = np.stack([w.max_speed for w in worlds]).astype(float)
         self.kinds = np.stack([w.kinds for w in worlds])
+        self.onehot = np.stack([w._kind_onehot for w in worlds])
+        for name in (*TASK_STATE, *TASK_FIXED):  # tasks.<name> as task_<name>
+            setattr(self, "task_" + name, np.stack([getattr(w.tasks, name) for w in worlds]))
         self.sensor = sensing.Sensor(self.occupancy, n, s.robots.sensing_radius,
                                      s.world.cell_size, s.world.line_of_sight)
         for e, w in enumerate(worlds):
@@ -97,6 +111,9 @@ class WorldBatch:
         self.free[e] = ~world.occupancy
         self.max_speed[e] = world.max_speed
         self.kinds[e] = world.kinds
+        self.onehot[e] = world._kind_onehot
+        for name in (*TASK_STATE, *TASK_FIXED):
+            getattr(self, "task_" + name)[e] = getattr(world.tasks, name)
         P, (H, W) = self.sensor.P, world.occupancy.shape
         self.sensor.truth_p[e, P:P + H, P:P + W] = world.occupancy
         self._copy_maps(e, world)
@@ -118,6 +135,8 @@ class WorldBatch:
         world.known, world.sensed_by = self.sensor.known[e], self.sensor.sensed_by[e]
         world.covered = self.sensor.covered[e]
         world._free = self.free[e]
+        for name in TASK_STATE:
+            setattr(world.tasks, name, getattr(self, "task_" + name)[e])
         world._batch, world._row = self, e
 
     # -- dynamics -------------------------------------------------------------------
@@ -159,14 +178,10 @@ class WorldBatch:
         self.positions[rows] = new
         gap = new - old
         self.distance[rows] += np.hypot(gap[..., 0], gap[..., 1])
-        events = []
-        mode = self.scenario.tasks.progress
         for w in members:
             w.time += dt
             w.steps += 1
-            counts = present_counts(w.tasks, w.positions, w.kinds, w.task_radius,
-                                    w._kind_onehot)
-            events.append({"newly_done": advance_tasks(w.tasks, counts, mode, dt, w.time)})
+        events = self._work_tasks(rows, members, new)
         single = old.ndim == 2  # a batch of one: (N, ...) results, not (E', N, ...)
         gained = self.observe(worlds)
         gained = (gained,) if single else gained
@@ -178,6 +193,24 @@ class WorldBatch:
         for k, ev in enumerate(events):
             ev["new_contacts"], ev["cells_gained"] = new_contacts[k], gained[k]
         return events
+
+    def _work_tasks(self, rows, members: list, positions: np.ndarray) -> list[dict]:
+        """Drain the tasks robots now stand at (every world at once in a stack); the
+        events ``{"newly_done": (T,) bool}`` of each world."""
+        mode, dt = self.scenario.tasks.progress, self.dt
+        if positions.ndim == 2:
+            w = members[0]
+            counts = present_counts(w.tasks, w.positions, w.kinds, w.task_radius,
+                                    w._kind_onehot)
+            return [{"newly_done": advance_tasks(w.tasks, counts, mode, dt, w.time)}]
+        counts = counts_near(self.task_pos[rows], positions,
+                             self.scenario.tasks.task_radius, self.onehot[rows])
+        state = [self.task_remaining[rows], self.task_done[rows], self.task_done_time[rows]]
+        now = np.array([w.time for w in members])[:, None]
+        newly = drain(*state, self.task_requirement[rows], counts, mode, dt, now)
+        if isinstance(rows, np.ndarray):  # gathered rows: write them back
+            self.task_remaining[rows], self.task_done[rows], self.task_done_time[rows] = state
+        return [{"newly_done": row} for row in newly]
 
     def _move(self, start: np.ndarray, disp: np.ndarray, rows) -> np.ndarray:
         """Move along ``disp``; a UGV that meets an obstacle slides along it.
@@ -249,15 +282,21 @@ class WorldBatch:
         sees = (d2 <= r * r) & self.off_diagonal  # sensing.within's rule
         los = self.scenario.world.line_of_sight
         each_sees = sees.reshape(-1, n, n) if los else None  # row k: members[k]'s (views)
-        for k, w in enumerate(members):
-            covered_free = int(np.count_nonzero(w.covered & w._free))
-            w._coverage = 1.0 if w.free_cells == 0 else covered_free / w.free_cells
-            if w.coverage_time != w.coverage_time and w._coverage >= target - 1e-12:
-                w.coverage_time = float(w.time)  # nan != nan: not reached before
+        if len(members) == 1:
+            w = members[0]
+            covered_free = [int(np.count_nonzero(w.covered & w._free))]
             see_task = w.in_sight(sensing.within(w.positions, w.tasks.pos, r),
                                   w.tasks.pos[None])
             w.task_known |= see_task
             np.copyto(w.task_progress_seen, w.tasks.progress()[None, :], where=see_task)
+        else:
+            self._see_tasks(rows, members, pos, r)
+            covered_free = np.count_nonzero(self.sensor.covered[rows] & self.free[rows],
+                                            axis=(-2, -1)).tolist()
+        for k, w in enumerate(members):
+            w._coverage = 1.0 if w.free_cells == 0 else covered_free[k] / w.free_cells
+            if w.coverage_time != w.coverage_time and w._coverage >= target - 1e-12:
+                w.coverage_time = float(w.time)  # nan != nan: not reached before
             if los:
                 each_sees[k] = w.in_sight(each_sees[k], w.positions[None])
         self.sees[rows] = sees
@@ -279,6 +318,21 @@ class WorldBatch:
             self.kb_factor[:, self._own, self._own] = self.factor
         return gained
 
+    def _see_tasks(self, rows, members: list, pos: np.ndarray, r: float) -> None:
+        """Tasks within r_s (in sight) become known, with the progress they show now."""
+        task_pos = self.task_pos[rows]
+        d2 = ((pos[..., :, None, :] - task_pos[..., None, :, :]) ** 2).sum(-1)
+        see = d2 <= r * r  # sensing.within's rule, (E', N, T)
+        if self.scenario.world.line_of_sight and see.shape[-1]:
+            see = np.stack([w.in_sight(m, w.tasks.pos[None])
+                            for w, m in zip(members, see, strict=True)])
+        self.task_known[rows] |= see
+        progress = progress_of(self.task_remaining[rows], self.task_work[rows],
+                               self.task_done[rows])
+        seen = self.task_progress_seen[rows]
+        np.copyto(seen, progress[..., None, :], where=see)
+        self.task_progress_seen[rows] = seen
+
     def communicate(self, worlds: np.ndarray | None = None) -> np.ndarray:
         """Link by disc range, then merge everything inside each component. Returns
         ``(E', N)`` new links per robot (``(N,)`` in a batch of one). Needs
@@ -290,65 +344,13 @@ class WorldBatch:
         self.contacts[rows] += new_contacts
         self.links[rows] = adj
         if adj.ndim == 2:
-            self._merge_one(members[0], adj)
+            comm.merge_world(members[0], adj)
         else:
-            self._merge_many(rows, members, adj)
+            comm.merge_stacked(self, rows, members, adj)
         for w in members:
             if not w.labels.any():
                 w.sync_time[:] = w.time  # everyone connected: a global sync
         return new_contacts
-
-    def _merge_one(self, w: World, links: np.ndarray) -> None:
-        """One world's merges, component by component (a few array calls per group)."""
-        n = len(links)
-        w.labels[...] = comm.components(links)
-        w.groups = comm.groups(w.labels)
-        for group in w.groups:
-            # The whole team as one component (often, near home): slices, not gathers.
-            sel = slice(None) if len(group) == n else group
-            w.known[sel] = w.known[sel].max(axis=0)
-            w.task_known[sel] = w.task_known[sel].any(axis=0)
-            w.task_progress_seen[sel] = w.task_progress_seen[sel].max(axis=0)
-            comm.merge_latest(w.kb_time, [w.kb_pos, w.kb_factor, *w.kb_extra], group)
-            w.sync_time[group] = w.sync_time[group].max()
-
-    def _merge_many(self, rows: slice | np.ndarray, members: list, adj: np.ndarray) -> None:
-        """:meth:`_merge_one` of every world of ``rows`` at once: the same values.
-
-        Each robot takes, for every subject, the entry of the member of its component
-        with the newest time (the subject itself when it is a member; ties to the lowest
-        index), which is :func:`comm.merge_latest`'s rule with the components as masks;
-        a robot alone keeps its own rows. The known maps merge group by group as in a
-        single world (gathering every robot's whole map would cost more)."""
-        labels = comm.components_many(adj)
-        self.labels[rows] = labels
-        same = labels[..., :, None] == labels[..., None, :]  # (E', N, N): one component
-        e = np.arange(len(members))[:, None, None]
-        subject = self._own[None, None, :]
-        # kb_time is never negative, so -inf (a non-member) never wins an argmax.
-        times = np.where(same[..., :, :, None], self.kb_time[rows][..., None, :, :], -np.inf)
-        best = np.where(same, subject, times.argmax(axis=-2))  # (E', holder, subject)
-        for name in ("kb_time", "kb_pos", "kb_factor"):
-            arr = getattr(self, name)
-            arr[rows] = arr[rows][e, best, subject]
-        for k in range(len(members[0].kb_extra)):
-            merged = np.stack([w.kb_extra[k] for w in members])[e, best, subject]
-            for m, w in enumerate(members):
-                w.kb_extra[k][...] = merged[m]
-        known = self.task_known[rows]
-        self.task_known[rows] = (same[..., None] & known[..., None, :, :]).any(axis=-2)
-        seen = self.task_progress_seen[rows]
-        self.task_progress_seen[rows] = np.where(same[..., None], seen[..., None, :, :],
-                                                 -np.inf).max(axis=-2)
-        sync = self.sync_time[rows]
-        self.sync_time[rows] = np.where(same, sync[..., None, :], -np.inf).max(axis=-1)
-        n = adj.shape[-1]
-        for w in members:
-            w.groups = comm.groups(w.labels)
-            for group in w.groups:
-                sel = slice(None) if len(group) == n else group
-                w.known[sel] = w.known[sel].max(axis=0)
-
 
 def _check_shapes(first: World, other: World) -> None:
     a = (first.n_robots, first.occupancy.shape, first.tasks.n)

@@ -96,3 +96,59 @@ def merge_latest(times: np.ndarray, values: list[np.ndarray], members: np.ndarra
     cols = np.arange(times.shape[1])
     for arr in (times, *values):
         arr[members] = arr[best, cols][None]
+
+
+def merge_world(w, links: np.ndarray) -> None:
+    """Label world ``w``'s components from its ``links`` and merge inside each, component
+    by component (a few array calls per group)."""
+    n = len(links)
+    w.labels[...] = components(links)
+    w.groups = groups(w.labels)
+    for group in w.groups:
+        # The whole team as one component (often, near home): slices, not gathers.
+        sel = slice(None) if len(group) == n else group
+        w.known[sel] = w.known[sel].max(axis=0)
+        w.task_known[sel] = w.task_known[sel].any(axis=0)
+        w.task_progress_seen[sel] = w.task_progress_seen[sel].max(axis=0)
+        merge_latest(w.kb_time, [w.kb_pos, w.kb_factor, *w.kb_extra], group)
+        w.sync_time[group] = w.sync_time[group].max()
+
+
+def merge_stacked(batch, rows, members: list, adj: np.ndarray) -> None:
+    """:func:`merge_world` of the worlds ``members`` (rows ``rows`` of the
+    :class:`~epizoo.core.batch.WorldBatch` ``batch``, links ``adj`` ``(E', N, N)``) at
+    once: the same values.
+
+    Each robot takes, for every subject, the entry of the member of its component
+    with the newest time (the subject itself when it is a member; ties to the lowest
+    index), which is :func:`merge_latest`'s rule with the components as masks;
+    a robot alone keeps its own rows. The known maps merge group by group as in a
+    single world (gathering every robot's whole map would cost more)."""
+    labels = components_many(adj)
+    batch.labels[rows] = labels
+    same = labels[..., :, None] == labels[..., None, :]  # (E', N, N): one component
+    e = np.arange(len(members))[:, None, None]
+    subject = np.arange(adj.shape[-1])[None, None, :]
+    # kb_time is never negative, so -inf (a non-member) never wins an argmax.
+    times = np.where(same[..., :, :, None], batch.kb_time[rows][..., None, :, :], -np.inf)
+    best = np.where(same, subject, times.argmax(axis=-2))  # (E', holder, subject)
+    for name in ("kb_time", "kb_pos", "kb_factor"):
+        arr = getattr(batch, name)
+        arr[rows] = arr[rows][e, best, subject]
+    for k in range(len(members[0].kb_extra)):
+        merged = np.stack([w.kb_extra[k] for w in members])[e, best, subject]
+        for m, w in enumerate(members):
+            w.kb_extra[k][...] = merged[m]
+    known = batch.task_known[rows]
+    batch.task_known[rows] = (same[..., None] & known[..., None, :, :]).any(axis=-2)
+    seen = batch.task_progress_seen[rows]
+    batch.task_progress_seen[rows] = np.where(same[..., None], seen[..., None, :, :],
+                                              -np.inf).max(axis=-2)
+    sync = batch.sync_time[rows]
+    batch.sync_time[rows] = np.where(same, sync[..., None, :], -np.inf).max(axis=-1)
+    n = adj.shape[-1]
+    for w in members:
+        w.groups = groups(w.labels)
+        for group in w.groups:
+            sel = slice(None) if len(group) == n else group
+            w.known[sel] = w.known[sel].max(axis=0)

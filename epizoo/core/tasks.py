@@ -33,11 +33,24 @@ class Tasks:
 
     def progress(self) -> np.ndarray:
         """Fraction of each task's work done, in [0, 1]."""
-        if self.work.min(initial=1.0) > 0:  # the usual case: no zero-work task to guard
-            return clip(1.0 - self.remaining / self.work, 0.0, 1.0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            frac = 1.0 - self.remaining / self.work
-        return np.where(self.work > 0, clip(frac, 0.0, 1.0), self.done.astype(float))
+        return progress_of(self.remaining, self.work, self.done)
+
+
+# Every function below indexes from the end, so the same code serves one world's (T, ...)
+# arrays and a batch's (E, T, ...) stacks (epizoo.core.batch.WorldBatch).
+TASK_STATE = ("remaining", "done", "done_time")
+"""The fields of :class:`Tasks` a step changes (views of a batch's rows)."""
+TASK_FIXED = ("pos", "requirement", "work")
+"""The fields fixed for the episode (a batch keeps a stacked copy)."""
+
+
+def progress_of(remaining: np.ndarray, work: np.ndarray, done: np.ndarray) -> np.ndarray:
+    """:meth:`Tasks.progress` of ``(..., T)`` arrays."""
+    if work.min(initial=1.0) > 0:  # the usual case: no zero-work task to guard
+        return clip(1.0 - remaining / work, 0.0, 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        frac = 1.0 - remaining / work
+    return np.where(work > 0, clip(frac, 0.0, 1.0), done.astype(float))
 
 
 def draw_requirements(scenario: Scenario, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -83,12 +96,19 @@ def present_counts(tasks: Tasks, positions: np.ndarray, kinds: np.ndarray,
 
     ``onehot``: ``np.eye(len(KINDS), dtype=np.int64)[kinds]``, if the caller keeps it.
     """
-    if tasks.n == 0:
-        return np.zeros((0, len(KINDS)), dtype=np.int64)
-    d2 = ((tasks.pos[:, None, :] - positions[None, :, :]) ** 2).sum(-1)
-    inside = d2 <= radius * radius  # (T, N)
     if onehot is None:
         onehot = np.eye(len(KINDS), dtype=np.int64)[kinds]  # (N, K)
+    return counts_near(tasks.pos, positions, radius, onehot)
+
+
+def counts_near(task_pos: np.ndarray, positions: np.ndarray, radius: float,
+                onehot: np.ndarray) -> np.ndarray:
+    """:func:`present_counts` of ``(..., T, 2)`` tasks and ``(..., N, 2)`` robots whose
+    kinds are ``onehot`` ``(..., N, K)``: ``(..., T, K)``."""
+    if task_pos.shape[-2] == 0:
+        return np.zeros((*task_pos.shape[:-1], onehot.shape[-1]), dtype=np.int64)
+    d2 = ((task_pos[..., :, None, :] - positions[..., None, :, :]) ** 2).sum(-1)
+    inside = d2 <= radius * radius  # (..., T, N)
     return inside.astype(np.int64) @ onehot
 
 
@@ -101,18 +121,27 @@ def advance_tasks(tasks: Tasks, counts: np.ndarray, mode: str, dt: float,
     ``"proportional"`` (Ch. 2): work drains at one robot-second per robot
     present, whatever the requirement.
     """
-    if tasks.n == 0:
-        return np.zeros(0, dtype=bool)
+    return drain(tasks.remaining, tasks.done, tasks.done_time, tasks.requirement, counts,
+                 mode, dt, now)
+
+
+def drain(remaining: np.ndarray, done: np.ndarray, done_time: np.ndarray,
+          requirement: np.ndarray, counts: np.ndarray, mode: str, dt: float,
+          now: float | np.ndarray) -> np.ndarray:
+    """:func:`advance_tasks` on ``(..., T)`` state arrays (updated in place); ``now`` is a
+    time, or ``(..., 1)`` times of a stack of worlds."""
+    if remaining.shape[-1] == 0:
+        return np.zeros(remaining.shape, dtype=bool)
     if mode == "simultaneous":
-        rate = np.all(counts >= tasks.requirement, axis=1).astype(float)
+        rate = np.all(counts >= requirement, axis=-1).astype(float)
     else:
-        rate = counts.sum(axis=1).astype(float)
-    active = ~tasks.done & (rate > 0)
+        rate = counts.sum(axis=-1).astype(float)
+    active = ~done & (rate > 0)
     if not active.any():
         return active  # nothing drains: no task completes (all False)
-    tasks.remaining[active] -= rate[active] * dt
-    newly = active & (tasks.remaining <= 1e-9)
-    tasks.remaining[newly] = 0.0
-    tasks.done[newly] = True
-    tasks.done_time[newly] = now
+    remaining[active] -= rate[active] * dt
+    newly = active & (remaining <= 1e-9)
+    remaining[newly] = 0.0
+    done[newly] = True
+    done_time[newly] = now if np.ndim(now) == 0 else np.broadcast_to(now, newly.shape)[newly]
     return newly

@@ -19,6 +19,10 @@ SCENARIOS = {
     "plain": dict(n_robots=4, width=20.0, height=20.0, n_obstacles=(4, 6), n_tasks=3),
     "hetero_sight": dict(scenario="hetero", width=24.0, height=24.0, line_of_sight=True,
                          n_faults=1, fault_window=(0.0, 0.05)),
+    # Work drained per robot present (Ch. 2), short tasks so that some complete.
+    "proportional": dict(n_robots=4, width=16.0, height=16.0, n_tasks=4, progress="proportional",
+                         work=3.0),
+    "no_tasks": dict(n_robots=3, width=16.0, height=16.0, n_tasks=0),
 }
 
 
@@ -60,6 +64,8 @@ def test_batched_worlds_equal_worlds_stepped_alone(name: str) -> None:
                 np.testing.assert_array_equal(events[e][key], value, err_msg=key)
             assert_same_world(batched[e], w)
     assert slid > 0  # blocked moves were exercised
+    if spec.tasks.n_tasks and name == "proportional":
+        assert any(w.tasks.done.any() for w in alone)  # tasks completed in the batch too
 
 
 def test_stepping_some_worlds_leaves_the_others_as_they_were() -> None:
