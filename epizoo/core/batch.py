@@ -352,6 +352,47 @@ class WorldBatch:
                 w.sync_time[:] = w.time  # everyone connected: a global sync
         return new_contacts
 
+def stacked(worlds: list[World], name: str) -> np.ndarray:
+    """Field ``name`` of ``worlds`` as one ``(E, ...)`` array: their batch's own array (no
+    copy; do not write to it) when they are that batch's worlds in row order, else a new
+    stack."""
+    batch = worlds[0]._batch
+    if batch.size == len(worlds) and all(w is v for w, v in zip(worlds, batch.worlds,
+                                                                 strict=True)):
+        return getattr(batch, name)
+    return np.stack([getattr(w, name) for w in worlds])
+
+
+class RowStacks:
+    """Per-env arrays kept as the rows of one stacked array from one step to the next.
+
+    :meth:`adopt` hands each owner row e of a stack and remembers the rows;
+    :meth:`stack` of the same owners' arrays later returns that stack without copying
+    when each array is still the very row it was given (owners that write into their
+    row write into the stack; an owner that replaced its array, or other owners, get a
+    new stack)."""
+
+    def __init__(self) -> None:
+        self._held: dict[str, tuple[np.ndarray, list[np.ndarray]]] = {}
+
+    def stack(self, key: str, arrays: list[np.ndarray]) -> np.ndarray:
+        held = self._held.get(key)
+        if held is not None and len(held[1]) == len(arrays) and all(
+                a is r for a, r in zip(arrays, held[1], strict=True)):
+            return held[0]
+        return np.stack(arrays)
+
+    def adopt(self, key: str, base: np.ndarray, owners: list, attr: str) -> None:
+        """Set ``owners[e].<attr>`` to row e of ``base``."""
+        held = self._held.get(key)
+        if held is not None and held[0] is base:
+            return  # they hold its rows already
+        rows = list(base)
+        for owner, row in zip(owners, rows, strict=True):
+            setattr(owner, attr, row)
+        self._held[key] = (base, rows)
+
+
 def _check_shapes(first: World, other: World) -> None:
     a = (first.n_robots, first.occupancy.shape, first.tasks.n)
     b = (other.n_robots, other.occupancy.shape, other.tasks.n)

@@ -74,9 +74,13 @@ class Frame:
         return f
 
     @classmethod
-    def of_envs(cls, batch: Any, envs: list[Any]) -> Frame:
+    def of_envs(cls, batch: Any, envs: list[Any], rows: Any = None) -> Frame:
         """E envs' frame: the batch's stacked world arrays, the rest stacked here
-        (``envs[e].world`` is row e of ``batch``)."""
+        (``envs[e].world`` is row e of ``batch``), or read from ``rows``
+        (a :class:`~epizoo.core.batch.RowStacks` holding them as its stacks' rows)."""
+        def stack(arrays: list[np.ndarray], key: str) -> np.ndarray:
+            return np.stack(arrays) if rows is None else rows.stack(key, arrays)
+
         worlds = [env.world for env in envs]
         f = cls()
         f.lead = (len(envs),)
@@ -87,19 +91,18 @@ class Frame:
         f.kb_pos, f.kb_time, f.kb_factor = batch.kb_pos, batch.kb_time, batch.kb_factor
         f.task_progress_seen = batch.task_progress_seen
         f.slots = np.stack([env._slots for env in envs])
-        f.task_pos = np.stack([w.tasks.pos for w in worlds])
-        f.task_requirement = np.stack([w.tasks.requirement for w in worlds])
+        f.task_pos, f.task_requirement = batch.task_pos, batch.task_requirement
         epis = [env._epi for env in envs]
         f.epistemic = epis[0].enabled
         if f.epistemic:
             ps = [epi.particles for epi in epis]
             f.belief_order = epis[0].belief_order
-            f.belief = np.stack([p.belief for p in ps])
-            f.refuted = np.stack([p.refuted for p in ps])
+            f.belief = stack([p.belief for p in ps], "belief")
+            f.refuted = stack([p.refuted for p in ps], "refuted")
             f.empathy = np.stack([p.tracked_empathy(w) for p, w in zip(ps, worlds,
                                                                        strict=True)])
-            f.empathy_age = np.stack([p.empathy_age for p in ps])
-            f.told = np.stack([epi.knowledge.told for epi in epis])
+            f.empathy_age = stack([p.empathy_age for p in ps], "empathy_age")
+            f.told = stack([epi.knowledge.told for epi in epis], "told")
             if f.belief_order == 2:
                 f.second = np.stack([p.second for p in ps])
                 f.second_age = np.stack([p.second_age for p in ps])

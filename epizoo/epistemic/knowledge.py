@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from epizoo.core.batch import RowStacks, stacked
 from epizoo.core.world import World
 from epizoo.epistemic.plans import NO_PLAN, PlanBook
 
@@ -145,36 +146,38 @@ class Knowledge:
         self._record_sync(world)
 
     @staticmethod
-    def after_merge_all(kbs: list[Knowledge], worlds: list[World]) -> None:
+    def after_merge_all(kbs: list[Knowledge], worlds: list[World],
+                        rows: RowStacks | None = None) -> None:
         """:meth:`after_merge` of every ``kbs[k]`` after ``worlds[k]``'s merge (the envs of
         a vector env), the same values: first-order snapshots and told-bits of all of
         them as one set of masked copies on their stacked rows (each knowledge base's
-        arrays become its row of the stack; nothing else holds them)."""
+        arrays become its row of the stack, kept from step to step by ``rows``; nothing
+        else holds them)."""
         if len(kbs) == 1 or kbs[0].second_order:
             for kb, w in zip(kbs, worlds, strict=True):
                 kb.after_merge(w)
             return
-        labels = np.stack([w.labels for w in worlds])
+        rows = rows if rows is not None else RowStacks()
+        labels = stacked(worlds, "labels")
         same = labels[:, :, None] == labels[:, None, :]  # (E, N, N) includes i == j
-        for name, own in (("snap_time", [w.kb_time.diagonal() for w in worlds]),
-                          ("snap_plan", [kb.kb_plan.diagonal() for kb in kbs]),
-                          ("snap_arc", [kb.kb_arc.diagonal() for kb in kbs]),
-                          ("snap_factor", [w.kb_factor.diagonal() for w in worlds]),
-                          ("snap_macro", [kb.kb_macro.diagonal() for kb in kbs]),
-                          ("snap_pos", [w.kb_pos.diagonal().T for w in worlds])):
-            snap = np.stack([getattr(kb, name) for kb in kbs])
-            mine = np.stack(own)[:, :, None]
-            where = same if mine.ndim == 3 else same[..., None]
-            np.copyto(snap[:, :, :, 0], mine, where=where)
-            for kb, row in zip(kbs, snap, strict=True):
-                setattr(kb, name, row)
-        told = np.stack([kb.told for kb in kbs])
-        np.copyto(told, np.stack([w.task_known for w in worlds])[:, :, None, :],
-                  where=same[..., None])
-        for kb, w, row in zip(kbs, worlds, told, strict=True):
-            kb.told = row
+        eye = np.arange(labels.shape[1])
+        kb_time, kb_factor = stacked(worlds, "kb_time"), stacked(worlds, "kb_factor")
+        for name, own in (("snap_time", kb_time[:, eye, eye]),
+                          ("snap_plan", np.stack([kb.kb_plan.diagonal() for kb in kbs])),
+                          ("snap_arc", np.stack([kb.kb_arc.diagonal() for kb in kbs])),
+                          ("snap_factor", kb_factor[:, eye, eye]),
+                          ("snap_macro", np.stack([kb.kb_macro.diagonal() for kb in kbs])),
+                          ("snap_pos", stacked(worlds, "kb_pos")[:, eye, eye])):
+            snap = rows.stack(name, [getattr(kb, name) for kb in kbs])
+            mine = own[:, :, None]
+            np.copyto(snap[:, :, :, 0], mine, where=same if mine.ndim == 3 else same[..., None])
+            rows.adopt(name, snap, kbs, name)
+        told = rows.stack("told", [kb.told for kb in kbs])
+        np.copyto(told, stacked(worlds, "task_known")[:, :, None, :], where=same[..., None])
+        rows.adopt("told", told, kbs, "told")
+        for kb, w in zip(kbs, worlds, strict=True):
             for members in w.groups:
-                row[members] = row[members].any(axis=0)
+                kb.told[members] = kb.told[members].any(axis=0)
             kb._record_sync(w)
 
     def empathy_source(self, macro: bool = False) -> tuple[np.ndarray, ...]:

@@ -46,6 +46,7 @@ from __future__ import annotations
 import numpy as np
 
 from epizoo.core import planning
+from epizoo.core.batch import RowStacks, stacked
 from epizoo.core.world import World
 from epizoo.epistemic.knowledge import Knowledge, SyncRecord
 from epizoo.epistemic.plans import NO_PLAN, PlanBook
@@ -136,25 +137,28 @@ class Particles:
         return new
 
     @staticmethod
-    def update_all(parts: list[Particles], worlds: list) -> list[np.ndarray]:
+    def update_all(parts: list[Particles], worlds: list,
+                   rows: RowStacks | None = None) -> list[np.ndarray]:
         """:meth:`update` of every ``parts[k]`` on ``worlds[k]`` (E worlds of one scenario),
         the same results, with the refutation test of all of them as one set of array
-        operations on their stacked rows (a vector env's E envs)."""
+        operations on their stacked rows (a vector env's E envs; ``rows`` keeps the
+        stacks from step to step)."""
         if len(parts) == 1:
             return [parts[0].update(worlds[0])]
-        times = np.stack([w.kb_time for w in worlds])
+        rows = rows if rows is not None else RowStacks()
+        times = stacked(worlds, "kb_time").copy()
         if any(p.kb.plans.announced_any for p in parts):
             preds = [p._predict(w) for p, w in zip(parts, worlds, strict=True)]
             belief = np.stack([p.belief for p in parts])
         else:  # nothing announced anywhere (primitive mode): every rollout in one go
-            belief = _rest_all(parts, worlds)
+            belief = _rest_all(parts, worlds, rows)
             preds = [p._predict(w, rolled=True) for p, w in zip(parts, worlds, strict=True)]
         inconsistent = np.stack([p._inconsistent_of(w)
                                  for p, w in zip(parts, worlds, strict=True)])
-        fresh = times != np.stack([p._last_time for p in parts])
-        refuted = np.stack([p.refuted for p in parts])
+        fresh = times != rows.stack("last_time", [p._last_time for p in parts])
+        refuted = rows.stack("refuted", [p.refuted for p in parts])
         first = worlds[0]
-        labels = np.stack([w.labels for w in worlds])
+        labels = stacked(worlds, "labels")
 
         def sight(mask: np.ndarray, points: np.ndarray) -> np.ndarray:
             if not first.scenario.world.line_of_sight:
@@ -162,14 +166,14 @@ class Particles:
             return np.stack([w.in_sight(m, x) for w, m, x in zip(worlds, mask, points,
                                                                   strict=True)])
 
-        new = _refute(refuted, fresh, inconsistent, belief,
-                      np.stack([w.positions for w in worlds]), first.sensing_radius ** 2,
-                      ~np.stack([w.sees for w in worlds]) & first.off_diagonal, sight,
-                      lambda: _share_stacked(refuted, inconsistent, labels))
-        for e, (p, w, (roll, apart)) in enumerate(zip(parts, worlds, preds, strict=True)):
-            # Rows of new arrays: nothing else holds a particle array between steps.
-            p.refuted, p._last_time = refuted[e], times[e]
-            p._finish(w, roll, apart, new[e])
+        new = _refute(refuted, fresh, inconsistent, belief, stacked(worlds, "positions"),
+                      first.sensing_radius ** 2, ~stacked(worlds, "sees") & first.off_diagonal,
+                      sight, lambda: _share_stacked(refuted, inconsistent, labels))
+        # Rows of the stacks: nothing else holds a particle array between steps.
+        rows.adopt("refuted", refuted, parts, "refuted")
+        rows.adopt("last_time", times, parts, "_last_time")
+        for p, w, (roll, apart), row in zip(parts, worlds, preds, new, strict=True):
+            p._finish(w, roll, apart, row)
         return list(new)
 
     def _predict(self, world: World, rolled: bool = False
@@ -311,21 +315,21 @@ class Particles:
         return self.empathy[np.arange(n)[:, None], np.arange(n)[None, :], b[:, None]]
 
 
-def _rest_all(parts: list[Particles], worlds: list) -> np.ndarray:
+def _rest_all(parts: list[Particles], worlds: list, rows: RowStacks) -> np.ndarray:
     """:meth:`Particles._predict`'s rollouts for E worlds in which no plan was announced:
     every particle stays where it was last known (what moving by 0 gives), a robot's own
     row is where it is. Each ``parts[e]``'s belief, empathy and empathy age become row e
     of new stacked arrays; returns the stacked beliefs ``(E, N, N, H, 2)``."""
     e, n, h = len(parts), len(worlds[0].positions), len(parts[0].hyp)
     sources = [p.kb.empathy_source() for p in parts]
-    belief = np.stack([w.kb_pos for w in worlds])[..., None, :] + np.zeros((e, n, n, h, 2))
+    belief = stacked(worlds, "kb_pos")[..., None, :] + np.zeros((e, n, n, h, 2))
     empathy = np.stack([s[1] for s in sources])[..., None, :] + np.zeros((e, n, n, h, 2))
     eye = np.arange(n)
-    belief[:, eye, eye] = np.stack([w.positions for w in worlds])[:, :, None, :]
+    belief[:, eye, eye] = stacked(worlds, "positions")[:, :, None, :]
     age = (np.array([float(w.time) for w in worlds])[:, None, None]
            - np.stack([s[0] for s in sources]))
-    for k, p in enumerate(parts):
-        p.belief, p.empathy, p.empathy_age = belief[k], empathy[k], age[k]
+    for key, base in (("belief", belief), ("empathy", empathy), ("empathy_age", age)):
+        rows.adopt(key, base, parts, key)
     return belief
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from epizoo.core.batch import RowStacks
 from epizoo.core.world import World
 from epizoo.epistemic.knowledge import Knowledge
 from epizoo.epistemic.particles import CommonBelief, Particles, newer_than_sync
@@ -68,15 +69,18 @@ class EpistemicState:
         return new
 
     @staticmethod
-    def after_step_all(states: list[EpistemicState], worlds: list[World]) -> list[np.ndarray]:
+    def after_step_all(states: list[EpistemicState], worlds: list[World],
+                       rows: RowStacks | None = None) -> list[np.ndarray]:
         """:meth:`after_step` of every ``states[k]`` after ``worlds[k]``'s step (the envs
         of a vector env: one scenario and the same settings), the same results, with the
-        particles' refutation test of all of them done at once
-        (:meth:`Particles.update_all`)."""
+        snapshots and the particles' refutation test of all of them done at once
+        (:meth:`Knowledge.after_merge_all`, :meth:`Particles.update_all`; ``rows`` keeps
+        their stacked arrays from step to step)."""
         if not states[0].enabled:
             return [s._refuted_none for s in states]
-        Knowledge.after_merge_all([s.knowledge for s in states], worlds)
-        news = Particles.update_all([s.particles for s in states], worlds)
+        rows = rows if rows is not None else RowStacks()
+        Knowledge.after_merge_all([s.knowledge for s in states], worlds, rows)
+        news = Particles.update_all([s.particles for s in states], worlds, rows)
         for s, w in zip(states, worlds, strict=True):
             s._forget(w)
         return news

@@ -48,7 +48,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from epizoo.core.batch import WorldBatch
+from epizoo.core.batch import RowStacks, WorldBatch
 from epizoo.envs.frame import Frame
 from epizoo.envs.gossip import GossipEnv
 from epizoo.epistemic.state import EpistemicState
@@ -76,6 +76,7 @@ class GossipVectorEnv:
         self.envs = [GossipEnv(scenario, **env_kwargs) for _ in range(int(num_envs))]
         """The E environments (read-only use: ``agent_view``, ``belief_errors``, ``world``)."""
         self._batch = WorldBatch([env.world for env in self.envs])
+        self._rows = RowStacks()  # the envs' epistemic arrays, stacked across steps
         for e, env in enumerate(self.envs):
             env._batch_row = (self._batch, e)  # each new episode's world joins row e
         self.autoreset = bool(autoreset)
@@ -180,7 +181,8 @@ class GossipVectorEnv:
             some = None if len(running) == self.num_envs else np.array(running)
             events = self._batch.step(np.stack([velocity[e] for e in running]), some)
             refutations = EpistemicState.after_step_all(
-                [self.envs[e]._epi for e in running], [self.envs[e].world for e in running])
+                [self.envs[e]._epi for e in running], [self.envs[e].world for e in running],
+                self._rows)
             for ev, new in zip(events, refutations, strict=True):
                 ev["new_refutations"] = new
             still = []
@@ -199,7 +201,8 @@ class GossipVectorEnv:
         envs = self.envs
         masks = [env._action_mask() for env in envs]
         stacked = None if masks[0] is None else np.stack(masks)
-        obs = envs[0]._encoder.observe_frame(Frame.of_envs(self._batch, envs), stacked)
+        obs = envs[0]._encoder.observe_frame(Frame.of_envs(self._batch, envs, self._rows),
+                                             stacked)
         for e, env in enumerate(envs):
             env._adopt_blocks({k: v[e] for k, v in obs.items()}, masks[e])
         return obs
