@@ -355,10 +355,12 @@ class GossipEnv(ParallelEnv, EzPickle):
             raise RuntimeError("step_arrays() called on a finished episode; call reset() first")
         return self._validated_rows(actions)
 
-    def _end_arrays(self, result: tuple[float, bool, bool, float], observed: bool = False
-                    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, np.ndarray]]:
+    def _end_arrays(self, result: tuple[float, bool, bool, float], observed: bool = False,
+                    infos: bool = True
+                    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict | None]:
         """:meth:`step_arrays` after the simulation (:meth:`_run`'s ``result``);
-        ``observed``: the caller already set the observation (:meth:`_adopt_blocks`)."""
+        ``observed``: the caller already set the observation (:meth:`_adopt_blocks`);
+        ``infos=False``: the caller builds the infos (``None`` in their place)."""
         reward, success, truncate, duration = result
         if not observed:
             self._observe_blocks()
@@ -366,7 +368,8 @@ class GossipEnv(ParallelEnv, EzPickle):
             self.agents = []
         if self.render_mode == "human":
             self.render()
-        return self._blocks, reward, success, truncate, self._info_arrays(success, duration)
+        info = self._info_arrays(success, duration) if infos else None
+        return self._blocks, reward, success, truncate, info
 
     def _run(self, commands: list[Any]) -> tuple[float, bool, bool, float]:
         """Advance one ``step()``: ``(reward, success, truncated, simulated seconds)``."""
@@ -609,20 +612,35 @@ class GossipEnv(ParallelEnv, EzPickle):
         """``(keys, (len(keys), N) float64)``: the infos, one row per key, in a new array
         (a caller's edit must never reach the world's own counters)."""
         w = self.world
-        n = w.n_robots
-        table = np.empty((len(_INFO_KEYS), n))
-        table[:6] = np.array([w.coverage(), float(np.count_nonzero(w.tasks.done)),
-                              float(w.tasks.n), float(w.time), float(success),
-                              float(duration)])[:, None]  # the team-wide ones
-        table[6] = w.distance
-        table[7] = w.contacts
-        table[8] = self._epi.particles.n_refuted if self._epi.enabled else 0.0
-        table[9] = self._controller.deciding if self.action_mode == "macro" else 1.0
-        return _INFO_KEYS, table
+        return INFO_KEYS, info_table(
+            w.coverage(), np.count_nonzero(w.tasks.done), w.tasks.n, w.time, success,
+            duration, w.distance, w.contacts,
+            self._epi.particles.n_refuted if self._epi.enabled else 0.0,
+            self._controller.deciding if self.action_mode == "macro" else 1.0)
 
 
-_INFO_KEYS = ("coverage", "tasks_done", "tasks_total", "mission_time", "success", "duration",
+INFO_KEYS = ("coverage", "tasks_done", "tasks_total", "mission_time", "success", "duration",
               "distance", "contacts", "refuted", "decision")
+
+
+def info_table(coverage, tasks_done, tasks_total, time, success, duration,
+               distance: np.ndarray, contacts, refuted, decision) -> np.ndarray:
+    """``(len(INFO_KEYS), ..., N)`` float64, in a new array: the infos in key order, from
+    the team-wide values (scalars, or ``(E,)`` for a stack of envs) and the per-robot ones
+    (``(..., N)``, or scalars for every robot); one layout for an env and a vector env."""
+    distance = np.asarray(distance)
+    table = np.empty((len(INFO_KEYS), *distance.shape))
+    team = (coverage, tasks_done, tasks_total, time, success, duration)
+    if distance.ndim == 1:  # one env: six scalars
+        table[:6] = np.array([float(x) for x in team])[:, None]
+    else:
+        table[:6] = np.stack(np.broadcast_arrays(*(np.asarray(x, dtype=float)
+                                                   for x in team)))[..., None]
+    table[6] = distance
+    table[7] = contacts
+    table[8] = refuted
+    table[9] = decision
+    return table
 
 
 def _check_args(action_mode: str, render_mode: str | None, max_cycles: int | None,

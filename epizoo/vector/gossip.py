@@ -50,7 +50,7 @@ from gymnasium import spaces
 
 from epizoo.core.batch import RowStacks, WorldBatch
 from epizoo.envs.frame import Frame
-from epizoo.envs.gossip import GossipEnv
+from epizoo.envs.gossip import INFO_KEYS, GossipEnv, info_table
 from epizoo.epistemic.state import EpistemicState
 
 MASK_KEY = "action_mask"
@@ -129,16 +129,16 @@ class GossipVectorEnv:
         if self._ended.any():
             raise RuntimeError(f"env(s) {np.flatnonzero(self._ended).tolist()} ended or were "
                                "never reset; call reset() (or reset(mask=...)) first")
-        rows, reward = [], np.zeros(self.num_envs)
+        reward = np.zeros(self.num_envs)
         terminated = np.zeros(self.num_envs, dtype=bool)
         truncated = np.zeros(self.num_envs, dtype=bool)
         results = self._simulate(self._commands(actions))
         obs = self._observe()
         for e, (env, result) in enumerate(zip(self.envs, results, strict=True)):
-            _, reward[e], terminated[e], truncated[e], inf = env._end_arrays(result, True)
-            self._last_info[e] = inf
-            rows.append(inf)
-        info = self._stack(rows)
+            _, reward[e], terminated[e], truncated[e], _ = env._end_arrays(result, True, False)
+        info = self._infos(results)
+        for e in range(self.num_envs):
+            self._last_info[e] = {k: v[e] for k, v in info.items()}
         ended = terminated | truncated
         self._ended |= ended
         if self.autoreset:
@@ -206,6 +206,22 @@ class GossipVectorEnv:
         for e, env in enumerate(envs):
             env._adopt_blocks({k: v[e] for k, v in obs.items()}, masks[e])
         return obs
+
+    def _infos(self, results: list[tuple[float, bool, bool, float]]) -> dict[str, np.ndarray]:
+        """Every env's infos (``GossipEnv._info_arrays``), ``(E, N)`` each, built at once
+        from the batch's stacked counters."""
+        envs, b = self.envs, self._batch
+        first = envs[0]
+        worlds = [env.world for env in envs]
+        refuted = (np.stack([env._epi.particles.n_refuted for env in envs])
+                   if first._epi.enabled else 0.0)
+        decision = (np.stack([env._controller.deciding for env in envs])
+                    if self.action_mode == "macro" else 1.0)
+        table = info_table([w.coverage() for w in worlds],
+                           np.count_nonzero(b.task_done, axis=-1), b.task_done.shape[-1],
+                           [w.time for w in worlds], [r[1] for r in results],
+                           [r[3] for r in results], b.distance, b.contacts, refuted, decision)
+        return dict(zip(INFO_KEYS, table, strict=True))
 
     def state(self) -> np.ndarray:
         """``(E, S)`` true global states: for centralized critics only."""
