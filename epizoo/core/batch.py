@@ -70,6 +70,7 @@ class WorldBatch:
         self.max_speed = np.stack([w.max_speed for w in worlds]).astype(float)
         self.kinds = np.stack([w.kinds for w in worlds])
         self.onehot = np.stack([w._kind_onehot for w in worlds])
+        self.ends = np.stack([w.ends for w in worlds]).astype(float)
         for name in (*TASK_STATE, *TASK_FIXED):  # tasks.<name> as task_<name>
             setattr(self, "task_" + name, np.stack([getattr(w.tasks, name) for w in worlds]))
         self.sensor = sensing.Sensor(self.occupancy, n, s.robots.sensing_radius,
@@ -112,6 +113,7 @@ class WorldBatch:
         self.max_speed[e] = world.max_speed
         self.kinds[e] = world.kinds
         self.onehot[e] = world._kind_onehot
+        self.ends[e] = world.ends
         for name in (*TASK_STATE, *TASK_FIXED):
             getattr(self, "task_" + name)[e] = getattr(world.tasks, name)
         P, (H, W) = self.sensor.P, world.occupancy.shape
@@ -138,6 +140,11 @@ class WorldBatch:
         for name in TASK_STATE:
             setattr(world.tasks, name, getattr(self, "task_" + name)[e])
         world._batch, world._row = self, e
+
+    def at_home(self) -> np.ndarray:
+        """``(E, N)``: :meth:`World.at_home` of every world."""
+        d2 = ((self.positions - self.ends) ** 2).sum(-1)
+        return d2 <= self.scenario.world.home_radius ** 2
 
     # -- dynamics -------------------------------------------------------------------
     def _select(self, worlds: np.ndarray | None) -> tuple[int | slice | np.ndarray, list]:

@@ -147,8 +147,8 @@ def merge_stacked(batch, rows, members: list, adj: np.ndarray) -> None:
     sync = batch.sync_time[rows]
     batch.sync_time[rows] = np.where(same, sync[..., None, :], -np.inf).max(axis=-1)
     n = adj.shape[-1]
-    for w in members:
-        w.groups = groups(w.labels)
+    for w, linked in zip(members, adj.any(axis=(-2, -1)).tolist(), strict=True):
+        w.groups = groups(w.labels) if linked else []  # no link: no group
         for group in w.groups:
             sel = slice(None) if len(group) == n else group
             w.known[sel] = w.known[sel].max(axis=0)

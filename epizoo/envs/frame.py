@@ -86,7 +86,7 @@ class Frame:
         f.lead = (len(envs),)
         f.positions, f.kinds, f.factor = batch.positions, batch.kinds, batch.factor
         f.time, f.sync_time = np.array([w.time for w in worlds]), batch.sync_time
-        f.at_home = np.stack([w.at_home() for w in worlds])
+        f.at_home = batch.at_home()
         f.known, f.labels = batch.sensor.known, batch.labels
         f.kb_pos, f.kb_time, f.kb_factor = batch.kb_pos, batch.kb_time, batch.kb_factor
         f.task_progress_seen = batch.task_progress_seen
@@ -99,11 +99,23 @@ class Frame:
             f.belief_order = epis[0].belief_order
             f.belief = stack([p.belief for p in ps], "belief")
             f.refuted = stack([p.refuted for p in ps], "refuted")
-            f.empathy = np.stack([p.tracked_empathy(w) for p, w in zip(ps, worlds,
-                                                                       strict=True)])
+            f.empathy = _tracked_empathy(ps, batch, stack([p.empathy for p in ps], "empathy"))
             f.empathy_age = stack([p.empathy_age for p in ps], "empathy_age")
             f.told = stack([epi.knowledge.told for epi in epis], "told")
             if f.belief_order == 2:
                 f.second = np.stack([p.second for p in ps])
                 f.second_age = np.stack([p.second_age for p in ps])
         return f
+
+
+def _tracked_empathy(ps: list[Any], batch: Any, empathy: np.ndarray) -> np.ndarray:
+    """``(E, N, N, 2)``: ``Particles.tracked_empathy`` of every env, from the stacked
+    empathy particles ``(E, N, N, H, 2)``: each robot's particle at its own fault
+    hypothesis (the nominal one for all when nobody is faulted)."""
+    hyp = ps[0].hyp
+    own = np.argmin(np.abs(hyp[None, None, :] - batch.factor[..., None]), axis=-1)  # (E, N)
+    if not own.any():
+        return empathy[..., 0, :].copy()
+    e, n = own.shape
+    return empathy[np.arange(e)[:, None, None], np.arange(n)[None, :, None],
+                   np.arange(n)[None, None, :], own[:, :, None]]
