@@ -146,9 +146,14 @@ def merge_stacked(batch, rows, members: list, adj: np.ndarray) -> None:
                                               -np.inf).max(axis=-2)
     sync = batch.sync_time[rows]
     batch.sync_time[rows] = np.where(same, sync[..., None, :], -np.inf).max(axis=-1)
-    n = adj.shape[-1]
-    for w, linked in zip(members, adj.any(axis=(-2, -1)).tolist(), strict=True):
+    whole = ~labels.any(axis=-1)  # one component holds the whole team (often, near home)
+    if whole.any():  # their known maps merge in one operation
+        at = np.flatnonzero(whole) if isinstance(rows, slice) else rows[whole]
+        known = batch.sensor.known
+        known[at] = known[at].max(axis=1, keepdims=True)
+    for w, linked, one in zip(members, adj.any(axis=(-2, -1)).tolist(), whole.tolist(),
+                              strict=True):
         w.groups = groups(w.labels) if linked else []  # no link: no group
-        for group in w.groups:
-            sel = slice(None) if len(group) == n else group
-            w.known[sel] = w.known[sel].max(axis=0)
+        if not one:
+            for group in w.groups:
+                w.known[group] = w.known[group].max(axis=0)
