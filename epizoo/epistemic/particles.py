@@ -321,13 +321,18 @@ def _rest_all(parts: list[Particles], worlds: list, rows: RowStacks) -> np.ndarr
     row is where it is. Each ``parts[e]``'s belief, empathy and empathy age become row e
     of new stacked arrays; returns the stacked beliefs ``(E, N, N, H, 2)``."""
     e, n, h = len(parts), len(worlds[0].positions), len(parts[0].hyp)
-    sources = [p.kb.empathy_source() for p in parts]
+    kbs = [p.kb for p in parts]
+    if kbs[0].second_order:
+        sources = [kb.empathy_source() for kb in kbs]
+        src_time, src_pos = np.stack([s[0] for s in sources]), np.stack([s[1] for s in sources])
+    else:  # empathy_source's views of the snapshots, read from their stacks
+        src_time = rows.stack("snap_time", [kb.snap_time for kb in kbs])[:, :, :, 0]
+        src_pos = rows.stack("snap_pos", [kb.snap_pos for kb in kbs])[:, :, :, 0]
     belief = stacked(worlds, "kb_pos")[..., None, :] + np.zeros((e, n, n, h, 2))
-    empathy = np.stack([s[1] for s in sources])[..., None, :] + np.zeros((e, n, n, h, 2))
+    empathy = src_pos[..., None, :] + np.zeros((e, n, n, h, 2))
     eye = np.arange(n)
     belief[:, eye, eye] = stacked(worlds, "positions")[:, :, None, :]
-    age = (np.array([float(w.time) for w in worlds])[:, None, None]
-           - np.stack([s[0] for s in sources]))
+    age = np.array([float(w.time) for w in worlds])[:, None, None] - src_time
     for key, base in (("belief", belief), ("empathy", empathy), ("empathy_age", age)):
         rows.adopt(key, base, parts, key)
     return belief
