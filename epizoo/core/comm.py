@@ -122,8 +122,9 @@ def merge_stacked(batch, rows, members: list, adj: np.ndarray) -> None:
     Each robot takes, for every subject, the entry of the member of its component
     with the newest time (the subject itself when it is a member; ties to the lowest
     index), which is :func:`merge_latest`'s rule with the components as masks;
-    a robot alone keeps its own rows. The known maps merge group by group as in a
-    single world (gathering every robot's whole map would cost more)."""
+    a robot alone keeps its own rows. The known maps of a world whose whole team is
+    one component merge with the other such worlds' in one operation, the others group
+    by group as in a single world (gathering every robot's whole map would cost more)."""
     labels = components_many(adj)
     batch.labels[rows] = labels
     same = labels[..., :, None] == labels[..., None, :]  # (E', N, N): one component
@@ -146,14 +147,17 @@ def merge_stacked(batch, rows, members: list, adj: np.ndarray) -> None:
                                               -np.inf).max(axis=-2)
     sync = batch.sync_time[rows]
     batch.sync_time[rows] = np.where(same, sync[..., None, :], -np.inf).max(axis=-1)
-    whole = ~labels.any(axis=-1)  # one component holds the whole team (often, near home)
+    # One component holds the whole team of two or more (often, near home).
+    whole = ~labels.any(axis=-1) & (labels.shape[-1] > 1)
     if whole.any():  # their known maps merge in one operation
         at = np.flatnonzero(whole) if isinstance(rows, slice) else rows[whole]
         known = batch.sensor.known
         known[at] = known[at].max(axis=1, keepdims=True)
     for w, linked, one in zip(members, adj.any(axis=(-2, -1)).tolist(), whole.tolist(),
                               strict=True):
-        w.groups = groups(w.labels) if linked else []  # no link: no group
+        # No link: no group; the whole team: one group (groups()'s answers, without the
+        # search).
+        w.groups = [np.arange(len(w.labels))] if one else groups(w.labels) if linked else []
         if not one:
             for group in w.groups:
                 w.known[group] = w.known[group].max(axis=0)

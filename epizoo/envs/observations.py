@@ -50,6 +50,8 @@ def task_slots(world: World, slots: np.ndarray) -> None:
     layout reveals nothing the robot was not told.
     """
     new = world.task_known & (slots < 0)
+    if not new.any():
+        return
     for i, k in zip(*np.nonzero(new), strict=False):
         slots[i, k] = int((slots[i] >= 0).sum())
 

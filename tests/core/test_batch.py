@@ -23,6 +23,7 @@ SCENARIOS = {
     "proportional": dict(n_robots=4, width=16.0, height=16.0, n_tasks=4, progress="proportional",
                          work=3.0),
     "no_tasks": dict(n_robots=3, width=16.0, height=16.0, n_tasks=0),
+    "one_robot": dict(n_robots=1, width=16.0, height=16.0, n_tasks=1, required_robots=(1, 1)),
 }
 
 
