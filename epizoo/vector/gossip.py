@@ -96,6 +96,22 @@ class GossipVectorEnv:
         self._ended = np.ones(self.num_envs, dtype=bool)  # True: needs a reset first
         self._last_info: list[dict[str, np.ndarray] | None] = [None] * self.num_envs
 
+    # -- copying --------------------------------------------------------------------
+    def __getstate__(self) -> dict[str, Any]:
+        """``copy.deepcopy`` and ``pickle`` continue every env's episode: the envs are
+        copied (each world into a batch of its own) and the copy stacks their worlds
+        into a batch again (:meth:`__setstate__`)."""
+        state = self.__dict__.copy()
+        del state["_batch"], state["_rows"]  # views of the rows would come back as copies
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._batch = WorldBatch([env.world for env in self.envs])
+        for e, env in enumerate(self.envs):
+            env._batch_row = (self._batch, e)
+        self._rows = RowStacks()
+
     # -- API ----------------------------------------------------------------------
     def reset(self, seed: int | Sequence[int] | None = None, mask: Any = None
               ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:

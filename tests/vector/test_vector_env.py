@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import copy
 import hashlib
+import pickle
 import subprocess
 import sys
 from pathlib import Path
@@ -227,3 +229,27 @@ def test_batched_observations_equal_the_single_envs_in_every_layout(mode, extra)
             assert_rows_equal(obs, e, single_step(env, actions[e])[0])
         if (term | trunc).any():
             break
+
+
+@pytest.mark.parametrize("mode", ["primitive", "macro"])
+def test_copies_mid_episode_continue_every_envs_episode(mode: str) -> None:
+    """deepcopy and pickle of a vector env mid-episode step on exactly as the original
+    (the copy stacks its envs' worlds into a batch of its own)."""
+    venv = GossipVectorEnv("multi_task", 3, action_mode=mode, autoreset=True, **SMALL)
+    venv.reset(seed=21)
+    rng = np.random.default_rng(4)
+    for _ in range(6):
+        venv.step(venv.sample_actions(rng))
+    clones = [copy.deepcopy(venv), pickle.loads(pickle.dumps(venv))]
+    for _ in range(15):
+        actions = venv.sample_actions(rng)
+        expected = venv.step(actions)
+        for clone in clones:
+            got = clone.step(actions)
+            for k in expected[0]:
+                np.testing.assert_array_equal(got[0][k], expected[0][k], err_msg=k)
+            for a, b in zip(got[1:4], expected[1:4], strict=True):
+                np.testing.assert_array_equal(a, b)
+    for clone in clones:  # each copy steps its own worlds, not the original's
+        assert all(env.world._batch is clone._batch for env in clone.envs)
+        assert clone.envs[0].world is not venv.envs[0].world
