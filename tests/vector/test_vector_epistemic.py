@@ -65,3 +65,26 @@ def test_batched_epistemic_update_equals_each_envs_own(case: str) -> None:
         if (term | trunc).any():
             break
     assert refutations > 0 and merges > 0  # the refutation test and merges were exercised
+
+
+def test_envs_that_reset_midway_keep_equal_to_single_envs() -> None:
+    """Partial resets give some envs new epistemic states while the others keep theirs:
+    the batched update (and the stacks it keeps across steps) still matches each env."""
+    scenario, mode, kw = CASES["primitive_faults"]
+    E, seed = 3, 70
+    venv = GossipVectorEnv(scenario, E, action_mode=mode, **kw)
+    singles = [GossipEnv(scenario, action_mode=mode, **kw) for _ in range(E)]
+    venv.reset(seed=seed)
+    for e, env in enumerate(singles):
+        env.reset(seed=seed + e)
+    rng = np.random.default_rng(2)
+    for t in range(90):
+        if t in (20, 45, 70):  # a different env each time, the others keep running
+            e = (t // 25) % E
+            venv.reset(mask=np.arange(E) == e)
+            singles[e].reset()  # the vector env's rule: each env's own stream continued
+        actions = venv.sample_actions(rng)
+        venv.step(actions)
+        for e, env in enumerate(singles):
+            env.step_arrays(actions[e])
+            assert_same_epistemic(venv.envs[e], env)
