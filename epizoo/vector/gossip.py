@@ -215,6 +215,8 @@ class GossipVectorEnv:
         """Every env's observation, built for all E at once from the batch's stacked
         arrays (:class:`~epizoo.envs.frame.Frame`); each env keeps its rows."""
         envs = self.envs
+        if len(envs) == 1:  # the env's own (N, ...) blocks cost less than a stack of one
+            return {k: v[None] for k, v in envs[0]._observe_blocks().items()}
         masks = [env._action_mask() for env in envs]
         stacked = None if masks[0] is None else np.stack(masks)
         obs = envs[0]._encoder.observe_frame(Frame.of_envs(self._batch, envs, self._rows),
@@ -228,6 +230,9 @@ class GossipVectorEnv:
         from the batch's stacked counters."""
         envs, b = self.envs, self._batch
         first = envs[0]
+        if len(envs) == 1:
+            _, success, _, duration = results[0]
+            return {k: v[None] for k, v in first._info_arrays(success, duration).items()}
         worlds = [env.world for env in envs]
         refuted = (np.stack([env._epi.particles.n_refuted for env in envs])
                    if first._epi.enabled else 0.0)

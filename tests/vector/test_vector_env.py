@@ -38,9 +38,10 @@ def assert_rows_equal(batch: dict, e: int, single: dict) -> None:
         assert batch[k].dtype == np.asarray(v).dtype, k
 
 
+@pytest.mark.parametrize("E", [1, 3])  # a vector env of one takes its env's own blocks
 @pytest.mark.parametrize("mode", MODES)
-def test_each_env_plays_the_single_envs_episode(mode: str) -> None:
-    E, seed = 3, 11
+def test_each_env_plays_the_single_envs_episode(mode: str, E: int) -> None:
+    seed = 11
     venv = GossipVectorEnv("multi_task", E, action_mode=mode, **SMALL)
     singles = [GossipEnv("multi_task", action_mode=mode, **SMALL) for _ in range(E)]
     obs, info = venv.reset(seed=seed)
