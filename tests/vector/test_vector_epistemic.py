@@ -41,15 +41,21 @@ def assert_same_epistemic(a: GossipEnv, b: GossipEnv) -> None:
                                       err_msg=name)
 
 
-@pytest.mark.parametrize("case", sorted(CASES))
-def test_batched_epistemic_update_equals_each_envs_own(case: str) -> None:
+def vector_and_singles(case: str, n_envs: int, seed: int):
+    """A vector env of ``CASES[case]`` and the single envs of its rows, all reset."""
     scenario, mode, kw = CASES[case]
-    E, seed = 3, 40
-    venv = GossipVectorEnv(scenario, E, action_mode=mode, **kw)
-    singles = [GossipEnv(scenario, action_mode=mode, **kw) for _ in range(E)]
+    venv = GossipVectorEnv(scenario, n_envs, action_mode=mode, **kw)
+    singles = [GossipEnv(scenario, action_mode=mode, **kw) for _ in range(n_envs)]
     venv.reset(seed=seed)
     for e, env in enumerate(singles):
-        env.reset(seed=seed + e)
+        env.reset(seed=seed + e)  # Gymnasium's vector rule: env e gets seed + e
+    return venv, singles
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_batched_epistemic_update_equals_each_envs_own(case: str) -> None:
+    mode = CASES[case][1]
+    venv, singles = vector_and_singles(case, 3, seed=40)
     rng = np.random.default_rng(1)
     refutations = merges = 0
     for _ in range(120 if mode == "macro" else 250):
@@ -70,13 +76,8 @@ def test_batched_epistemic_update_equals_each_envs_own(case: str) -> None:
 def test_envs_that_reset_midway_keep_equal_to_single_envs() -> None:
     """Partial resets give some envs new epistemic states while the others keep theirs:
     the batched update (and the stacks it keeps across steps) still matches each env."""
-    scenario, mode, kw = CASES["primitive_faults"]
-    E, seed = 3, 70
-    venv = GossipVectorEnv(scenario, E, action_mode=mode, **kw)
-    singles = [GossipEnv(scenario, action_mode=mode, **kw) for _ in range(E)]
-    venv.reset(seed=seed)
-    for e, env in enumerate(singles):
-        env.reset(seed=seed + e)
+    E = 3
+    venv, singles = vector_and_singles("primitive_faults", E, seed=70)
     rng = np.random.default_rng(2)
     for t in range(90):
         if t in (20, 45, 70):  # a different env each time, the others keep running
