@@ -32,10 +32,8 @@ from epizoo.core.fastnp import clip, unit_steps
 from epizoo.core.tasks import (
     TASK_FIXED,
     TASK_STATE,
-    advance_tasks,
     counts_near,
     drain,
-    present_counts,
     progress_of,
 )
 
@@ -204,20 +202,16 @@ class WorldBatch:
     def _work_tasks(self, rows, members: list, positions: np.ndarray) -> list[dict]:
         """Drain the tasks robots now stand at (every world at once in a stack); the
         events ``{"newly_done": (T,) bool}`` of each world."""
-        mode, dt = self.scenario.tasks.progress, self.dt
-        if positions.ndim == 2:
-            w = members[0]
-            counts = present_counts(w.tasks, w.positions, w.kinds, w.task_radius,
-                                    w._kind_onehot)
-            return [{"newly_done": advance_tasks(w.tasks, counts, mode, dt, w.time)}]
         counts = counts_near(self.task_pos[rows], positions,
                              self.scenario.tasks.task_radius, self.onehot[rows])
         state = [self.task_remaining[rows], self.task_done[rows], self.task_done_time[rows]]
-        now = np.array([w.time for w in members])[:, None]
-        newly = drain(*state, self.task_requirement[rows], counts, mode, dt, now)
+        single = positions.ndim == 2  # a batch of one: its (T,) rows, one time
+        now = members[0].time if single else np.array([w.time for w in members])[:, None]
+        newly = drain(*state, self.task_requirement[rows], counts, self.scenario.tasks.progress,
+                      self.dt, now)
         if isinstance(rows, np.ndarray):  # gathered rows: write them back
             self.task_remaining[rows], self.task_done[rows], self.task_done_time[rows] = state
-        return [{"newly_done": row} for row in newly]
+        return [{"newly_done": row} for row in ((newly,) if single else newly)]
 
     def _move(self, start: np.ndarray, disp: np.ndarray, rows) -> np.ndarray:
         """Move along ``disp``; a UGV that meets an obstacle slides along it.
@@ -289,17 +283,10 @@ class WorldBatch:
         sees = (d2 <= r * r) & self.off_diagonal  # sensing.within's rule
         los = self.scenario.world.line_of_sight
         each_sees = sees.reshape(-1, n, n) if los else None  # row k: members[k]'s (views)
-        if len(members) == 1:
-            w = members[0]
-            covered_free = [int(np.count_nonzero(w.covered & w._free))]
-            see_task = w.in_sight(sensing.within(w.positions, w.tasks.pos, r),
-                                  w.tasks.pos[None])
-            w.task_known |= see_task
-            np.copyto(w.task_progress_seen, w.tasks.progress()[None, :], where=see_task)
-        else:
-            self._see_tasks(rows, members, pos, r)
-            covered_free = np.count_nonzero(self.sensor.covered[rows] & self.free[rows],
-                                            axis=(-2, -1)).tolist()
+        self._see_tasks(rows, members, pos, r)
+        covered = self.sensor.covered[rows] & self.free[rows]
+        covered_free = ([np.count_nonzero(covered)] if covered.ndim == 2
+                        else np.count_nonzero(covered, axis=(-2, -1)).tolist())
         for k, w in enumerate(members):
             w._coverage = 1.0 if w.free_cells == 0 else covered_free[k] / w.free_cells
             if w.coverage_time != w.coverage_time and w._coverage >= target - 1e-12:
@@ -329,10 +316,11 @@ class WorldBatch:
         """Tasks within r_s (in sight) become known, with the progress they show now."""
         task_pos = self.task_pos[rows]
         d2 = ((pos[..., :, None, :] - task_pos[..., None, :, :]) ** 2).sum(-1)
-        see = d2 <= r * r  # sensing.within's rule, (E', N, T)
+        see = d2 <= r * r  # sensing.within's rule, ([E',] N, T)
         if self.scenario.world.line_of_sight and see.shape[-1]:
+            each = see.reshape(-1, *see.shape[-2:])  # one (N, T) mask per member
             see = np.stack([w.in_sight(m, w.tasks.pos[None])
-                            for w, m in zip(members, see, strict=True)])
+                            for w, m in zip(members, each, strict=True)]).reshape(see.shape)
         self.task_known[rows] |= see
         progress = progress_of(self.task_remaining[rows], self.task_work[rows],
                                self.task_done[rows])
@@ -358,6 +346,7 @@ class WorldBatch:
             if not w.labels.any():
                 w.sync_time[:] = w.time  # everyone connected: a global sync
         return new_contacts
+
 
 def stacked(worlds: list[World], name: str) -> np.ndarray:
     """Field ``name`` of ``worlds`` as one ``(E, ...)`` array: their batch's own array (no

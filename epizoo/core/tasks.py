@@ -90,21 +90,11 @@ def make_tasks(scenario: Scenario, positions: list[tuple[float, float]],
     )
 
 
-def present_counts(tasks: Tasks, positions: np.ndarray, kinds: np.ndarray,
-                   radius: float, onehot: np.ndarray | None = None) -> np.ndarray:
-    """(T, len(KINDS)) robots of each kind within ``radius`` of each task.
-
-    ``onehot``: ``np.eye(len(KINDS), dtype=np.int64)[kinds]``, if the caller keeps it.
-    """
-    if onehot is None:
-        onehot = np.eye(len(KINDS), dtype=np.int64)[kinds]  # (N, K)
-    return counts_near(tasks.pos, positions, radius, onehot)
-
-
 def counts_near(task_pos: np.ndarray, positions: np.ndarray, radius: float,
                 onehot: np.ndarray) -> np.ndarray:
-    """:func:`present_counts` of ``(..., T, 2)`` tasks and ``(..., N, 2)`` robots whose
-    kinds are ``onehot`` ``(..., N, K)``: ``(..., T, K)``."""
+    """``(..., T, len(KINDS))`` robots of each kind within ``radius`` of each task, for
+    ``(..., T, 2)`` tasks and ``(..., N, 2)`` robots whose kinds are ``onehot``
+    ``(..., N, K)`` (``np.eye(len(KINDS), dtype=np.int64)[kinds]``)."""
     if task_pos.shape[-2] == 0:
         return np.zeros((*task_pos.shape[:-1], onehot.shape[-1]), dtype=np.int64)
     d2 = ((task_pos[..., :, None, :] - positions[..., None, :, :]) ** 2).sum(-1)
@@ -112,24 +102,18 @@ def counts_near(task_pos: np.ndarray, positions: np.ndarray, radius: float,
     return inside.astype(np.int64) @ onehot
 
 
-def advance_tasks(tasks: Tasks, counts: np.ndarray, mode: str, dt: float,
-                  now: float) -> np.ndarray:
-    """Drain work for ``dt`` seconds; return the bool mask of tasks completed now.
+def drain(remaining: np.ndarray, done: np.ndarray, done_time: np.ndarray,
+          requirement: np.ndarray, counts: np.ndarray, mode: str, dt: float,
+          now: float | np.ndarray) -> np.ndarray:
+    """Drain work for ``dt`` seconds on ``(..., T)`` task state arrays (updated in place)
+    given the robots present ``counts`` (:func:`counts_near`); return the bool mask of
+    tasks completed now, at ``now`` (a time, or ``(..., 1)`` times of a stack of worlds).
 
     ``"simultaneous"`` (Ch. 3–4): work drains at 1 s/s only while every
     per-kind requirement is met at once; progress is kept if robots leave.
     ``"proportional"`` (Ch. 2): work drains at one robot-second per robot
     present, whatever the requirement.
     """
-    return drain(tasks.remaining, tasks.done, tasks.done_time, tasks.requirement, counts,
-                 mode, dt, now)
-
-
-def drain(remaining: np.ndarray, done: np.ndarray, done_time: np.ndarray,
-          requirement: np.ndarray, counts: np.ndarray, mode: str, dt: float,
-          now: float | np.ndarray) -> np.ndarray:
-    """:func:`advance_tasks` on ``(..., T)`` state arrays (updated in place); ``now`` is a
-    time, or ``(..., 1)`` times of a stack of worlds."""
     if remaining.shape[-1] == 0:
         return np.zeros(remaining.shape, dtype=bool)
     if mode == "simultaneous":

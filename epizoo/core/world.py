@@ -95,7 +95,7 @@ class World:
         self.covered = np.zeros((H, W), dtype=bool)
         self.free_cells = int((~self.occupancy).sum())
         self._occupied = self.occupancy.tolist()  # rows of Python bools (:meth:`_slide`)
-        self._kind_onehot = np.eye(len(KINDS), dtype=np.int64)[self.kinds]  # present_counts
+        self._kind_onehot = np.eye(len(KINDS), dtype=np.int64)[self.kinds]  # counts_near
         self.task_known = np.zeros((n, t), dtype=bool)
         if self.scenario.tasks.known_a_priori:
             self.task_known[:] = True

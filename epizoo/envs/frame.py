@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from epizoo.epistemic.particles import at_own_hypothesis, own_hypotheses
+
 
 class Frame:
     """The inputs of one observation (``lead`` = ``()``) or of E (``lead`` = ``(E,)``).
@@ -99,23 +101,11 @@ class Frame:
             f.belief_order = epis[0].belief_order
             f.belief = stack([p.belief for p in ps], "belief")
             f.refuted = stack([p.refuted for p in ps], "refuted")
-            f.empathy = _tracked_empathy(ps, batch, stack([p.empathy for p in ps], "empathy"))
+            f.empathy = at_own_hypothesis(stack([p.empathy for p in ps], "empathy"),
+                                          own_hypotheses(ps[0].hyp, batch.factor))
             f.empathy_age = stack([p.empathy_age for p in ps], "empathy_age")
             f.told = stack([epi.knowledge.told for epi in epis], "told")
             if f.belief_order == 2:
                 f.second = np.stack([p.second for p in ps])
                 f.second_age = np.stack([p.second_age for p in ps])
         return f
-
-
-def _tracked_empathy(ps: list[Any], batch: Any, empathy: np.ndarray) -> np.ndarray:
-    """``(E, N, N, 2)``: ``Particles.tracked_empathy`` of every env, from the stacked
-    empathy particles ``(E, N, N, H, 2)``: each robot's particle at its own fault
-    hypothesis (the nominal one for all when nobody is faulted)."""
-    hyp = ps[0].hyp
-    own = np.argmin(np.abs(hyp[None, None, :] - batch.factor[..., None]), axis=-1)  # (E, N)
-    if not own.any():
-        return empathy[..., 0, :].copy()
-    e, n = own.shape
-    return empathy[np.arange(e)[:, None, None], np.arange(n)[None, :, None],
-                   np.arange(n)[None, None, :], own[:, :, None]]

@@ -88,20 +88,18 @@ class Knowledge:
         # A sensed teammate's recorded position is its true one and its known plan is
         # usually its own, so most projections repeat one already made this step: they
         # are looked up by (plan, position), which gives the very same float.
-        if not self.plans.announced_any and self.status_source is None:
-            # No plan anywhere (primitive mode): every plan entry is NO_PLAN and every arc
-            # 0 already (nothing else writes them), so there is nothing to write.
+        n = len(self.own_plan)
+        if self.status_source is not None:
+            self.kb_macro[range(n), range(n)] = self.status_source()[0]
+        if not self.plans.announced_any:
+            # No plan anywhere (primitive mode, or none yet): every plan entry is NO_PLAN
+            # and every arc 0 already (nothing else writes them), so nothing to write.
             return
         arcs: dict[tuple[int, float, float], float] = {}
         project = self.plans.project
         own = self.own_plan.tolist()
-        n = len(own)
         self.kb_plan[range(n), range(n)] = own
         self.kb_arc[range(n), range(n)] = 0.0
-        if self.status_source is not None:
-            self.kb_macro[range(n), range(n)] = self.status_source()[0]
-        if not self.plans.announced_any:
-            return  # no plan anywhere: no arc to project
         moving = [i for i, pid in enumerate(own) if pid != NO_PLAN]
         if moving:
             pids = [own[i] for i in moving]

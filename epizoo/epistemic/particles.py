@@ -299,8 +299,7 @@ class Particles:
         """(N,) index of the hypothesis each robot knows it is in (its own fault)."""
         key = world.factor.tobytes()  # faults are rare: recomputed only when one happens
         if key != self._own_key:
-            gap = np.abs(self.hyp[None, :] - world.factor[:, None])
-            self._own_key, self._own = key, np.argmin(gap, axis=1)
+            self._own_key, self._own = key, own_hypotheses(self.hyp, world.factor)
         return self._own.copy()
 
     def alive(self) -> np.ndarray:
@@ -308,11 +307,21 @@ class Particles:
 
     def tracked_empathy(self, world: World) -> np.ndarray:
         """(N, N, 2): for robot i, where j believes i is under i's own fault hypothesis."""
-        b = self.own_hypothesis(world)
-        if not b.any():  # nobody faulted: the nominal hypothesis for every robot
-            return self.empathy[:, :, 0].copy()
-        n = world.n_robots
-        return self.empathy[np.arange(n)[:, None], np.arange(n)[None, :], b[:, None]]
+        return at_own_hypothesis(self.empathy, self.own_hypothesis(world))
+
+
+def own_hypotheses(hyp: np.ndarray, factor: np.ndarray) -> np.ndarray:
+    """``(..., N)`` index of the hypothesis in ``hyp`` (H,) nearest each robot's own speed
+    factor ``factor`` (..., N): the one it knows it is in."""
+    return np.argmin(np.abs(hyp - factor[..., None]), axis=-1)
+
+
+def at_own_hypothesis(empathy: np.ndarray, own: np.ndarray) -> np.ndarray:
+    """``(..., N, N, 2)``: ``empathy[..., i, j, own[..., i]]``, holder i's particle at its
+    own hypothesis (``empathy`` ``(..., N, N, H, 2)``, ``own`` ``(..., N)``)."""
+    if not own.any():  # nobody faulted: the nominal hypothesis for every robot
+        return empathy[..., 0, :].copy()
+    return np.take_along_axis(empathy, own[..., :, None, None, None], axis=-2)[..., 0, :]
 
 
 def _rest_all(parts: list[Particles], worlds: list, rows: RowStacks) -> np.ndarray:
