@@ -78,6 +78,10 @@ class WorldSpec:
     """Observation ``map``: ``"full"`` own known map, or ``"crop"`` egocentric."""
     crop_cells: int = 21
     """Side of the egocentric crop in cells (odd) when ``map_view="crop"``."""
+    observe_intent: bool = False
+    """Observation ``intent``: what each teammate was last known to be doing (its
+    macro's family and the end of its plan), from the robot's own knowledge base.
+    Needs the epistemic layer (``belief_order`` 1 or 2); zeros where nothing is known."""
     mission: str = "explore"
     """Mission rules (``epizoo.core.mission``): ``"explore"`` (Ch. 2–4: tasks done,
     coverage where required, everyone home) or ``"open_mtsp"`` (Ch. 5: tasks done,

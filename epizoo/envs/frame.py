@@ -52,6 +52,7 @@ class Frame:
         "second",  # (…, N, N, N, 2), second-order beliefs only
         "second_age",  # (…, N, N, N)
         "told",  # (…, N, N, T)
+        "knowledge",  # the Knowledge of each env (a tuple: one, or E), for ``intent``
     )
 
     @classmethod
@@ -71,6 +72,7 @@ class Frame:
             f.belief_order, f.belief, f.refuted = epi.belief_order, p.belief, p.refuted
             f.empathy, f.empathy_age = p.tracked_empathy(world), p.empathy_age
             f.told = epi.knowledge.told
+            f.knowledge = (epi.knowledge,)
             if epi.belief_order == 2:
                 f.second, f.second_age = p.second, p.second_age
         return f
@@ -105,6 +107,7 @@ class Frame:
                                           own_hypotheses(ps[0].hyp, batch.factor))
             f.empathy_age = stack([p.empathy_age for p in ps], "empathy_age")
             f.told = stack([epi.knowledge.told for epi in epis], "told")
+            f.knowledge = tuple(epi.knowledge for epi in epis)
             if f.belief_order == 2:
                 f.second = np.stack([p.second for p in ps])
                 f.second_age = np.stack([p.second_age for p in ps])

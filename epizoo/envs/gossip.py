@@ -42,12 +42,17 @@ obs, infos = env.reset(seed=0)
   what j last learned of me, at my own fault hypothesis): dx, dy, age.
 - `beliefs2` (N, N, 3), only with `belief_order=2`: where I believe j believes
   k is (second order, (4.1)): dx, dy, age.
+- `intent` (N, 8), only with the scenario field `observe_intent=True`: per teammate j,
+  what I know of what j is doing (from my knowledge base, merged at contacts like its
+  plan): dx, dy of the end of j's known plan (0 if none), has_plan, and the family of
+  the macro j ran, one-hot: explore, home, meet, gossip, task (all 0: none known;
+  macro mode only). Own row: my own plan and macro.
 - `action_mask` (n_macros,) int8, only in `macro` mode.
 - `present` (M,), only with `max_robots=M` set: 1 for the robots of this team, 0 for
   the padding rows.
 
 **Variable team size** (`max_robots=M`, a scenario field, `M >= n_robots`): every
-per-teammate axis above (`team`, `links`, `beliefs`, `empathy`, `beliefs2`, the
+per-teammate axis above (`team`, `links`, `beliefs`, `empathy`, `beliefs2`, `intent`, the
 told-bits of `tasks`) has M rows, the rows past N zero; task requirements are divided
 by M instead of N; `GOSSIP(j)` ids run over j < M (those of absent robots never
 valid) and `TASK(k)` is `4 + M + k`; `state()` has M robot rows. The spaces are
@@ -222,6 +227,9 @@ class GossipEnv(ParallelEnv, EzPickle):
         self.rendezvous_time = float(rendezvous_time)
         self.empathy_tracking = empathy_tracking
         self.spec: Scenario = make_scenario(scenario, **overrides)
+        if self.spec.world.observe_intent and belief_order == 0:
+            raise ValueError("observe_intent=True reads the epistemic layer's knowledge rows; "
+                             "allowed with belief_order 1 or 2, not 0")
         steps = macro_max_time / self.spec.world.dt
         if action_mode == "macro" and steps > MAX_MACRO_STEPS:
             raise ValueError(f"macro_max_time / dt = {macro_max_time!r} / {self.spec.world.dt!r}"

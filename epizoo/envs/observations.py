@@ -27,19 +27,25 @@ TEAM_FIELDS = ("dx", "dy", "age", "speed_factor", "linked")
 TASK_FIELDS = ("dx", "dy", "need_ugv", "need_uav", "progress", "known", "done")
 ROBOT_STATE_FIELDS = ("x", "y", "is_ugv", "is_uav", "speed_factor", "at_home")
 TASK_STATE_FIELDS = ("x", "y", "need_ugv", "need_uav", "progress", "done", "exists")
+# Scenario ``observe_intent``: per teammate, the end of its known plan relative to me, whether
+# one is known, and the family of the macro it ran (one-hot; all zero: none known).
+INTENT_FIELDS = ("dx", "dy", "has_plan", "explore", "home", "meet", "gossip", "task")
 
 _ONE_HOT_KIND = np.eye(len(KINDS))  # row k: the one-hot code of robot kind k
 _ONE_HOT_KIND.flags.writeable = False
 # Bounds per key; shapes come from a sample observation (STYLE.md).
 # The teammate axes of each (N, ...) block (after the observer axis 0), padded to max_robots.
 _TEAM_AXES = {"team": (1,), "links": (1,), "beliefs": (1,), "empathy": (1,),
-              "beliefs2": (1, 2)}
+              "beliefs2": (1, 2), "intent": (1,)}
 _BOUNDS: dict[str, tuple[float, float]] = {
     "self": (0.0, 1.0), "map": (-1.0, 1.0), "team": (-1.0, 1.0),
     "tasks": (-1.0, 1.0), "links": (0.0, 1.0), "beliefs": (-1.0, 1.0),
     "empathy": (-1.0, 1.0), "beliefs2": (-1.0, 1.0), "action_mask": (0, 1),
-    "present": (0.0, 1.0),
+    "present": (0.0, 1.0), "intent": (-1.0, 1.0),
 }
+# Macro id -> intent family column (0 none, then INTENT_FIELDS[3:]): ids 1..3 are EXPLORE,
+# HOME, MEET; GOSSIP(j) and TASK(k) follow (macros.MacroIds).
+_N_FIXED_MACROS = 4
 
 
 def task_slots(world: World, slots: np.ndarray) -> None:
@@ -73,6 +79,7 @@ class ObservationEncoder:
         self.max_time = s.world.max_time
         self.cell_size = world.cell_size
         self.off_diagonal = ~np.eye(self.n, dtype=bool)
+        self.intent = s.world.observe_intent
 
     # -- spaces -----------------------------------------------------------------
     def observation_space(self, sample: dict[str, np.ndarray]) -> spaces.Dict:
@@ -115,6 +122,8 @@ class ObservationEncoder:
             # The told-bits fill the task block's last N columns (written in place).
             blocks["tasks"][..., len(TASK_FIELDS):] = told_bits(f, self.max_tasks)
             blocks.update(belief_blocks(f, self.level, self.extent, self.max_time))
+            if self.intent:
+                blocks["intent"] = self._intent(f)
         if self.level == "oracle":
             pos = f.positions
             blocks["team"][..., :2] = clip(
@@ -202,6 +211,20 @@ class ObservationEncoder:
         block[:, 6] = seen >= 1.0
         out[(*env, holder, rows, slice(0, len(TASK_FIELDS)))] = block
         return out
+
+    def _intent(self, f: Frame) -> np.ndarray:
+        """(…, N, N, len(INTENT_FIELDS)): row i from robot i's knowledge rows only."""
+        parts = [kb.intent() for kb in f.knowledge]
+        goal, has, macro = (parts[0] if not f.lead
+                            else (np.stack(a) for a in zip(*parts, strict=True)))
+        out = np.zeros((*f.lead, self.n, self.n, len(INTENT_FIELDS)))
+        np.divide(goal - f.positions[..., :, None, :], self.extent, out=out[..., :2])
+        out[..., :2] *= has[..., None]
+        out[..., 2] = has
+        family = (np.minimum(macro, _N_FIXED_MACROS)
+                  + (macro >= _N_FIXED_MACROS + self.slots))  # 0 none ... 5 TASK
+        out[..., 3:] = np.eye(len(INTENT_FIELDS) - 2)[family][..., 1:]
+        return clip(out, -1.0, 1.0, out=np.empty(out.shape, dtype=np.float32))
 
     def _links(self, f: Frame) -> np.ndarray:
         linked = (f.labels[..., :, None] == f.labels[..., None, :]) & self.off_diagonal

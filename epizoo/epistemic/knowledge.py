@@ -198,6 +198,20 @@ class Knowledge:
                self.snap_factor[rows, cols, k])
         return (*out, self.snap_macro[rows, cols, k]) if macro else out
 
+    def intent(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What each robot knows of what each teammate is doing, indexed [i, j]: the end
+        of j's plan known to i ``(N, N, 2)`` (zeros where none), whether i knows one
+        ``(N, N)`` bool, and the macro id j ran (``kb_macro``, 0 = none known; macro mode
+        only). Row i is read from i's own knowledge rows (its own plan on the diagonal)."""
+        plan = self.kb_plan
+        has = plan != NO_PLAN
+        goal = np.zeros((*plan.shape, 2))
+        if has.any():
+            ids = np.unique(plan[has])
+            ends = np.array([self.plans.points(int(pid))[-1] for pid in ids])
+            goal[has] = ends[np.searchsorted(ids, plan[has])]
+        return goal, has, self.kb_macro
+
     def _record_sync(self, world: World) -> None:
         if world.labels.any() and world.time > 0:  # not everyone connected
             return  # (the initial state is common knowledge: a sync at t = 0)

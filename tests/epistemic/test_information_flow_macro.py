@@ -79,10 +79,10 @@ def _move_secretly(world, j: int) -> None:
 class _Run:
     """One env with its del team, stepped one macro step at a time."""
 
-    def __init__(self, preset: str, belief_order: int, seed: int) -> None:
+    def __init__(self, preset: str, belief_order: int, seed: int, **extra) -> None:
         self.env = pettingzoo.make("parallel", "epizoo/gossip-v0", scenario=preset,
                                    action_mode="macro", belief_order=belief_order,
-                                   comm_radius=8.0, max_time=MAX_TIME)
+                                   comm_radius=8.0, max_time=MAX_TIME, **extra)
         self.obs, self.infos = self.env.reset(seed=seed)
         self.world = self.env.world
         self.agents = list(self.env.possible_agents)
@@ -111,7 +111,16 @@ class _Run:
 @pytest.mark.parametrize("preset", ["coverage", "multi_task", "hetero"])
 @pytest.mark.parametrize("belief_order", [1, 2])
 def test_hidden_change_of_a_disconnected_robot_stays_hidden_in_macro_mode(preset, belief_order):
-    runs = [_Run(preset, belief_order, seed=4) for _ in range(2)]
+    _check_hidden_change(preset, belief_order)
+
+
+def test_hidden_change_stays_hidden_from_the_intent_observation():
+    """``observe_intent``'s block (teammates' known plans and macros) leaks nothing either."""
+    _check_hidden_change("multi_task", 1, observe_intent=True)
+
+
+def _check_hidden_change(preset: str, belief_order: int, **extra) -> None:
+    runs = [_Run(preset, belief_order, seed=4, **extra) for _ in range(2)]
     a_run, b_run = runs
     n = a_run.world.n_robots
     taint, j = None, None
@@ -160,5 +169,6 @@ def test_hidden_change_of_a_disconnected_robot_stays_hidden_in_macro_mode(preset
     assert j is not None, "the team never split; the test would prove nothing"
     assert not np.allclose(a_run.world.positions[j], b_run.world.positions[j])
     assert compared > 0 and decisions > 0  # untouched robots were compared, and decided
+    assert set(extra) != {"observe_intent"} or "intent" in a_run.obs[a_run.agents[0]]
     if taint.sum() > 1:  # once it could, the change did reach someone (the test is sensitive)
         assert leaked_later

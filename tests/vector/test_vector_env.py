@@ -209,6 +209,7 @@ def test_array_infos_are_copies_of_the_worlds_counters() -> None:
 @pytest.mark.parametrize(("mode", "extra"), [
     ("primitive", dict(belief_order=2, max_robots=5)),
     ("macro", dict(map_view="crop", crop_cells=7, max_robots=4)),
+    ("macro", dict(observe_intent=True, max_robots=4)),
     ("waypoint", dict(observation_level="oracle", belief_order=2)),
     ("primitive", dict(belief_order=0)),
 ])
