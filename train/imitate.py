@@ -25,6 +25,13 @@ the *student* (the current actor, greedy over the mask) drives with probability
 the same observations and views, labels every decision. The data of all rounds is
 pooled and the actor trained on for ``--epochs`` more epochs.
 
+**Lookahead** (``--lookahead-from R``). From round R on, the labels come from the
+teacher improved by one step
+of policy rollout (``train/lookahead.py``): each deciding robot's candidate macros are
+scored by finishing the episode, in a copy of the true env, with the teacher for
+everyone; the least mission time wins. That teacher is privileged (the copies hold the
+true state); the student is not: it still reads its own observation only.
+
 **Model and loss.** The MLP of ``train/mappo.py`` (``build_mlp``, ``--hidden``,
 ``--layers``), cross-entropy of the masked logits against the teacher's macro.
 Every tenth round-0 episode (every eleventh when the number of team sizes shares a
@@ -66,6 +73,9 @@ from torch import nn  # noqa: E402
 
 from epizoo.policies import base  # noqa: E402
 from epizoo.policies.learned import build_mlp, load_checkpoint, save_atomic  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # train/lookahead.py beside this
+import lookahead  # noqa: E402
 
 torch.set_num_threads(1)
 
@@ -115,6 +125,11 @@ class ImitateArgs:
     """Episodes recorded per DAgger round (0: ``--episodes``)."""
     dagger_beta: float = 0.0
     """Probability, per decision, that the teacher rather than the student drives."""
+    lookahead_from: int = -1
+    """First round labelled by the teacher improved by one step of policy rollout in
+    copies of the true env (``train/lookahead.py``: a privileged teacher; the student
+    still reads its own observation only); -1: none. About 40x the recording time on
+    ``laptop``."""
     epochs: int = 30
     """Training epochs after each round."""
     batch_size: int = 256
@@ -184,6 +199,9 @@ def arg_problems(args: ImitateArgs) -> list[str]:
             out.append(f"--{name.replace('_', '-')} {getattr(args, name)!r}; allowed: >= {lo}")
     if args.seed_start < 0:
         out.append(f"--seed-start {args.seed_start!r}; allowed: >= 0")
+    if not -1 <= args.lookahead_from <= args.dagger_rounds:
+        out.append(f"--lookahead-from {args.lookahead_from!r}; allowed: -1 (none) or a round "
+                   f"0..{args.dagger_rounds} (--dagger-rounds)")
     if not (0.0 <= args.dagger_beta <= 1.0):
         out.append(f"--dagger-beta {args.dagger_beta!r}; allowed: 0 <= beta <= 1")
     if not (math.isfinite(args.lr) and args.lr > 0):
@@ -331,7 +349,7 @@ class Labeled(base.Policy):
 
 
 def record(args: ImitateArgs, meta: dict[str, Any], seeds: range,
-           student: nn.Module | None) -> dict[str, np.ndarray]:
+           student: nn.Module | None, improved: bool = False) -> dict[str, np.ndarray]:
     """Play ``seeds`` with the teacher (or the student driving, DAgger) and keep its labels.
 
     With ``--workers W > 1`` the seeds are cut into W contiguous chunks played in
@@ -339,7 +357,7 @@ def record(args: ImitateArgs, meta: dict[str, Any], seeds: range,
     state = None if student is None else {k: v.clone() for k, v in student.state_dict().items()}
     k = min(args.workers, len(seeds))
     cuts = [seeds.start + len(seeds) * i // k for i in range(k + 1)]  # exact integers
-    chunks = [(args, meta, range(a, b), seeds.start, state)
+    chunks = [(args, meta, range(a, b), seeds.start, state, improved)
               for a, b in zip(cuts, cuts[1:], strict=False)]
     if len(chunks) == 1:
         parts = [_record_chunk(*chunks[0])]
@@ -360,7 +378,8 @@ def record(args: ImitateArgs, meta: dict[str, Any], seeds: range,
 
 
 def _record_chunk(args: ImitateArgs, meta: dict[str, Any], seeds: range, first: int,
-                  student_state: dict | None) -> dict[str, np.ndarray]:
+                  student_state: dict | None, improved: bool = False
+                  ) -> dict[str, np.ndarray]:
     """:func:`record` of one chunk of seeds (``first``: the round's first seed, which fixes
     each episode's team size: ``sizes[(seed - first) % len(sizes)]``)."""
     torch.set_num_threads(1)
@@ -375,6 +394,16 @@ def _record_chunk(args: ImitateArgs, meta: dict[str, Any], seeds: range, first: 
     teams = {}
     for s in seeds:
         n = team_sizes[(s - first) % len(team_sizes)]
+        if improved:  # labels from the rollout-improved teacher (train/lookahead.py)
+            env, teachers = teams.get(n) or _teacher_team(args, n)
+            teams[n] = env, teachers
+            before = len(sink)
+            m = lookahead.play(env, teachers, s, _recorder(sink, meta["obs_keys"], student,
+                                                           args.dagger_beta, s))
+            ep_of += [s] * (len(sink) - before)
+            success.append(m["success"])
+            size_of.append(n)
+            continue
         if n not in teams:
             env = base.make_env(args.teacher, args.scenario, macro_max_time=args.macro_max_time,
                                 **{**args.overrides, "n_robots": n})
@@ -394,6 +423,30 @@ def _record_chunk(args: ImitateArgs, meta: dict[str, Any], seeds: range, first: 
             "action": np.asarray(y, dtype=np.int64), "seed": np.asarray(ep_of, dtype=np.int64),
             "episode_success": np.asarray(success, dtype=bool),
             "episode_robots": np.asarray(size_of, dtype=np.int64)}
+
+
+def _teacher_team(args: ImitateArgs, n: int) -> tuple[Any, dict[str, base.Policy]]:
+    env = base.make_env(args.teacher, args.scenario, macro_max_time=args.macro_max_time,
+                        **{**args.overrides, "n_robots": n})
+    return env, base.make_team(args.teacher, env)
+
+
+def _recorder(sink: list, keys: list[str], student: nn.Module | None, beta: float,
+              seed: int):
+    """``lookahead.play``'s ``on_decision``: keep ``(observation, mask, label)``; play the
+    label, or (DAgger) with probability ``1 - beta`` the student's greedy masked macro."""
+    rng = np.random.default_rng([seed, 1])
+
+    def on_decision(agent: str, obs: dict[str, np.ndarray], label: int) -> int:
+        mask = np.asarray(obs["action_mask"]).astype(bool)
+        x = flat(obs, keys)
+        sink.append((x, mask, label))
+        if student is None or rng.random() < beta:
+            return label
+        with torch.no_grad():
+            logits = student(torch.from_numpy(x)).numpy()
+        return int(np.argmax(np.where(mask, logits, -np.inf)))
+    return on_decision
 
 
 def save_npz(path: Path, data: dict[str, np.ndarray]) -> None:
@@ -443,7 +496,8 @@ def save_bc(path: Path, *, args: ImitateArgs, meta, net, optim, rnd: int, epoch:
     seeds = train_seed_range(args)
     state = {"args": asdict(args), "policy": meta, "actor": net.state_dict(),
              "optimizer": optim.state_dict(), "round": rnd, "epoch": epoch, "log": rows,
-             "imitation": {"teacher": args.teacher, "train_seeds": [seeds.start, seeds.stop],
+             "imitation": {"teacher": args.teacher, "lookahead_from": args.lookahead_from,
+                           "train_seeds": [seeds.start, seeds.stop],
                            "rounds": rnd + 1, "samples": n_samples}}
     save_atomic(path, lambda f: torch.save(state, f))
 
@@ -488,7 +542,8 @@ def run(args: ImitateArgs) -> Path:
                 rounds.append({k: z[k] for k in z.files})
         else:
             t = time.perf_counter()
-            data = record(args, meta, seeds, None if rnd == 0 else net.eval())
+            data = record(args, meta, seeds, None if rnd == 0 else net.eval(),
+                          improved=0 <= args.lookahead_from <= rnd)
             save_npz(path, data)
             rounds.append(data)
             print(f"round {rnd}: {len(data['action'])} decisions from {len(seeds)} episodes "
