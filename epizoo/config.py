@@ -608,6 +608,22 @@ _preset("laptop", n_robots=3, width=20.0, height=20.0, n_obstacles=(2, 5),
 DEFAULT_PRESET = "multi_task"
 
 
+def parse_overrides(items: list[str]) -> dict[str, Any]:
+    """Command-line ``FIELD=VALUE`` strings as :func:`make_scenario` overrides: each VALUE
+    a Python literal (``n_robots=5``, ``hypotheses=(1.0, 0.5)``), else the string itself
+    (``progress=proportional``)."""
+    import ast
+
+    out: dict[str, Any] = {}
+    for item in items:
+        key, _, val = item.partition("=")
+        try:
+            out[key] = ast.literal_eval(val)
+        except (ValueError, SyntaxError):
+            out[key] = val
+    return out
+
+
 def make_scenario(scenario: str | Scenario | dict | None = None, **overrides: Any) -> Scenario:
     """Resolve a preset name, a ``Scenario`` or a dict, then apply overrides.
 

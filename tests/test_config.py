@@ -62,3 +62,13 @@ def test_scenario_is_frozen_and_replace_validates():
     with pytest.raises(ValueError):
         s.replace(n_robots=0)
     assert yaml.safe_load(s.to_yaml())["robots"]["n_robots"] == 2
+
+
+def test_command_line_overrides_are_literals_or_strings():
+    from epizoo.config import make_scenario, parse_overrides
+
+    got = parse_overrides(["n_robots=5", "hypotheses=(1.0, 0.5)", "progress=proportional",
+                           "observe_intent=True"])
+    assert got == {"n_robots": 5, "hypotheses": (1.0, 0.5), "progress": "proportional",
+                   "observe_intent": True}
+    assert make_scenario("laptop", **got).robots.n_robots == 5

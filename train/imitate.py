@@ -71,6 +71,7 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from torch import nn  # noqa: E402
 
+from epizoo.config import parse_overrides  # noqa: E402
 from epizoo.policies import base  # noqa: E402
 from epizoo.policies.learned import build_mlp, load_checkpoint, save_atomic  # noqa: E402
 
@@ -128,7 +129,7 @@ class ImitateArgs:
     lookahead_from: int = -1
     """First round labelled by the teacher improved by one step of policy rollout in
     copies of the true env (``train/lookahead.py``: a privileged teacher; the student
-    still reads its own observation only); -1: none. About 40x the recording time on
+    still reads its own observation only); -1: none. About 45x the recording time on
     ``laptop``."""
     epochs: int = 30
     """Training epochs after each round."""
@@ -168,15 +169,7 @@ def parse_args(argv: list[str] | None = None) -> ImitateArgs:
             p.add_argument(flag, type=type(f.default), default=f.default,
                            help=f"{docs.get(f.name, '')} (default: {f.default})")
     ns = p.parse_args(argv)
-    import ast
-
-    overrides = {}
-    for item in ns.override:
-        key, _, val = item.partition("=")
-        try:
-            overrides[key] = ast.literal_eval(val)
-        except (ValueError, SyntaxError):
-            overrides[key] = val
+    overrides = parse_overrides(ns.override)
     values = {f.name: getattr(ns, f.name) for f in dataclasses.fields(ImitateArgs)
               if f.name != "overrides"}
     args = ImitateArgs(**{**values, "overrides": overrides,

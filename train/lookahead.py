@@ -1,4 +1,4 @@
-"""A teacher improved by one step of policy rollout, for ``train/imitate.py --lookahead``.
+"""A teacher improved by one step of policy rollout, for ``train/imitate.py --lookahead-from``.
 
 At a decision, each deciding robot's candidate macros are scored by playing the rest of
 the episode in a copy of the env with the base teacher (``del``) for everyone, from the
@@ -14,19 +14,29 @@ and of every teammate, which no robot has; that is why it can beat the planner i
 starts from. The *student* still reads its own observation only (``imitate.Labeled``'s
 rule), so the policy it learns is decentralized; only its labels were computed with
 hindsight. Cost: one rollout per candidate macro per deciding robot (on ``laptop`` about
-40x an ordinary teacher episode).
+45x an ordinary teacher episode: 500 student-driven episodes took 1,839 s against 41 s on
+two processes).
+
+    python train/lookahead.py --scenario laptop --seeds 40000 40050   # teacher vs its base
 """
 
 from __future__ import annotations
 
 import copy
 import math
+import os
+import sys
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
-import numpy as np
+os.environ.setdefault("OMP_NUM_THREADS", "1")  # before numpy: one thread per process
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script from anywhere
 
-from epizoo.policies import base
+import numpy as np  # noqa: E402
+
+from epizoo.config import parse_overrides  # noqa: E402
+from epizoo.policies import base  # noqa: E402
 
 
 def team_actions(env: Any, team: dict[str, base.Policy], obs: dict, infos: dict
@@ -108,3 +118,31 @@ def play(env: Any, team: dict[str, base.Policy], seed: int,
         obs, _, _, _, infos = env.step(acts)
         info = next(iter(infos.values()))
     return {"success": bool(info["success"]), "mission_time": float(info["mission_time"])}
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Score the rollout-improved teacher against its base teacher on map seeds: one CSV
+    row per seed (``python train/lookahead.py --scenario laptop --seeds 40000 40050``)."""
+    import argparse
+    import csv
+
+    p = argparse.ArgumentParser(description=main.__doc__.split("\n")[0])
+    p.add_argument("--scenario", default="laptop")
+    p.add_argument("--teacher", default="del")
+    p.add_argument("--seeds", nargs=2, type=int, default=[40_000, 40_050], metavar=("LO", "HI"))
+    p.add_argument("--override", action="append", default=[], metavar="FIELD=VALUE")
+    args = p.parse_args(argv)
+    overrides = parse_overrides(args.override)
+    env = base.make_env(args.teacher, args.scenario, **overrides)
+    team = base.make_team(args.teacher, env)
+    out = csv.writer(sys.stdout)
+    out.writerow(["map_seed", f"{args.teacher}_s", "lookahead_teacher_s", "lookahead_success"])
+    for s in range(*args.seeds):
+        plain = base.run_episode(env, team, seed=s)["mission_time"]
+        improved = play(env, team, s, lambda agent, obs, label: label)
+        out.writerow([s, plain, improved["mission_time"], improved["success"]])
+        sys.stdout.flush()
+
+
+if __name__ == "__main__":
+    main()

@@ -61,7 +61,6 @@ bonus) times ``reward_scale``.
 from __future__ import annotations
 
 import argparse
-import ast
 import csv
 import dataclasses
 import functools
@@ -85,6 +84,7 @@ from tensordict import TensorDict  # noqa: E402
 from tensordict.nn import TensorDictModule, TensorDictSequential  # noqa: E402
 from torch import nn  # noqa: E402
 
+from epizoo.config import parse_overrides  # noqa: E402
 from epizoo.policies.learned import (  # noqa: E402
     build_mlp,
     flatten_obs,
@@ -242,12 +242,7 @@ def parse_args(argv: list[str] | None = None) -> tuple[Args, set[str]]:
         args.scenario.preset = ns.scenario_preset
     if ns.macro_max_time is not None:
         args.scenario.macro_max_time = ns.macro_max_time
-    for item in ns.override:
-        key, _, val = item.partition("=")
-        try:
-            args.scenario.overrides[key] = ast.literal_eval(val)
-        except (ValueError, SyntaxError):
-            args.scenario.overrides[key] = val
+    args.scenario.overrides.update(parse_overrides(ns.override))
     problems = arg_problems(args)
     if problems:  # every one at once, before anything is built
         p.error("\n  ".join(problems))
