@@ -26,11 +26,11 @@ the same observations and views, labels every decision. The data of all rounds i
 pooled and the actor trained on for ``--epochs`` more epochs.
 
 **Lookahead** (``--lookahead-from R``). From round R on, the labels come from the
-teacher improved by one step
-of policy rollout (``train/lookahead.py``): each deciding robot's candidate macros are
-scored by finishing the episode, in a copy of the true env, with the teacher for
-everyone; the least mission time wins. That teacher is privileged (the copies hold the
-true state); the student is not: it still reads its own observation only.
+teacher improved by one step of policy rollout (``train/lookahead.py``): each deciding
+robot's candidate macros are scored by finishing the episode, in a copy of the true env,
+with the teacher for everyone; the least mission time wins. That teacher is privileged
+(the copies hold the true state); the student is not: it still reads its own
+observation only.
 
 **Model and loss.** The MLP of ``train/mappo.py`` (``build_mlp``, ``--hidden``,
 ``--layers``), cross-entropy of the masked logits against the teacher's macro.
@@ -329,16 +329,25 @@ class Labeled(base.Policy):
 
     def act(self, obs: dict[str, np.ndarray], view: Any) -> int:
         label = int(self.teacher.act(obs, view))
-        mask = np.asarray(obs["action_mask"]).astype(bool)
-        if mask.sum() <= 1:
-            return label
-        x = flat(obs, self.keys)
-        self.sink.append((x, mask, label))
-        if self.student is None or self.rng.random() < self.beta:
-            return label
-        with torch.no_grad():
-            logits = self.student(torch.from_numpy(x)).numpy()
-        return int(np.argmax(np.where(mask, logits, -np.inf)))
+        return keep_and_drive(self.sink, self.keys, obs, label, self.student, self.beta,
+                              self.rng)
+
+
+def keep_and_drive(sink: list, keys: list[str], obs: dict[str, np.ndarray], label: int,
+                   student: nn.Module | None, beta: float, rng: np.random.Generator) -> int:
+    """When the mask offers a choice, append ``(observation, mask, label)`` to ``sink``;
+    return the macro to play: ``label``, or (DAgger) with probability ``1 - beta`` the
+    student's greedy masked argmax."""
+    mask = np.asarray(obs["action_mask"]).astype(bool)
+    if mask.sum() <= 1:
+        return label
+    x = flat(obs, keys)
+    sink.append((x, mask, label))
+    if student is None or rng.random() < beta:
+        return label
+    with torch.no_grad():
+        logits = student(torch.from_numpy(x)).numpy()
+    return int(np.argmax(np.where(mask, logits, -np.inf)))
 
 
 def record(args: ImitateArgs, meta: dict[str, Any], seeds: range,
@@ -387,26 +396,21 @@ def _record_chunk(args: ImitateArgs, meta: dict[str, Any], seeds: range, first: 
     teams = {}
     for s in seeds:
         n = team_sizes[(s - first) % len(team_sizes)]
-        if improved:  # labels from the rollout-improved teacher (train/lookahead.py)
-            env, teachers = teams.get(n) or _teacher_team(args, n)
-            teams[n] = env, teachers
-            before = len(sink)
-            m = lookahead.play(env, teachers, s, _recorder(sink, meta["obs_keys"], student,
-                                                           args.dagger_beta, s))
-            ep_of += [s] * (len(sink) - before)
-            success.append(m["success"])
-            size_of.append(n)
-            continue
         if n not in teams:
             env = base.make_env(args.teacher, args.scenario, macro_max_time=args.macro_max_time,
                                 **{**args.overrides, "n_robots": n})
             teachers = base.make_team(args.teacher, env)
-            teams[n] = env, {a: Labeled(a, env.spec, teachers[a], meta["obs_keys"], sink,
-                                        student, 1.0 if student is None else args.dagger_beta)
-                             for a in env.possible_agents}
-        env, team = teams[n]
+            teams[n] = env, teachers, {
+                a: Labeled(a, env.spec, teachers[a], meta["obs_keys"], sink, student,
+                           1.0 if student is None else args.dagger_beta)
+                for a in env.possible_agents}
+        env, teachers, team = teams[n]
         before = len(sink)
-        m = base.run_episode(env, team, seed=s)
+        if improved:  # labels from the rollout-improved teacher (train/lookahead.py)
+            m = lookahead.play(env, teachers, s, _on_decision(
+                sink, meta["obs_keys"], student, args.dagger_beta, np.random.default_rng([s, 1])))
+        else:
+            m = base.run_episode(env, team, seed=s)
         ep_of += [s] * (len(sink) - before)
         success.append(m["success"])
         size_of.append(n)
@@ -418,28 +422,10 @@ def _record_chunk(args: ImitateArgs, meta: dict[str, Any], seeds: range, first: 
             "episode_robots": np.asarray(size_of, dtype=np.int64)}
 
 
-def _teacher_team(args: ImitateArgs, n: int) -> tuple[Any, dict[str, base.Policy]]:
-    env = base.make_env(args.teacher, args.scenario, macro_max_time=args.macro_max_time,
-                        **{**args.overrides, "n_robots": n})
-    return env, base.make_team(args.teacher, env)
-
-
-def _recorder(sink: list, keys: list[str], student: nn.Module | None, beta: float,
-              seed: int):
-    """``lookahead.play``'s ``on_decision``: keep ``(observation, mask, label)``; play the
-    label, or (DAgger) with probability ``1 - beta`` the student's greedy masked macro."""
-    rng = np.random.default_rng([seed, 1])
-
-    def on_decision(agent: str, obs: dict[str, np.ndarray], label: int) -> int:
-        mask = np.asarray(obs["action_mask"]).astype(bool)
-        x = flat(obs, keys)
-        sink.append((x, mask, label))
-        if student is None or rng.random() < beta:
-            return label
-        with torch.no_grad():
-            logits = student(torch.from_numpy(x)).numpy()
-        return int(np.argmax(np.where(mask, logits, -np.inf)))
-    return on_decision
+def _on_decision(sink: list, keys: list[str], student: nn.Module | None, beta: float,
+                 rng: np.random.Generator):
+    """``lookahead.play``'s ``on_decision(agent, obs, label)``: :func:`keep_and_drive`."""
+    return lambda agent, obs, label: keep_and_drive(sink, keys, obs, label, student, beta, rng)
 
 
 def save_npz(path: Path, data: dict[str, np.ndarray]) -> None:

@@ -41,6 +41,8 @@ from epizoo.epistemic.state import EpistemicState
 
 CONTINUE, EXPLORE, HOME, MEET = 0, 1, 2, 3
 FIXED = ("CONTINUE", "EXPLORE", "HOME", "MEET")
+FAMILIES = (*FIXED, "GOSSIP", "TASK")
+"""Macro families in id order (:meth:`MacroIds.families`)."""
 TRACKING = ("meet", "always")
 """``empathy_tracking`` modes: ``"meet"`` tracks the rollout particle once it meets or goes
 home (while it explores, the robot applies the very rule it follows, on its own map);
@@ -97,6 +99,12 @@ class MacroIds:
         if a < len(FIXED) + self.slots:
             return "GOSSIP", a - len(FIXED)
         return "TASK", a - len(FIXED) - self.slots
+
+    def families(self, ids: np.ndarray) -> np.ndarray:
+        """The family of each macro id in ``ids`` (any shape) as an index into
+        ``FAMILIES``: 0 ``CONTINUE`` (0 also stands for "none known"), then ``EXPLORE``,
+        ``HOME``, ``MEET``, ``GOSSIP``, ``TASK``."""
+        return np.minimum(ids, len(FIXED)) + (ids >= len(FIXED) + self.slots)
 
     def names(self) -> list[str]:
         return [*FIXED, *(f"GOSSIP({j})" if j < self.n_robots else

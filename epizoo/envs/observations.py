@@ -20,6 +20,7 @@ from epizoo.core.fastnp import clip
 from epizoo.core.world import World
 from epizoo.envs.belief_obs import belief_blocks, told_bits
 from epizoo.envs.frame import Frame
+from epizoo.envs.macros import FAMILIES, MacroIds
 from epizoo.epistemic.state import EpistemicState
 
 SELF_FIELDS = ("x", "y", "is_ugv", "is_uav", "speed_factor", "time", "since_sync", "at_home")
@@ -29,7 +30,7 @@ ROBOT_STATE_FIELDS = ("x", "y", "is_ugv", "is_uav", "speed_factor", "at_home")
 TASK_STATE_FIELDS = ("x", "y", "need_ugv", "need_uav", "progress", "done", "exists")
 # Scenario ``observe_intent``: per teammate, the end of its known plan relative to me, whether
 # one is known, and the family of the macro it ran (one-hot; all zero: none known).
-INTENT_FIELDS = ("dx", "dy", "has_plan", "explore", "home", "meet", "gossip", "task")
+INTENT_FIELDS = ("dx", "dy", "has_plan", *(f.lower() for f in FAMILIES[1:]))
 
 _ONE_HOT_KIND = np.eye(len(KINDS))  # row k: the one-hot code of robot kind k
 _ONE_HOT_KIND.flags.writeable = False
@@ -43,9 +44,6 @@ _BOUNDS: dict[str, tuple[float, float]] = {
     "empathy": (-1.0, 1.0), "beliefs2": (-1.0, 1.0), "action_mask": (0, 1),
     "present": (0.0, 1.0), "intent": (-1.0, 1.0),
 }
-# Macro id -> intent family column (0 none, then INTENT_FIELDS[3:]): ids 1..3 are EXPLORE,
-# HOME, MEET; GOSSIP(j) and TASK(k) follow (macros.MacroIds).
-_N_FIXED_MACROS = 4
 
 
 def task_slots(world: World, slots: np.ndarray) -> None:
@@ -80,6 +78,7 @@ class ObservationEncoder:
         self.cell_size = world.cell_size
         self.off_diagonal = ~np.eye(self.n, dtype=bool)
         self.intent = s.world.observe_intent
+        self.macro_ids = MacroIds.for_scenario(s)
 
     # -- spaces -----------------------------------------------------------------
     def observation_space(self, sample: dict[str, np.ndarray]) -> spaces.Dict:
@@ -221,9 +220,8 @@ class ObservationEncoder:
         np.divide(goal - f.positions[..., :, None, :], self.extent, out=out[..., :2])
         out[..., :2] *= has[..., None]
         out[..., 2] = has
-        family = (np.minimum(macro, _N_FIXED_MACROS)
-                  + (macro >= _N_FIXED_MACROS + self.slots))  # 0 none ... 5 TASK
-        out[..., 3:] = np.eye(len(INTENT_FIELDS) - 2)[family][..., 1:]
+        family = self.macro_ids.families(macro)  # 0: none known (CONTINUE never runs)
+        out[..., 3:] = np.eye(len(FAMILIES))[family][..., 1:]
         return clip(out, -1.0, 1.0, out=np.empty(out.shape, dtype=np.float32))
 
     def _links(self, f: Frame) -> np.ndarray:
