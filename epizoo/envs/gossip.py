@@ -191,6 +191,16 @@ ACTION_MODES = ("primitive", "waypoint", "macro")
 RENDER_MODES = ("human", "rgb_array")
 
 
+
+class StepRun:
+    """A ``step()`` in progress: its checked commands, the reward so far, the simulated
+    time it began at, and what the current ``dt``'s second half needs (``before``)."""
+
+    __slots__ = ("commands", "reward", "t0", "before")
+
+    def __init__(self, commands: list[Any], t0: float) -> None:
+        self.commands, self.reward, self.t0, self.before = commands, 0.0, t0, ()
+
 class GossipEnv(ParallelEnv, EzPickle):
     """PettingZoo ParallelEnv; see the module docstring for the full reference."""
 
@@ -381,34 +391,51 @@ class GossipEnv(ParallelEnv, EzPickle):
 
     def _run(self, commands: list[Any]) -> tuple[float, bool, bool, float]:
         """Advance one ``step()``: ``(reward, success, truncated, simulated seconds)``."""
-        steps = self._steps(commands)
-        velocity = next(steps)
-        try:
-            while True:
-                velocity = steps.send(self.world.step(velocity))
-        except StopIteration as done:
-            return done.value
+        run = self._begin_run(commands)
+        while True:
+            result = self._after_dt(run, self.world.step(self._dt_velocity(run)))
+            if result is not None:
+                return result
 
     def _steps(self, commands: list[Any]):
         """:meth:`_run` as a generator: it yields each ``dt`` step's velocities and is sent
         that world step's events, so a batch of envs can step all their worlds together
         (:class:`~epizoo.vector.GossipVectorEnv`); it returns what :meth:`_run` does."""
+        run = self._begin_run(commands)
+        while True:
+            result = self._after_dt(run, (yield self._dt_velocity(run)))
+            if result is not None:
+                return result
+
+    # One step() in pieces (what _run and _steps loop over, and what a lockstep vector env
+    # holds across its frames): start it, then per dt the velocities, the world's step
+    # (the caller's), and the rest of the dt, until the step's result comes back.
+    def _begin_run(self, commands: list[Any]) -> StepRun:
+        """Start a ``step()`` with checked ``commands``: the deciding robots' macros begin."""
         if self.action_mode == "macro":
             for i in np.flatnonzero(self._controller.deciding):
                 self._controller.start(self.world, int(i), commands[i], self._slots)
-        reward, success, truncate, t0 = 0.0, False, False, self.world.time
-        while True:
-            velocity, before = self._before_world(commands)
-            events = yield velocity
-            reward_step, ended = self._after_world(events, before)
-            reward += reward_step
-            success = self.mission.success(self.world)
-            truncate = not success and self._out_of_time()
-            if self.action_mode != "macro" or ended.any() or success or truncate:
-                break
+        return StepRun(commands, self.world.time)
+
+    def _dt_velocity(self, run: StepRun) -> np.ndarray:
+        """The velocities of the run's next ``dt`` (the part before the world's step)."""
+        velocity, run.before = self._before_world(run.commands)
+        return velocity
+
+    def _after_dt(self, run: StepRun, events: dict[str, np.ndarray]
+                  ) -> tuple[float, bool, bool, float] | None:
+        """The rest of the ``dt`` after the world's step with ``events``; the step's
+        ``(reward, success, truncated, simulated seconds)`` if it ended with this ``dt``
+        (in macro mode: some robot's macro ended, or the episode did), else ``None``."""
+        reward_step, ended = self._after_world(events, run.before)
+        run.reward += reward_step
+        success = self.mission.success(self.world)
+        truncate = not success and self._out_of_time()
+        if not (self.action_mode != "macro" or ended.any() or success or truncate):
+            return None
         if success:
-            reward += self.mission.bonus()
-        return reward, success, truncate, self.world.time - t0
+            run.reward += self.mission.bonus()
+        return run.reward, success, truncate, self.world.time - run.t0
 
     def state(self) -> np.ndarray:
         """True global state: for centralized critics only, never for a decentralized policy."""

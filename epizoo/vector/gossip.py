@@ -30,6 +30,19 @@ rule); ``reset(seed=[s_0, …])`` gives each env its own. A later reset without 
 seed continues each env's own seeded stream, so a run is a function of its
 first seed.
 
+**Lockstep** (``lockstep=True``, macro mode only). A macro step runs until some
+robot of *that* env must decide, so envs of one batch need different numbers of
+``dt``: by default a step waits for the slowest, and the batch thins out towards
+the end. With lockstep every :meth:`step` is one frame: one ``dt`` of every env.
+An env whose step ends in the frame shows its usual results (the step's reward,
+``duration`` and done flags; the robots that must decide); an env whose step goes
+on shows a *CONTINUE frame*: its current observation with every mask allowing
+only ``CONTINUE`` (which its robots must send), reward 0, ``duration`` 0,
+``decision`` 0 for every robot, not ended. Leaving out the CONTINUE frames gives
+each env exactly the episode it plays without lockstep (tested), so a semi-Markov
+trainer (γ^duration, λ = 1 between decisions) computes the same advantages with or
+without them and may drop them before its updates (``train/mappo.py --lockstep``).
+
 **Resets.** ``reset(mask=m)`` resets only the envs where ``m`` is true; the
 others keep running and their current observation is returned. With
 ``autoreset=True`` an env that ends in :meth:`step` is reset at once (the
@@ -50,10 +63,12 @@ from gymnasium import spaces
 
 from epizoo.core.batch import RowStacks, WorldBatch
 from epizoo.envs.frame import Frame
-from epizoo.envs.gossip import INFO_KEYS, GossipEnv, info_table
+from epizoo.envs.gossip import INFO_KEYS, GossipEnv, StepRun, info_table
 from epizoo.epistemic.state import EpistemicState
 
 MASK_KEY = "action_mask"
+# A lockstep frame's result for an env whose step goes on: no reward, not ended, 0 s.
+_GOES_ON = (0.0, False, False, 0.0)
 
 
 class GossipVectorEnv:
@@ -61,12 +76,13 @@ class GossipVectorEnv:
 
     ``scenario`` and ``**env_kwargs`` are ``GossipEnv``'s (preset name or
     ``Scenario``, ``action_mode``, ``belief_order``, any scenario field ...);
-    every env gets the same ones. ``render_mode`` is not supported here (render
+    every env gets the same ones. ``lockstep``: one ``dt`` per step (macro mode;
+    module docstring). ``render_mode`` is not supported here (render
     one env through ``venv.envs[e]``).
     """
 
     def __init__(self, scenario: Any = None, num_envs: int = 1, *, autoreset: bool = False,
-                 **env_kwargs: Any) -> None:
+                 lockstep: bool = False, **env_kwargs: Any) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) \
                 or num_envs < 1:
             raise ValueError(f"num_envs={num_envs!r}; allowed: an integer >= 1")
@@ -81,6 +97,11 @@ class GossipVectorEnv:
             env._batch_row = (self._batch, e)  # each new episode's world joins row e
         self.autoreset = bool(autoreset)
         first = self.envs[0]
+        if lockstep and first.action_mode != "macro":
+            raise ValueError(f"lockstep=True with action_mode={first.action_mode!r}; allowed: "
+                             "lockstep in 'macro' mode only (a step of the others is one dt)")
+        self.lockstep = bool(lockstep)
+        self._runs: list[StepRun | None] = [None] * len(self.envs)  # lockstep: steps going on
         self.num_envs = len(self.envs)
         self.possible_agents = list(first.possible_agents)
         self.n_agents = len(self.possible_agents)
@@ -126,6 +147,7 @@ class GossipVectorEnv:
         rows = [None] * self.num_envs
         for e in np.flatnonzero(which):
             rows[e] = self.envs[e].reset_arrays(seed=seeds[e])
+            self._runs[e] = None  # a step going on (lockstep) ends with its episode
             self._last_info[e] = rows[e][1]
             self._ended[e] = False
         for e in np.flatnonzero(~which):
@@ -148,10 +170,16 @@ class GossipVectorEnv:
         reward = np.zeros(self.num_envs)
         terminated = np.zeros(self.num_envs, dtype=bool)
         truncated = np.zeros(self.num_envs, dtype=bool)
-        results = self._simulate(self._commands(actions))
+        commands = self._commands(actions)
+        if self.lockstep:
+            results = [_GOES_ON if r is None else r for r in self._frame(commands)]
+        else:
+            results = self._simulate(commands)
         obs = self._observe()
         for e, (env, result) in enumerate(zip(self.envs, results, strict=True)):
-            _, reward[e], terminated[e], truncated[e], _ = env._end_arrays(result, True, False)
+            if result is not _GOES_ON:
+                _, reward[e], terminated[e], truncated[e], _ = env._end_arrays(result, True,
+                                                                                False)
         info = self._infos(results)
         for e in range(self.num_envs):
             self._last_info[e] = {k: v[e] for k, v in info.items()}
@@ -187,29 +215,46 @@ class GossipVectorEnv:
         return [env._begin_arrays(actions[e]) for e, env in enumerate(self.envs)]
 
     def _simulate(self, commands: list[list[Any]]) -> list[tuple[float, bool, bool, float]]:
-        """Every env's step (``GossipEnv._steps``) with all their worlds stepped together
+        """Every env's step (``GossipEnv._run``) with all their worlds stepped together
         each ``dt``; in macro mode an env whose robots must decide waits for the others."""
-        steps = [env._steps(c) for env, c in zip(self.envs, commands, strict=True)]
-        velocity = [next(s) for s in steps]
+        runs = [env._begin_run(c) for env, c in zip(self.envs, commands, strict=True)]
         results: list[Any] = [None] * self.num_envs
         running = list(range(self.num_envs))
         while running:
-            some = None if len(running) == self.num_envs else np.array(running)
-            events = self._batch.step(np.stack([velocity[e] for e in running]), some)
-            refutations = EpistemicState.after_step_all(
-                [self.envs[e]._epi for e in running], [self.envs[e].world for e in running],
-                self._rows)
-            for ev, new in zip(events, refutations, strict=True):
-                ev["new_refutations"] = new
-            still = []
-            for e, ev in zip(running, events, strict=True):
-                try:
-                    velocity[e] = steps[e].send(ev)
-                    still.append(e)
-                except StopIteration as done:
-                    results[e] = done.value
-            running = still
+            ended = self._advance(runs, running)
+            for e, result in zip(running, ended, strict=True):
+                results[e] = result
+            running = [e for e, result in zip(running, ended, strict=True) if result is None]
         return results
+
+    def _frame(self, commands: list[list[Any]]) -> list[tuple[float, bool, bool, float] | None]:
+        """Lockstep: one ``dt`` of every env, each continuing its step (or starting one
+        with ``commands``); the results of the steps that ended (``None``: goes on)."""
+        for e, env in enumerate(self.envs):
+            if self._runs[e] is None:
+                self._runs[e] = env._begin_run(commands[e])
+        results = self._advance(self._runs, range(self.num_envs))
+        for e, result in enumerate(results):
+            if result is not None:
+                self._runs[e] = None
+        return results
+
+    def _advance(self, runs: list, running: Sequence[int]
+                 ) -> list[tuple[float, bool, bool, float] | None]:
+        """One ``dt`` of the steps ``runs[e]`` of the envs ``running`` (ascending), their
+        worlds stepped together: each step's result if it ended with this ``dt``."""
+        some = None if len(running) == self.num_envs else np.array(running)
+        envs = [self.envs[e] for e in running]
+        velocity = np.stack([env._dt_velocity(runs[e]) for e, env in zip(running, envs,
+                                                                         strict=True)])
+        events = self._batch.step(velocity, some)
+        refutations = EpistemicState.after_step_all([env._epi for env in envs],
+                                                    [env.world for env in envs], self._rows)
+        out = []
+        for e, env, ev, new in zip(running, envs, events, refutations, strict=True):
+            ev["new_refutations"] = new
+            out.append(env._after_dt(runs[e], ev))
+        return out
 
     def _observe(self) -> dict[str, np.ndarray]:
         """Every env's observation, built for all E at once from the batch's stacked

@@ -21,10 +21,14 @@ the envs it marks, as torchrl's collectors ask after an env is done; the
 others keep running. ``set_seed(s)`` resets every env, env ``e`` with seed
 ``s + e`` (:class:`~epizoo.vector.gossip.GossipVectorEnv`).
 
-**Macro mode** needs no lockstep rule here: each env's ``step`` runs until one
-of *its* robots must decide, so every frame of every env has a decision, and
-a robot mid-macro is flagged by ``info["decision"] == 0`` (its mask allows
-only ``CONTINUE``), which ``train/mappo.py`` leaves out of the loss.
+**Macro mode.** By default each env's ``step`` runs until one of *its* robots must
+decide, so every frame of every env has a decision, and a robot mid-macro is
+flagged by ``info["decision"] == 0`` (its mask allows only ``CONTINUE``), which
+``train/mappo.py`` leaves out of the loss. The envs of one frame then wait for the
+slowest. ``lockstep=True`` (passed to ``GossipVectorEnv``) makes a frame one ``dt``
+of every env instead: an env whose step goes on emits a CONTINUE frame (every
+robot's ``decision`` 0, reward 0, ``duration`` 0, masks allowing only
+``CONTINUE``), and its decision frames are exactly the default env's.
 
 The E envs' worlds are stepped together each ``dt`` and their observations built
 at once (``GossipVectorEnv``: one process); run several collector workers for
