@@ -40,6 +40,17 @@ info 0) made no choice: ``ClipPPOLoss.loss_mask_key`` is the flag
 ``decision & alive`` so those frames add nothing to the actor, entropy or
 critic losses, and advantages are normalized over decision frames only.
 
+**Lockstep** (``--lockstep``). By default a frame lasts until some robot of
+*that* env decides, so the E envs of a worker wait for the slowest each frame.
+With ``--lockstep`` a frame is one ``dt`` of every env, and an env between two
+decisions emits a CONTINUE frame (no robot decides, reward 0, duration 0:
+``GossipVectorEnv``'s lockstep). With γ^0 = 1 and λ = 1 there, the values of a
+CONTINUE frame cancel out of every advantage, so GAE gives the default run's
+advantages; the CONTINUE frames are then dropped before the PPO epochs. Note
+that ``--frames-per-batch`` and ``--total-frames`` count collected frames, CONTINUE
+ones included (``update_frames`` in the log counts those kept), and that a batch
+cut inside a step bootstraps from that mid-step frame.
+
 **Exact resume.** Iteration ``i`` seeds torch (policy sampling, minibatch
 order) and the collector's envs from ``(seed, i)`` and the collector resets
 its envs at every iteration (``reset_at_each_iter``, the cut marked
@@ -159,6 +170,8 @@ class Args:
     """Collector processes; > 1 uses ``MultiSyncCollector`` (or that many Ray actors)."""
     num_envs: int = 1
     """Envs per collector worker, batched in one ``GossipTorchEnv`` (gossip-v0 only)."""
+    lockstep: bool = False
+    """A frame is one dt of every env: CONTINUE frames between decisions, dropped after GAE."""
     collector: str = "sync"
     """``sync`` (torchrl ``Collector`` / ``MultiSyncCollector``) or ``ray`` (``RayCollector``)."""
     device: str = "cpu"
@@ -283,6 +296,8 @@ def arg_problems(args: Args) -> list[str]:
     if envs >= 1 and args.frames_per_batch % envs:
         out.append(f"--frames-per-batch {args.frames_per_batch} is not a multiple of "
                    f"--workers {args.workers} x --num-envs {args.num_envs}; allowed: a multiple")
+    if args.lockstep and args.scenario.env_id == CONVERGE_ID:
+        out.append(f"--lockstep with --env {CONVERGE_ID}; allowed: gossip-v0 only")
     if args.num_envs != 1 and args.scenario.env_id == CONVERGE_ID:
         out.append(f"--num-envs {args.num_envs} with --env {CONVERGE_ID}; allowed: 1 "
                    "(converge-v0 has no batched env yet)")
@@ -336,10 +351,10 @@ def _field_docs(cls: type | None = None) -> dict[str, str]:
 
 # ---------------------------------------------------------------------------- env
 def make_env(preset: str, overrides: dict[str, Any], macro_max_time: float,
-             env_id: str = GOSSIP_ID, num_envs: int = 1):
+             env_id: str = GOSSIP_ID, num_envs: int = 1, lockstep: bool = False):
     """The torchrl env of one collector worker: ``num_envs`` macro-action GossipEnvs in a
-    ``GossipTorchEnv``, or converge-v0 in ``goal`` mode through ``PettingZooWrapper``
-    (top level: picklable for workers)."""
+    ``GossipTorchEnv`` (``lockstep``: one ``dt`` per frame), or converge-v0 in ``goal``
+    mode through ``PettingZooWrapper`` (top level: picklable for workers)."""
     torch.set_num_threads(1)
     if env_id == CONVERGE_ID:
         from torchrl.envs.libs.pettingzoo import PettingZooWrapper
@@ -352,13 +367,13 @@ def make_env(preset: str, overrides: dict[str, Any], macro_max_time: float,
     from epizoo.vector.torchrl_env import GossipTorchEnv
 
     return GossipTorchEnv(preset, num_envs, action_mode="macro", macro_max_time=macro_max_time,
-                          **overrides)
+                          lockstep=lockstep, **overrides)
 
 
 def env_fn(args: Args):
     s = args.scenario
     return functools.partial(make_env, s.preset, dict(s.overrides), s.macro_max_time, s.env_id,
-                             args.num_envs)
+                             args.num_envs, args.lockstep)
 
 
 def env_scenario(env):
@@ -575,8 +590,8 @@ def iteration_seed(seed: int, iteration: int) -> int:
 
 
 # ---------------------------------------------------------------------------- logging
-LOG_FIELDS = ["iteration", "frames", "episodes", "return", "mission_time", "success",
-              "entropy", "loss_objective", "loss_critic", "loss_entropy", "loss",
+LOG_FIELDS = ["iteration", "frames", "update_frames", "episodes", "return", "mission_time",
+              "success", "entropy", "loss_objective", "loss_critic", "loss_entropy", "loss",
               "decision_frac", "fps", "collect_s", "update_s"]
 
 
@@ -846,6 +861,9 @@ def train(args: Args) -> Path:
         stats = episode_stats(data, max_time, args.reward_scale)
         smdp_advantages(data, critic, args)
         flat = data.reshape(-1).to(device)
+        collected = int(flat.shape[0])
+        if args.lockstep:  # CONTINUE frames: no loss, and their advantages are in the others
+            flat = flat[flat[GROUP, "decides"].any(-1)]
         torch.manual_seed(it_seed + 1)
         sums = ppo_update(loss, optim, flat, args, critic_only=iteration <= args.critic_warmup)
         collector.update_policy_weights_()
@@ -856,10 +874,10 @@ def train(args: Args) -> Path:
             d = flat[dec.any(-1)][GROUP, "decides"]
             entropy = float(ent[d].mean()) if d.any() else math.nan
         t2 = time.perf_counter()
-        batch_frames = int(flat.shape[0])
+        batch_frames = collected
         frames += batch_frames
         row = {"iteration": iteration, "frames": frames, **stats, "entropy": entropy,
-               **sums,
+               **sums, "update_frames": int(flat.shape[0]),
                "decision_frac": float(flat[GROUP, "decides"].float().mean()),
                "fps": batch_frames / (t2 - t0), "collect_s": t1 - t0, "update_s": t2 - t1}
         logger.log(row)

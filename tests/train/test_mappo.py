@@ -48,22 +48,24 @@ def _rows(out: Path) -> list[dict[str, str]]:
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory) -> dict[str, Path]:
-    """straight: 3 iterations; part: 2 (checkpoint each); resumed: part + 1 (these three
-    with 2 batched envs); ippo: 3 (1 env)."""
+    """straight: 3 iterations; part: 2 (checkpoint each); resumed: part + 1; lockstep: 3
+    (these four with 2 batched envs); ippo: 3 (1 env)."""
     tmp = tmp_path_factory.mktemp("mappo")
-    dirs = {k: tmp / k for k in ("straight", "part", "resumed", "ippo")}
+    dirs = {k: tmp / k for k in ("straight", "part", "resumed", "ippo", "lockstep")}
     procs = [_start(dirs["straight"], "--total-frames", "300", "--num-envs", "2"),
              _start(dirs["part"], "--total-frames", "200", "--num-envs", "2")]
     _finish(procs[1])
     procs.append(_start(dirs["resumed"], "--resume", str(dirs["part"] / "ckpt_000002.pt"),
                         "--total-frames", "300"))
     procs.append(_start(dirs["ippo"], "--algo", "ippo", "--total-frames", "300"))
-    for p in (procs[0], procs[2], procs[3]):
+    procs.append(_start(dirs["lockstep"], "--total-frames", "300", "--num-envs", "2",
+                        "--lockstep"))
+    for p in (procs[0], procs[2], procs[3], procs[4]):
         _finish(p)
     return dirs
 
 
-@pytest.mark.parametrize("run", ["straight", "ippo"])
+@pytest.mark.parametrize("run", ["straight", "ippo", "lockstep"])
 def test_smoke_run_writes_checkpoints_and_csv(runs, run):
     out = runs[run]
     assert (out / "final.pt").exists() and (out / "ckpt_000003.pt").exists()
@@ -75,6 +77,9 @@ def test_smoke_run_writes_checkpoints_and_csv(runs, run):
         for k in ("loss", "loss_objective", "loss_critic", "entropy", "fps"):
             assert math.isfinite(float(r[k])), (k, r)
         assert 0.0 < float(r["decision_frac"]) <= 1.0
+        # Without lockstep every frame has a decision; with it the CONTINUE frames go.
+        kept = int(r["update_frames"])
+        assert kept < 100 if run == "lockstep" else kept == 100
     ckpt = torch.load(out / "final.pt", weights_only=True)
     assert ckpt["iteration"] == 3 and ckpt["frames"] == 300
     assert ckpt["args"]["algo"] == ("ippo" if run == "ippo" else "mappo")
