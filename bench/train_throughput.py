@@ -13,7 +13,10 @@ each ``--num-envs`` E per worker (what ``train/mappo.py`` runs), and the referen
 The reference is the same MAPPO — same 2x128 actor MLP and state critic,
 same loss, epochs and minibatch size — on MPE2 ``simple_spread_v3`` (3 agents,
 discrete actions) through torchrl's ``PettingZooWrapper``. A frame is one
-``env.step`` of the whole team (3 agents in both envs). The table gives each row's
+``env.step`` of the whole team (3 agents in both envs). The ``lockstep`` rows
+(``GossipTorchEnv(lockstep=True)``, ``train/mappo.py --lockstep``) count only the
+frames the update keeps, those where some robot decides: the frames of the
+other rows, without the CONTINUE frames between them. The table gives each row's
 per-frame cost (collection + update) over simple_spread's and the speedup of
 its frames/s over the wrapper row's, all measured in the same run.
 """
@@ -37,6 +40,9 @@ import mappo  # noqa: E402  (train/mappo.py)
 import torch  # noqa: E402
 
 torch.set_num_threads(1)
+# A lockstep frame is one dt; a default laptop frame (a macro step) lasts about 5.5 dt, so
+# lockstep rows collect this many times the frames to keep about as many decision frames.
+LOCKSTEP_MORE = 5
 
 
 def spread_module():
@@ -119,13 +125,19 @@ def make_wrapped_laptop():
 
 def run(kind: str, workers: int, frames: int, batches: int, minibatch: int,
         num_envs: int = 1) -> dict:
+    """Collection and update frames/s of one row, and its total ms per frame. A lockstep
+    row collects ``LOCKSTEP_MORE`` x the frames and counts only the frames it keeps
+    (those with a decision: the frames of the other rows)."""
     from torchrl.collectors import Collector, MultiSyncCollector
 
     torch.manual_seed(0)
+    lockstep = kind == "lockstep"
+    if lockstep:
+        frames *= LOCKSTEP_MORE
     args = mappo.Args(workers=workers, frames_per_batch=frames, minibatch_size=minibatch,
-                      eval_episodes=0, num_envs=num_envs)
-    if kind in ("native", "wrapper"):
-        fn = mappo.env_fn(args) if kind == "native" else make_wrapped_laptop
+                      eval_episodes=0, num_envs=num_envs, lockstep=lockstep)
+    if kind in ("native", "wrapper", "lockstep"):
+        fn = make_wrapped_laptop if kind == "wrapper" else mappo.env_fn(args)
         probe = fn()
         meta = mappo.policy_meta(probe, args)
         actor, critic, _ = mappo.build_models(meta, args, probe.full_action_spec["robot", "action"])
@@ -149,6 +161,7 @@ def run(kind: str, workers: int, frames: int, batches: int, minibatch: int,
                  MultiSyncCollector([fn] * workers, actor, cat_results="stack", **common))
     it = iter(collector)
     collect_s = update_s = 0.0
+    n = 0
     for b in range(batches + 1):  # batch 0 warms up
         t0 = time.perf_counter()
         data = next(it)
@@ -156,14 +169,17 @@ def run(kind: str, workers: int, frames: int, batches: int, minibatch: int,
         if data.ndim == 1:
             data = data.unsqueeze(0)
         advantages(data)
-        mappo.ppo_update(loss, optim, data.reshape(-1), args)
+        flat = data.reshape(-1)
+        if lockstep:  # as train/mappo.py does: CONTINUE frames go before the epochs
+            flat = flat[flat["robot", "decides"].any(-1)]
+        mappo.ppo_update(loss, optim, flat, args)
         collector.update_policy_weights_()
         t2 = time.perf_counter()
         if b:
             collect_s += t1 - t0
             update_s += t2 - t1
+            n += flat.shape[0]
     collector.shutdown()
-    n = frames * batches
     return {"collect_fps": n / collect_s, "update_fps": n / update_s,
             "cost_ms": 1e3 * (collect_s + update_s) / n}
 
@@ -174,9 +190,11 @@ def main() -> None:
     p.add_argument("--workers", type=int, nargs="*", default=[1, 2])
     p.add_argument("--num-envs", type=int, nargs="*", default=[1, 8],
                    help="envs per worker in the native GossipTorchEnv rows")
+    p.add_argument("--lockstep-envs", type=int, nargs="*", default=[8, 32],
+                   help="envs per worker in the GossipTorchEnv(lockstep=True) rows")
     ns = p.parse_args()
     frames, batches, minibatch = (400, 2, 100) if ns.quick else (2000, 3, 500)
-    bad = [e for e in ns.num_envs if e < 1 or frames % e]
+    bad = [e for e in ns.num_envs + ns.lockstep_envs if e < 1 or frames % e]
     if bad:
         p.error(f"--num-envs {bad}: each must divide the {frames} frames of a batch")
     print(f"machine: {platform.machine()} {platform.processor() or ''}, "
@@ -192,6 +210,8 @@ def main() -> None:
         rows = [("epizoo laptop, PettingZooWrapper", wrapper)]
         rows += [(f"epizoo laptop, GossipTorchEnv E={e}",
                   run("native", w, frames, batches, minibatch, e)) for e in ns.num_envs]
+        rows += [(f"epizoo laptop, GossipTorchEnv E={e} lockstep",
+                  run("lockstep", w, frames, batches, minibatch, e)) for e in ns.lockstep_envs]
         rows.append(("simple_spread", spread))
         for name, r in rows:
             print(f"| {w} | {name} | {r['collect_fps']:.1f} | {r['update_fps']:.1f} | "
