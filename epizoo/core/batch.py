@@ -73,6 +73,7 @@ class WorldBatch:
             setattr(self, "task_" + name, np.stack([getattr(w.tasks, name) for w in worlds]))
         self.sensor = sensing.Sensor(self.occupancy, n, s.robots.sensing_radius,
                                      s.world.cell_size, s.world.line_of_sight)
+        self.extra_rows = RowStacks()  # the worlds' kb_extra arrays, stacked by the merges
         for e, w in enumerate(worlds):
             self._copy_maps(e, w)
         self._derive()
@@ -378,14 +379,18 @@ class RowStacks:
             return held[0]
         return np.stack(arrays)
 
-    def adopt(self, key: str, base: np.ndarray, owners: list, attr: str) -> None:
-        """Set ``owners[e].<attr>`` to row e of ``base``."""
+    def adopt(self, key: str, base: np.ndarray, owners: list, attr: str | int) -> None:
+        """Set ``owners[e].<attr>`` (``owners[e][attr]`` for an int: an item of a list) to
+        row e of ``base``."""
         held = self._held.get(key)
         if held is not None and held[0] is base:
             return  # they hold its rows already
         rows = list(base)
         for owner, row in zip(owners, rows, strict=True):
-            setattr(owner, attr, row)
+            if isinstance(attr, int):
+                owner[attr] = row
+            else:
+                setattr(owner, attr, row)
         self._held[key] = (base, rows)
 
 

@@ -136,10 +136,13 @@ def merge_stacked(batch, rows, members: list, adj: np.ndarray) -> None:
     for name in ("kb_time", "kb_pos", "kb_factor"):
         arr = getattr(batch, name)
         arr[rows] = arr[rows][e, best, subject]
-    for k in range(len(members[0].kb_extra)):
-        merged = np.stack([w.kb_extra[k] for w in members])[e, best, subject]
-        for m, w in enumerate(members):
-            w.kb_extra[k][...] = merged[m]
+    # The worlds' kb_extra arrays become rows of one stack each, kept from step to step
+    # (batch.extra_rows), so the next merge gathers in place instead of stacking again.
+    lists = [w.kb_extra for w in members]
+    for k in range(len(lists[0])):
+        base = stacked_extra(members, k)
+        base[...] = base[e, best, subject]
+        batch.extra_rows.adopt(extra_key(k), base, lists, k)
     known = batch.task_known[rows]
     batch.task_known[rows] = (same[..., None] & known[..., None, :, :]).any(axis=-2)
     seen = batch.task_progress_seen[rows]
@@ -161,3 +164,14 @@ def merge_stacked(batch, rows, members: list, adj: np.ndarray) -> None:
         if not one:
             for group in w.groups:
                 w.known[group] = w.known[group].max(axis=0)
+
+
+def stacked_extra(worlds: list, k: int) -> np.ndarray:
+    """``worlds``' ``kb_extra[k]`` arrays as one ``(E, ...)`` array: the stack the merges
+    keep them in (no copy; do not write to it) when they are its rows, else a new stack."""
+    return worlds[0]._batch.extra_rows.stack(extra_key(k), [w.kb_extra[k] for w in worlds])
+
+
+def extra_key(k: int) -> str:
+    """The key of ``kb_extra[k]``'s stack in ``WorldBatch.extra_rows``."""
+    return f"kb_extra{k}"

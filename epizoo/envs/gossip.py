@@ -510,6 +510,7 @@ class GossipEnv(ParallelEnv, EzPickle):
         else:
             self._controller = act.make_controller(self.action_mode, self.world)
         self._announced: list[np.ndarray | None] = [None] * self.world.n_robots
+        self._seen_done: tuple = (None, -1, None)  # (world, its steps, counts): _before_world
         self._believed_done = np.zeros(self.world.n_robots, dtype=bool)
         self._task_count = self.spec.task_count()
 
@@ -521,7 +522,11 @@ class GossipEnv(ParallelEnv, EzPickle):
         else:
             velocity = self._controller.velocities(w, commands)
         self._announce_plans()
-        prev_done = (w.task_progress_seen >= 1.0).sum(axis=1)  # tasks each robot knows done
+        # Tasks each robot knows done: the count the last dt's _after_world made, unless
+        # the world changed since (a new episode) or it is the first dt.
+        w_then, steps_then, prev_done = self._seen_done
+        if w_then is not w or steps_then != w.steps:
+            prev_done = (w.task_progress_seen >= 1.0).sum(axis=1)
         return velocity, (self._slots.copy(), w.factor.copy(), prev_done)
 
     def _after_world(self, events: dict[str, np.ndarray], before: tuple
@@ -533,6 +538,7 @@ class GossipEnv(ParallelEnv, EzPickle):
         if "new_refutations" not in events:  # (a vector env updates its envs' layers at once)
             events["new_refutations"] = self._epi.after_step(w)
         seen_done = (w.task_progress_seen >= 1.0).sum(axis=1)
+        self._seen_done = (w, w.steps, seen_done)  # the next dt's prev_done
         events["tasks_seen_done"] = seen_done > prev_done
         ended = np.zeros(w.n_robots, dtype=bool)
         if self.action_mode == "macro":
@@ -618,9 +624,11 @@ class GossipEnv(ParallelEnv, EzPickle):
             return None
         return self._controller.masks(self.world, self._slots)
 
-    def _adopt_blocks(self, blocks: dict[str, np.ndarray], mask: np.ndarray | None) -> None:
+    def _adopt_blocks(self, blocks: dict[str, np.ndarray] | None,
+                      mask: np.ndarray | None) -> None:
         """Take ``blocks`` (built by a vector env from this env's state, with ``mask``
-        from :meth:`_action_mask`) as this step's observation."""
+        from :meth:`_action_mask`) as this step's observation (``None``: the vector env
+        keeps it)."""
         self._mask, self._blocks = mask, blocks
 
     def _observations(self) -> dict[str, dict[str, np.ndarray]]:

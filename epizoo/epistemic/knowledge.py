@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from epizoo.core.batch import RowStacks, stacked
+from epizoo.core.comm import stacked_extra
 from epizoo.core.world import World
 from epizoo.epistemic.plans import NO_PLAN, PlanBook
 
@@ -44,6 +45,9 @@ class SyncRecord:
     goal: np.ndarray | None = None  # (N, 2) that macro's goal (the end of its plan)
 
 
+_PLAN, _ARC, _MACRO = 0, 1, 2  # their places in World.kb_extra
+
+
 class Knowledge:
     """Plan columns, contact snapshots and sync records for a world; see the module doc."""
 
@@ -52,12 +56,15 @@ class Knowledge:
         self.plans = plans
         self.second_order = second_order
         self.own_plan = np.full(n, NO_PLAN, dtype=np.int64)
-        self.kb_plan = np.full((n, n), NO_PLAN, dtype=np.int64)
-        self.kb_arc = np.zeros((n, n))
-        # The macro a teammate ran at kb_time (macro mode; 0 = none known), merged like
-        # its plan: what a contact rollout restarts it with.
-        self.kb_macro = np.zeros((n, n), dtype=np.int64)
-        world.kb_extra.extend([self.kb_plan, self.kb_arc, self.kb_macro])
+        # kb_plan, kb_arc and kb_macro (the macro a teammate ran at kb_time, macro mode;
+        # 0 = none known; what a contact rollout restarts it with) live in the world's
+        # kb_extra list, which the merges update (a vector env's merge may replace them
+        # there by rows of one stack): the properties below read them from it.
+        if world.kb_extra:
+            raise ValueError("this world has a knowledge base already (kb_extra is taken)")
+        self._extra = world.kb_extra
+        world.kb_extra.extend([np.full((n, n), NO_PLAN, dtype=np.int64), np.zeros((n, n)),
+                               np.zeros((n, n), dtype=np.int64)])
         world.after_sensing.append(self._write_own_rows)
         # Snapshots start as everyone's initial knowledge (initial positions are known).
         depth = n if second_order else 1
@@ -77,6 +84,21 @@ class Knowledge:
         """Set by the env in macro mode: ``f() -> (macro (N,), goal (N, 2))``, what each
         robot is doing (its status, L915), shared at a global sync like its plan."""
         self._record_sync(world)
+
+    @property
+    def kb_plan(self) -> np.ndarray:
+        """(N, N) int: the plan id each robot last learned of each teammate (NO_PLAN)."""
+        return self._extra[_PLAN]
+
+    @property
+    def kb_arc(self) -> np.ndarray:
+        """(N, N): the arc length along that plan at the recorded position."""
+        return self._extra[_ARC]
+
+    @property
+    def kb_macro(self) -> np.ndarray:
+        """(N, N) int: the macro id each teammate ran then (macro mode; 0 = none known)."""
+        return self._extra[_MACRO]
 
     # -- announcing -----------------------------------------------------------------
     def announce(self, i: int, path: np.ndarray | None) -> None:
@@ -165,10 +187,10 @@ class Knowledge:
         eye = np.arange(labels.shape[1])
         kb_time, kb_factor = stacked(worlds, "kb_time"), stacked(worlds, "kb_factor")
         for name, own in (("snap_time", kb_time[:, eye, eye]),
-                          ("snap_plan", np.stack([kb.kb_plan.diagonal() for kb in kbs])),
-                          ("snap_arc", np.stack([kb.kb_arc.diagonal() for kb in kbs])),
+                          ("snap_plan", stacked_extra(worlds, _PLAN)[:, eye, eye]),
+                          ("snap_arc", stacked_extra(worlds, _ARC)[:, eye, eye]),
                           ("snap_factor", kb_factor[:, eye, eye]),
-                          ("snap_macro", np.stack([kb.kb_macro.diagonal() for kb in kbs])),
+                          ("snap_macro", stacked_extra(worlds, _MACRO)[:, eye, eye]),
                           ("snap_pos", stacked(worlds, "kb_pos")[:, eye, eye])):
             snap = rows.stack(name, [getattr(kb, name) for kb in kbs])
             mine = own[:, :, None]
@@ -176,11 +198,14 @@ class Knowledge:
             rows.adopt(name, snap, kbs, name)
         told = rows.stack("told", [kb.told for kb in kbs])
         np.copyto(told, stacked(worlds, "task_known")[:, :, None, :], where=same[..., None])
+        # after_merge's union over each group's members, for every robot at once (a robot
+        # alone is its own group of one: the union is its own row).
+        told[...] = (same[..., None, None] & told[:, None]).any(axis=2)
         rows.adopt("told", told, kbs, "told")
-        for kb, w in zip(kbs, worlds, strict=True):
-            for members in w.groups:
-                kb.told[members] = kb.told[members].any(axis=0)
-            kb._record_sync(w)
+        # _record_sync records only when the whole team is one component, or at t = 0.
+        for e in np.flatnonzero(~labels.any(axis=-1) | (np.array([w.time for w in worlds])
+                                                        <= 0)):
+            kbs[e]._record_sync(worlds[e])
 
     def empathy_source(self, macro: bool = False) -> tuple[np.ndarray, ...]:
         """(time, pos, plan, arc, factor) of what each j last learned of i, indexed [i, j]

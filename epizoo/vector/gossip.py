@@ -115,7 +115,10 @@ class GossipVectorEnv:
         """One robot's action space."""
         self.state_space: spaces.Box = first.state_space
         self._ended = np.ones(self.num_envs, dtype=bool)  # True: needs a reset first
-        self._last_info: list[dict[str, np.ndarray] | None] = [None] * self.num_envs
+        # Each env's current observation and infos: its own (N, ...) rows after a reset,
+        # else (None) its row of the last step's stacks, sliced only when asked for.
+        self._own_rows: list[tuple[dict, dict] | None] = [None] * self.num_envs
+        self._last_step: tuple[dict, dict] = ({}, {})
 
     # -- copying --------------------------------------------------------------------
     def __getstate__(self) -> dict[str, Any]:
@@ -148,7 +151,7 @@ class GossipVectorEnv:
         for e in np.flatnonzero(which):
             rows[e] = self.envs[e].reset_arrays(seed=seeds[e])
             self._runs[e] = None  # a step going on (lockstep) ends with its episode
-            self._last_info[e] = rows[e][1]
+            self._own_rows[e] = rows[e]
             self._ended[e] = False
         for e in np.flatnonzero(~which):
             rows[e] = self._current(e)
@@ -181,8 +184,7 @@ class GossipVectorEnv:
                 _, reward[e], terminated[e], truncated[e], _ = env._end_arrays(result, True,
                                                                                 False)
         info = self._infos(results)
-        for e in range(self.num_envs):
-            self._last_info[e] = {k: v[e] for k, v in info.items()}
+        self._last_step, self._own_rows = (obs, info), [None] * self.num_envs
         ended = terminated | truncated
         self._ended |= ended
         if self.autoreset:
@@ -266,8 +268,8 @@ class GossipVectorEnv:
         stacked = None if masks[0] is None else np.stack(masks)
         obs = envs[0]._encoder.observe_frame(Frame.of_envs(self._batch, envs, self._rows),
                                              stacked)
-        for e, env in enumerate(envs):
-            env._adopt_blocks({k: v[e] for k, v in obs.items()}, masks[e])
+        for env, mask in zip(envs, masks, strict=True):
+            env._adopt_blocks(None, mask)  # its rows of obs are its observation
         return obs
 
     def _infos(self, results: list[tuple[float, bool, bool, float]]) -> dict[str, np.ndarray]:
@@ -342,7 +344,11 @@ class GossipVectorEnv:
 
     def _current(self, e: int) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
         """Env ``e``'s last observation and infos (an env that keeps running)."""
-        return self.envs[e]._blocks, self._last_info[e]
+        own = self._own_rows[e]
+        if own is not None:
+            return own
+        obs, info = self._last_step
+        return {k: v[e] for k, v in obs.items()}, {k: v[e] for k, v in info.items()}
 
     @staticmethod
     def _stack(rows: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
