@@ -192,6 +192,10 @@ RENDER_MODES = ("human", "rgb_array")
 
 
 
+_NOBODY = np.zeros(0, dtype=bool)  # no macro ended: outside macro mode (never read)
+_NOBODY.flags.writeable = False
+
+
 class StepRun:
     """A ``step()`` in progress: its checked commands, the reward so far, the simulated
     time it began at, and what the current ``dt``'s second half needs (``before``)."""
@@ -417,9 +421,10 @@ class GossipEnv(ParallelEnv, EzPickle):
                 self._controller.start(self.world, int(i), commands[i], self._slots)
         return StepRun(commands, self.world.time)
 
-    def _dt_velocity(self, run: StepRun) -> np.ndarray:
-        """The velocities of the run's next ``dt`` (the part before the world's step)."""
-        velocity, run.before = self._before_world(run.commands)
+    def _dt_velocity(self, run: StepRun, velocity: np.ndarray | None = None) -> np.ndarray:
+        """The velocities of the run's next ``dt`` (the part before the world's step);
+        ``velocity``: the controller's, computed already (a vector env's, for all envs)."""
+        velocity, run.before = self._before_world(run.commands, velocity)
         return velocity
 
     def _after_dt(self, run: StepRun, events: dict[str, np.ndarray]
@@ -514,19 +519,22 @@ class GossipEnv(ParallelEnv, EzPickle):
         self._believed_done = np.zeros(self.world.n_robots, dtype=bool)
         self._task_count = self.spec.task_count()
 
-    def _before_world(self, commands: list[Any]) -> tuple[np.ndarray, tuple]:
-        """A ``dt`` step up to the world's: the velocities, and what the rest needs."""
+    def _before_world(self, commands: list[Any], velocity: np.ndarray | None = None
+                      ) -> tuple[np.ndarray, tuple]:
+        """A ``dt`` step up to the world's: the velocities (the controller's, unless
+        given), and what the rest needs."""
         w = self.world
-        if self.action_mode == "macro":
-            velocity = self._controller.velocities(w)
-        else:
-            velocity = self._controller.velocities(w, commands)
+        if velocity is None:
+            velocity = (self._controller.velocities(w) if self.action_mode == "macro"
+                        else self._controller.velocities(w, commands))
         self._announce_plans()
         # Tasks each robot knows done: the count the last dt's _after_world made, unless
         # the world changed since (a new episode) or it is the first dt.
         w_then, steps_then, prev_done = self._seen_done
         if w_then is not w or steps_then != w.steps:
             prev_done = (w.task_progress_seen >= 1.0).sum(axis=1)
+        if self.action_mode != "macro":  # only a macro's end compares slots and faults
+            return velocity, (None, None, prev_done)
         return velocity, (self._slots.copy(), w.factor.copy(), prev_done)
 
     def _after_world(self, events: dict[str, np.ndarray], before: tuple
@@ -537,13 +545,15 @@ class GossipEnv(ParallelEnv, EzPickle):
         task_slots(w, self._slots)
         if "new_refutations" not in events:  # (a vector env updates its envs' layers at once)
             events["new_refutations"] = self._epi.after_step(w)
-        seen_done = (w.task_progress_seen >= 1.0).sum(axis=1)
+        seen_done = events.get("seen_done")  # (a vector env counts for all its envs)
+        if seen_done is None:
+            seen_done = (w.task_progress_seen >= 1.0).sum(axis=1)
         self._seen_done = (w, w.steps, seen_done)  # the next dt's prev_done
         events["tasks_seen_done"] = seen_done > prev_done
-        ended = np.zeros(w.n_robots, dtype=bool)
-        if self.action_mode == "macro":
-            events["mission_believed_done"] = self._mission_believed_done(w, seen_done)
-            ended = self._controller.finish(w, events, self._slots, prev_slots, prev_factor)
+        if self.action_mode != "macro":
+            return self.mission.update(w, events), _NOBODY  # steps end after one dt
+        events["mission_believed_done"] = self._mission_believed_done(w, seen_done)
+        ended = self._controller.finish(w, events, self._slots, prev_slots, prev_factor)
         return self.mission.update(w, events), ended
 
     def _mission_believed_done(self, w, seen_done: np.ndarray) -> np.ndarray:

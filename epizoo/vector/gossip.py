@@ -62,6 +62,7 @@ import numpy as np
 from gymnasium import spaces
 
 from epizoo.core.batch import RowStacks, WorldBatch
+from epizoo.envs.actions import DIRECTIONS
 from epizoo.envs.frame import Frame
 from epizoo.envs.gossip import INFO_KEYS, GossipEnv, StepRun, info_table
 from epizoo.epistemic.state import EpistemicState
@@ -247,14 +248,25 @@ class GossipVectorEnv:
         worlds stepped together: each step's result if it ended with this ``dt``."""
         some = None if len(running) == self.num_envs else np.array(running)
         envs = [self.envs[e] for e in running]
-        velocity = np.stack([env._dt_velocity(runs[e]) for e, env in zip(running, envs,
-                                                                         strict=True)])
+        if self.action_mode == "primitive":  # PrimitiveController's rule for all at once
+            b, at = self._batch, slice(None) if some is None else some
+            limit = b.max_speed[at] * b.factor[at]
+            velocity = DIRECTIONS[np.array([runs[e].commands for e in running])] \
+                * limit[..., None]
+            for e, env, v in zip(running, envs, velocity, strict=True):
+                env._dt_velocity(runs[e], v)
+        else:
+            velocity = np.stack([env._dt_velocity(runs[e]) for e, env in zip(running, envs,
+                                                                             strict=True)])
         events = self._batch.step(velocity, some)
         refutations = EpistemicState.after_step_all([env._epi for env in envs],
                                                     [env.world for env in envs], self._rows)
+        b = self._batch
+        seen_done = (b.task_progress_seen[slice(None) if some is None else some] >= 1.0).sum(-1)
         out = []
-        for e, env, ev, new in zip(running, envs, events, refutations, strict=True):
-            ev["new_refutations"] = new
+        for e, env, ev, new, done in zip(running, envs, events, refutations, seen_done,
+                                         strict=True):
+            ev["new_refutations"], ev["seen_done"] = new, done
             out.append(env._after_dt(runs[e], ev))
         return out
 
