@@ -11,6 +11,8 @@ uniform over each robot's mask, drawn as the run goes, since masks change):
 - ``GossipEnv`` (PettingZoo dict API), primitive mode, ``multi_task`` 50x50 m,
   N = 5, beliefs on (``belief_order=1``), and macro mode on ``laptop`` (N = 3);
 - ``GossipVectorEnv`` at each E, the same envs, actions as one ``(E, N)`` array;
+- the same macro envs with ``lockstep=True`` (frames of one ``dt``), counting the
+  env steps that ended in its frames (CONTINUE frames left out), the other rows' unit;
 - MPE2 ``simple_spread`` (parallel API, N = 5; it has no batched form);
 - VMAS ``discovery`` (N = 5, discrete actions, CPU) at each E, where VMAS is
   installed (``pip install vmas``; not a dependency of epizoo).
@@ -42,6 +44,7 @@ N = 5
 PRIMITIVE = dict(scenario="multi_task", n_robots=N, width=50.0, height=50.0, max_time=1e6,
                  action_mode="primitive")
 MACRO = dict(scenario="laptop", action_mode="macro")
+LOCKSTEP_MORE = 5  # a laptop macro step lasts about 5.5 dt: lockstep runs 5x the frames
 
 
 def single_runner(kw: dict, steps: int) -> tuple[Callable[[], None], int, int]:
@@ -79,6 +82,24 @@ def vector_runner(kw: dict, envs: int, steps: int) -> tuple[Callable[[], None], 
             a = venv.sample_actions(rng) if kw["action_mode"] == "macro" else moves[t]
             venv.step(a)
     return go, calls * envs, venv.n_agents
+
+
+def lockstep_runner(kw: dict, envs: int, steps: int
+                    ) -> tuple[Callable[[], int], int, int]:
+    """Macro mode with ``lockstep=True``: frames of one dt; ``go`` returns how many env
+    steps (macro steps, the other rows' unit) ended in its frames."""
+    venv = GossipVectorEnv(num_envs=envs, autoreset=True, lockstep=True, **kw)
+    venv.reset(seed=0)
+    rng = np.random.default_rng(0)
+    frames = max(1, LOCKSTEP_MORE * steps // envs)
+
+    def go() -> int:
+        ended = 0
+        for _ in range(frames):
+            _, _, term, trunc, info = venv.step(venv.sample_actions(rng))
+            ended += int(np.count_nonzero((info["duration"][:, 0] > 0) | term | trunc))
+        return ended
+    return go, 0, venv.n_agents
 
 
 def mpe2_runner(steps: int) -> tuple[Callable[[], None], int, int] | None:
@@ -131,7 +152,7 @@ def main() -> None:
     steps = ns.steps or (128 if ns.quick else 1024)
     if min(envs) < 1 or steps < 1 or ns.repeats < 1:
         p.error(f"--envs {envs}, --steps {steps}, --repeats {ns.repeats}: all must be >= 1")
-    rows: dict[str, tuple[Callable[[], None], int, int]] = {
+    rows: dict[str, tuple[Callable[[], int | None], int, int]] = {
         "GossipEnv primitive": single_runner(PRIMITIVE, steps),
         "GossipEnv macro (laptop)": single_runner(MACRO, max(1, steps // 4)),
     }
@@ -140,6 +161,9 @@ def main() -> None:
     for e in envs:
         rows[f"GossipVectorEnv macro (laptop) E={e}"] = vector_runner(MACRO, e,
                                                                    max(steps // 4, e))
+    for e in envs:
+        rows[f"GossipVectorEnv macro (laptop) E={e} lockstep"] = lockstep_runner(
+            MACRO, e, max(steps // 4, e))
     mpe = mpe2_runner(steps)
     if mpe:
         rows["MPE2 simple_spread (parallel)"] = mpe
@@ -151,8 +175,8 @@ def main() -> None:
     for _ in range(ns.repeats):
         for name, (go, count, _) in rows.items():
             t0 = time.perf_counter()
-            go()
-            rate = count / (time.perf_counter() - t0)
+            done = go()  # a lockstep row counts the env steps that ended
+            rate = (done or count) / (time.perf_counter() - t0)
             best[name] = max(best.get(name, 0.0), rate)
     print(f"machine: {platform.machine()}, {os.cpu_count()} CPUs, Python "
           f"{platform.python_version()}, numpy {np.__version__}, one thread; best of "
