@@ -341,11 +341,14 @@ class WorldBatch:
         self.links[rows] = adj
         if adj.ndim == 2:
             comm.merge_world(members[0], adj)
-        else:
-            comm.merge_stacked(self, rows, members, adj)
-        for w in members:
+            w = members[0]
             if not w.labels.any():
                 w.sync_time[:] = w.time  # everyone connected: a global sync
+            return new_contacts
+        comm.merge_stacked(self, rows, members, adj)
+        whole = np.flatnonzero(~self.labels[rows].any(axis=-1))  # everyone connected
+        for k in whole.tolist():
+            members[k].sync_time[:] = members[k].time  # a global sync
         return new_contacts
 
 

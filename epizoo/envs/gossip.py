@@ -542,7 +542,8 @@ class GossipEnv(ParallelEnv, EzPickle):
         """The rest of the ``dt`` step after the world's: its reward and who must decide."""
         w = self.world
         prev_slots, prev_factor, prev_done = before
-        task_slots(w, self._slots)
+        if "no_new_task" not in events:  # (a vector env has found that none is new)
+            task_slots(w, self._slots)
         if "new_refutations" not in events:  # (a vector env updates its envs' layers at once)
             events["new_refutations"] = self._epi.after_step(w)
         seen_done = events.get("seen_done")  # (a vector env counts for all its envs)

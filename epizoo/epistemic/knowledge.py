@@ -205,7 +205,7 @@ class Knowledge:
         # _record_sync records only when the whole team is one component, or at t = 0.
         for e in np.flatnonzero(~labels.any(axis=-1) | (np.array([w.time for w in worlds])
                                                         <= 0)):
-            kbs[e]._record_sync(worlds[e])
+            kbs[e]._record_sync(worlds[e], checked=True)
 
     def empathy_source(self, macro: bool = False) -> tuple[np.ndarray, ...]:
         """(time, pos, plan, arc, factor) of what each j last learned of i, indexed [i, j]
@@ -237,8 +237,10 @@ class Knowledge:
             goal[has] = ends[np.searchsorted(ids, plan[has])]
         return goal, has, self.kb_macro
 
-    def _record_sync(self, world: World) -> None:
-        if world.labels.any() and world.time > 0:  # not everyone connected
+    def _record_sync(self, world: World, checked: bool = False) -> None:
+        """Record a sync when the whole team is one component (or at t = 0);
+        ``checked``: the caller has found that it is."""
+        if not checked and world.labels.any() and world.time > 0:  # not everyone connected
             return  # (the initial state is common knowledge: a sync at t = 0)
         t = float(world.time)
         if t not in self.syncs:  # rows are identical after a global merge: take row 0
@@ -246,7 +248,7 @@ class Knowledge:
             self.syncs[t] = SyncRecord(t, world.kb_pos[0].copy(), self.kb_plan[0].copy(),
                                        self.kb_arc[0].copy(), world.kb_factor[0].copy(),
                                        world.known[0].copy(), macro, goal)
-        held = {float(x) for x in world.sync_time}
+        held = set(world.sync_time.tolist())
         for old in [s for s in self.syncs if s not in held]:
             del self.syncs[old]
 

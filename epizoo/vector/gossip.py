@@ -248,8 +248,11 @@ class GossipVectorEnv:
         worlds stepped together: each step's result if it ended with this ``dt``."""
         some = None if len(running) == self.num_envs else np.array(running)
         envs = [self.envs[e] for e in running]
+        b, at = self._batch, slice(None) if some is None else some
+        # Known tasks only ever grow, and every dt gives all of them slots: where the count
+        # is unchanged after the step, no task is new to anyone (task_slots has nothing to do).
+        known_before = b.task_known[at].sum(axis=(-2, -1))
         if self.action_mode == "primitive":  # PrimitiveController's rule for all at once
-            b, at = self._batch, slice(None) if some is None else some
             limit = b.max_speed[at] * b.factor[at]
             velocity = DIRECTIONS[np.array([runs[e].commands for e in running])] \
                 * limit[..., None]
@@ -261,12 +264,14 @@ class GossipVectorEnv:
         events = self._batch.step(velocity, some)
         refutations = EpistemicState.after_step_all([env._epi for env in envs],
                                                     [env.world for env in envs], self._rows)
-        b = self._batch
-        seen_done = (b.task_progress_seen[slice(None) if some is None else some] >= 1.0).sum(-1)
+        seen_done = (b.task_progress_seen[at] >= 1.0).sum(-1)
+        no_new_task = (b.task_known[at].sum(axis=(-2, -1)) == known_before).tolist()
         out = []
-        for e, env, ev, new, done in zip(running, envs, events, refutations, seen_done,
-                                         strict=True):
+        for e, env, ev, new, done, same in zip(running, envs, events, refutations, seen_done,
+                                               no_new_task, strict=True):
             ev["new_refutations"], ev["seen_done"] = new, done
+            if same:
+                ev["no_new_task"] = True
             out.append(env._after_dt(runs[e], ev))
         return out
 
