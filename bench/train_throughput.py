@@ -190,13 +190,17 @@ def main() -> None:
     p.add_argument("--workers", type=int, nargs="*", default=[1, 2])
     p.add_argument("--num-envs", type=int, nargs="*", default=[1, 8],
                    help="envs per worker in the native GossipTorchEnv rows")
-    p.add_argument("--lockstep-envs", type=int, nargs="*", default=[8, 32],
+    p.add_argument("--lockstep-envs", type=int, nargs="*", default=[8, 40],
                    help="envs per worker in the GossipTorchEnv(lockstep=True) rows")
     ns = p.parse_args()
     frames, batches, minibatch = (400, 2, 100) if ns.quick else (2000, 3, 500)
-    bad = [e for e in ns.num_envs + ns.lockstep_envs if e < 1 or frames % e]
-    if bad:
-        p.error(f"--num-envs {bad}: each must divide the {frames} frames of a batch")
+    # A collector's batch is split evenly over its workers' envs.
+    for flag, sizes, per in (("--num-envs", ns.num_envs, frames),
+                             ("--lockstep-envs", ns.lockstep_envs, frames * LOCKSTEP_MORE)):
+        bad = [e for e in sizes if e < 1 or any(per % (e * w) for w in ns.workers)]
+        if bad:
+            p.error(f"{flag} {bad}: workers x envs must divide the {per} frames of a batch "
+                    f"(workers {ns.workers})")
     print(f"machine: {platform.machine()} {platform.processor() or ''}, "
           f"{os.cpu_count()} CPUs, Python {platform.python_version()}, torch {torch.__version__}"
           f", 1 torch thread per process; {batches} batches of {frames} frames per row; "

@@ -48,8 +48,12 @@ decisions emits a CONTINUE frame (no robot decides, reward 0, duration 0:
 CONTINUE frame cancel out of every advantage, so GAE gives the default run's
 advantages; the CONTINUE frames are then dropped before the PPO epochs. Note
 that ``--frames-per-batch`` and ``--total-frames`` count collected frames, CONTINUE
-ones included (``update_frames`` in the log counts those kept), and that a batch
-cut inside a step bootstraps from that mid-step frame.
+ones included (``update_frames`` in the log counts those kept; ``fps`` counts the
+collected ones and ``decision_frac`` the kept ones, so neither compares with a default
+run's), and that a batch cut inside a step bootstraps from that mid-step frame's value,
+on which the critic is never trained (its loss is masked there, as in a default run for
+a robot still in its macro at the cut; with lockstep that is every robot of an env cut
+mid-step).
 
 **Exact resume.** Iteration ``i`` seeds torch (policy sampling, minibatch
 order) and the collector's envs from ``(seed, i)`` and the collector resets

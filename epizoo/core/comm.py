@@ -168,7 +168,8 @@ def merge_stacked(batch, rows, members: list, adj: np.ndarray) -> None:
 
 def stacked_extra(worlds: list, k: int) -> np.ndarray:
     """``worlds``' ``kb_extra[k]`` arrays as one ``(E, ...)`` array: the stack the merges
-    keep them in (no copy; do not write to it) when they are its rows, else a new stack."""
+    keep them in (no copy: writing to it writes the worlds' arrays, as :func:`merge_stacked`
+    does on purpose) when they are its rows, else a new stack."""
     return worlds[0]._batch.extra_rows.stack(extra_key(k), [w.kb_extra[k] for w in worlds])
 
 

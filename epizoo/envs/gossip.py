@@ -189,9 +189,6 @@ from epizoo.epistemic.view import AgentView, believed_coverage_of
 
 ACTION_MODES = ("primitive", "waypoint", "macro")
 RENDER_MODES = ("human", "rgb_array")
-
-
-
 _NOBODY = np.zeros(0, dtype=bool)  # no macro ended: outside macro mode (never read)
 _NOBODY.flags.writeable = False
 
@@ -204,6 +201,7 @@ class StepRun:
 
     def __init__(self, commands: list[Any], t0: float) -> None:
         self.commands, self.reward, self.t0, self.before = commands, 0.0, t0, ()
+
 
 class GossipEnv(ParallelEnv, EzPickle):
     """PettingZoo ParallelEnv; see the module docstring for the full reference."""
@@ -401,18 +399,8 @@ class GossipEnv(ParallelEnv, EzPickle):
             if result is not None:
                 return result
 
-    def _steps(self, commands: list[Any]):
-        """:meth:`_run` as a generator: it yields each ``dt`` step's velocities and is sent
-        that world step's events, so a batch of envs can step all their worlds together
-        (:class:`~epizoo.vector.GossipVectorEnv`); it returns what :meth:`_run` does."""
-        run = self._begin_run(commands)
-        while True:
-            result = self._after_dt(run, (yield self._dt_velocity(run)))
-            if result is not None:
-                return result
-
-    # One step() in pieces (what _run and _steps loop over, and what a lockstep vector env
-    # holds across its frames): start it, then per dt the velocities, the world's step
+    # One step() in pieces (what _run loops over, what a vector env steps for all its envs
+    # and what a lockstep one holds across its frames): start it, then per dt the velocities, the world's step
     # (the caller's), and the rest of the dt, until the step's result comes back.
     def _begin_run(self, commands: list[Any]) -> StepRun:
         """Start a ``step()`` with checked ``commands``: the deciding robots' macros begin."""

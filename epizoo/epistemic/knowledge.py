@@ -199,8 +199,12 @@ class Knowledge:
         told = rows.stack("told", [kb.told for kb in kbs])
         np.copyto(told, stacked(worlds, "task_known")[:, :, None, :], where=same[..., None])
         # after_merge's union over each group's members, for every robot at once (a robot
-        # alone is its own group of one: the union is its own row).
-        told[...] = (same[..., None, None] & told[:, None]).any(axis=2)
+        # alone is its own group of one: the union is its own row): robot i's row is set
+        # where the count of its members' set bits is positive, a product of (E, N, N)
+        # by (E, N, N*T) (exact in float32: counts are at most N; no (E, N, N, N, T) mask).
+        e_, n_ = told.shape[:2]
+        count = same.astype(np.float32) @ told.reshape(e_, n_, -1).astype(np.float32)
+        told[...] = (count > 0).reshape(told.shape)
         rows.adopt("told", told, kbs, "told")
         # _record_sync records only when the whole team is one component, or at t = 0.
         for e in np.flatnonzero(~labels.any(axis=-1) | (np.array([w.time for w in worlds])

@@ -13,7 +13,8 @@ exactly the episode a ``GossipEnv`` with the same arguments and seed plays
 (tested). Their worlds are the rows of one
 :class:`~epizoo.core.batch.WorldBatch`: each ``dt``, motion, sensing, the robots'
 distances, sightings and links of all E worlds are computed together (in
-macro mode an env whose robots must decide waits for the others); the rest
+macro mode an env whose robots must decide waits for the others, unless
+``lockstep=True``: then every step is one ``dt`` of every env); the rest
 of a step (controllers, the epistemic layer, observations) runs env by env.
 On top the vector env gives the batched interface (struct of arrays, one
 policy call for all E×N robots, partial and automatic resets) that
