@@ -15,10 +15,11 @@ same loss, epochs and minibatch size — on MPE2 ``simple_spread_v3`` (3 agents,
 discrete actions) through torchrl's ``PettingZooWrapper``. A frame is one
 ``env.step`` of the whole team (3 agents in both envs). The ``lockstep`` rows
 (``GossipTorchEnv(lockstep=True)``, ``train/mappo.py --lockstep``) count only the
-frames the update keeps, those where some robot decides: the frames of the
-other rows, without the CONTINUE frames between them. The table gives each row's
-per-frame cost (collection + update) over simple_spread's and the speedup of
-its frames/s over the wrapper row's, all measured in the same run.
+frames the update keeps (``mappo.lockstep_frames``: each decision with its step's
+outcome), the frames of the other rows, without the CONTINUE frames between them.
+The table gives each row's per-frame cost (collection + update) over
+simple_spread's and the speedup of its frames/s over the wrapper row's, all
+measured in the same run.
 """
 
 from __future__ import annotations
@@ -168,10 +169,10 @@ def run(kind: str, workers: int, frames: int, batches: int, minibatch: int,
         t1 = time.perf_counter()
         if data.ndim == 1:
             data = data.unsqueeze(0)
+        if lockstep:  # as train/mappo.py does: back to the default run's frames before GAE
+            data = mappo.lockstep_frames(mappo.repair_done(data))
         advantages(data)
         flat = data.reshape(-1)
-        if lockstep:  # as train/mappo.py does: CONTINUE frames go before the epochs
-            flat = flat[flat["robot", "decides"].any(-1)]
         mappo.ppo_update(loss, optim, flat, args)
         collector.update_policy_weights_()
         t2 = time.perf_counter()

@@ -44,16 +44,14 @@ critic losses, and advantages are normalized over decision frames only.
 *that* env decides, so the E envs of a worker wait for the slowest each frame.
 With ``--lockstep`` a frame is one ``dt`` of every env, and an env between two
 decisions emits a CONTINUE frame (no robot decides, reward 0, duration 0:
-``GossipVectorEnv``'s lockstep). With γ^0 = 1 and λ = 1 there, the values of a
-CONTINUE frame cancel out of every advantage, so GAE gives the default run's
-advantages; the CONTINUE frames are then dropped before the PPO epochs. Note
-that ``--frames-per-batch`` and ``--total-frames`` count collected frames, CONTINUE
-ones included (``update_frames`` in the log counts those kept; ``fps`` counts the
-collected ones and ``decision_frac`` the kept ones, so neither compares with a default
-run's), and that a batch cut inside a step bootstraps from that mid-step frame's value,
-on which the critic is never trained (its loss is masked there, as in a default run for
-a robot still in its macro at the cut; with lockstep that is every robot of an env cut
-mid-step).
+``GossipVectorEnv``'s lockstep). Before GAE, :func:`lockstep_frames` turns a batch
+back into the default run's frames (each decision with the outcome of the frame its
+step ended at); a step still running at the batch's end is left out, so every env's
+last kept frame bootstraps from the decision state its step ended in, as a default
+batch's cut does. The advantages and value targets are then the default run's (tested).
+``--frames-per-batch`` and ``--total-frames`` count collected frames, CONTINUE ones
+included (``update_frames`` in the log counts the frames kept; ``fps`` counts the
+collected ones, so it does not compare with a default run's).
 
 **Exact resume.** Iteration ``i`` seeds torch (policy sampling, minibatch
 order) and the collector's envs from ``(seed, i)`` and the collector resets
@@ -467,6 +465,45 @@ def build_models(meta: dict[str, Any], args: Args, action_spec):
 
 
 # ---------------------------------------------------------------------------- advantages
+def lockstep_frames(data: TensorDict) -> TensorDict:
+    """The default run's frames of a ``--lockstep`` batch ``[*B, T]``, as one ``[1, F]``
+    sequence: for each frame at which some robot of an env decides, its root entries
+    (observation, action, masks) with the ``"next"`` entries (reward, duration, the next
+    observation, done) of the frame at which that env's step ended (``duration > 0``;
+    a CONTINUE frame has 0). The CONTINUE frames go, and so does a step still running at
+    the batch's end (its decision frame has no outcome yet); each env's last kept frame
+    is marked ``truncated``, so GAE bootstraps there from the decision state its step
+    ended in, as a default batch does at its cut, and never chains across envs.
+    """
+    rows = data.reshape(-1, data.shape[-1])  # [R, T]: one row per env (and worker)
+    deciding = (rows[GROUP, "info", "decision"] > 0).any(-1)  # [R, T]
+    ended = (rows["next", GROUP, "info", "duration"] > 0).any(-1)  # [R, T] a step ends
+    parts = []
+    for r in range(rows.shape[0]):
+        starts = torch.nonzero(deciding[r]).flatten()
+        ends_at = torch.nonzero(ended[r]).flatten()
+        if len(starts) == 0 or len(ends_at) == 0:
+            continue
+        # Each decision's step ends at the first ended frame at or after it (steps of one
+        # env do not overlap); a decision after the last end has no outcome in the batch.
+        k = torch.searchsorted(ends_at, starts)
+        keep = k < len(ends_at)
+        if not keep.any():
+            continue
+        starts, stops = starts[keep], ends_at[k[keep]]
+        part = rows[r][starts].clone()
+        part["next"] = rows[r][stops]["next"].clone()
+        nxt = part["next"]
+        for prefix in ((), (GROUP,)):
+            for key in ("truncated", "done"):
+                nxt[(*prefix, key)][-1] = True
+        parts.append(part)
+    if not parts:
+        raise ValueError(f"a --lockstep batch of {rows.shape[-1]} frames per env ended no "
+                         "macro step: raise --frames-per-batch")
+    return torch.cat(parts, 0).unsqueeze(0)
+
+
 def smdp_advantages(data: TensorDict, critic, args: Args) -> None:
     """Per-robot semi-Markov GAE with γ**duration; writes advantage, value_target, decides.
 
@@ -863,11 +900,11 @@ def train(args: Args) -> Path:
             data = data.unsqueeze(0)
         repair_done(data)
         stats = episode_stats(data, max_time, args.reward_scale)
+        collected = data.numel()
+        if args.lockstep:  # the default run's frames: CONTINUE frames and the cut step go
+            data = lockstep_frames(data)
         smdp_advantages(data, critic, args)
         flat = data.reshape(-1).to(device)
-        collected = int(flat.shape[0])
-        if args.lockstep:  # CONTINUE frames: no loss, and their advantages are in the others
-            flat = flat[flat[GROUP, "decides"].any(-1)]
         torch.manual_seed(it_seed + 1)
         sums = ppo_update(loss, optim, flat, args, critic_only=iteration <= args.critic_warmup)
         collector.update_policy_weights_()

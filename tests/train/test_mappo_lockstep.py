@@ -42,14 +42,6 @@ def chosen(td):
     return td
 
 
-def decision_rows(td, lockstep: bool) -> list[list[int]]:
-    """Each env's frames at which its robots chose (every frame without lockstep)."""
-    if not lockstep:
-        return [list(range(td.shape[1]))] * td.shape[0]
-    any_decides = (td[GROUP, "info", "decision"] > 0).any(-1)  # [E, T]
-    return [torch.nonzero(row).flatten().tolist() for row in any_decides]
-
-
 def test_the_lockstep_env_passes_the_spec_check() -> None:
     env = GossipTorchEnv("laptop", 2, lockstep=True, **KW)
     check_env_specs(env)
@@ -63,25 +55,47 @@ def test_lockstep_gives_the_default_runs_decisions_and_value_targets() -> None:
     meta = mappo.policy_meta(plain, args)
     torch.manual_seed(0)
     _, critic, _ = mappo.build_models(meta, args, plain.full_action_spec[GROUP, "action"])
-    data = {}
-    for name, env, frames in (("plain", plain, 40), ("lock", lock, 400)):
-        td = env.rollout(frames, chosen, break_when_any_done=False)
-        mappo.smdp_advantages(td, critic, args)
-        data[name] = td
-    assert bool(data["plain"]["next", "done"].any())  # an episode ends and starts over
-    cont = ~(data["lock"][GROUP, "decides"].any(-1))
+    plain_td = plain.rollout(40, chosen, break_when_any_done=False)
+    lock_td = lock.rollout(400, chosen, break_when_any_done=False)
+    assert bool(plain_td["next", "done"].any())  # an episode ends and starts over
+    cont = ~(lock_td[GROUP, "info", "decision"] > 0).any(-1)
     assert cont.float().mean() > 0.5  # most lockstep frames are CONTINUE frames
+    mappo.smdp_advantages(plain_td, critic, args)
     for e in range(2):
-        p_rows = decision_rows(data["plain"], False)[e]
-        l_rows = decision_rows(data["lock"], True)[e]
+        # One env's kept frames: each decision with its step's outcome.
+        q = mappo.lockstep_frames(lock_td[e:e + 1])
+        mappo.smdp_advantages(q, critic, args)
+        assert q.shape[0] == 1 and bool(q[GROUP, "decides"].any(-1).all())
+        q = q[0]
         # Up to the last episode end of the default run: GAE reads no frame past an end,
         # and neither run's cut (each bootstraps at its own last frame) reaches back there.
-        ends = torch.nonzero(data["plain"]["next", "done"][e, :, 0]).flatten()
-        assert len(ends) and len(l_rows) > int(ends[-1]) + 1
+        ends = torch.nonzero(plain_td["next", "done"][e, :, 0]).flatten()
         k = int(ends[-1]) + 1
-        assert k >= 10
-        p, q = data["plain"][e, p_rows[:k]], data["lock"][e, l_rows[:k]]
-        for key in (("action",), ("decides",), ("observation", "map"), ("info", "duration")):
+        assert len(ends) and q.shape[0] > k >= 10
+        p, q = plain_td[e, :k], q[:k]
+        for key in (("action",), ("decides",), ("observation", "map")):
             torch.testing.assert_close(q[(GROUP, *key)], p[(GROUP, *key)], rtol=0, atol=0)
+        for key in (("reward",), ("info", "duration"), ("observation", "map")):
+            torch.testing.assert_close(q["next", (GROUP, *key)], p["next", (GROUP, *key)],
+                                       rtol=0, atol=0)
         torch.testing.assert_close(q[GROUP, "value_target"], p[GROUP, "value_target"],
                                    rtol=1e-5, atol=1e-5)
+
+
+def test_lockstep_frames_leave_out_a_step_the_batch_cut() -> None:
+    mappo = _mappo()
+    lock = GossipTorchEnv("laptop", 1, lockstep=True, **KW)
+    td = lock.rollout(23, chosen, break_when_any_done=False)
+    q = mappo.lockstep_frames(td)[0]
+    deciding = torch.nonzero((td[0][GROUP, "info", "decision"] > 0).any(-1)).flatten()
+    ended = torch.nonzero((td[0]["next", GROUP, "info", "duration"] > 0).any(-1)).flatten()
+    complete = [int(d) for d in deciding if (ended >= d).any()]
+    assert 0 < len(complete) == q.shape[0]
+    # every kept frame's outcome is a step's, and only the last is marked cut
+    assert bool((q["next", GROUP, "info", "duration"] > 0).all())
+    assert q["next", "truncated"][:, 0].tolist() == [False] * (len(complete) - 1) + [True]
+    # a batch in which no step ends keeps nothing: the error says what to change
+    d, e = next((int(d), int(ended[ended >= d][0])) for d in deciding
+                if (ended > d).any() and int(ended[ended >= d][0]) > d)
+    with pytest.raises(ValueError, match="--frames-per-batch"):
+        mappo.lockstep_frames(td[:, d:e])
