@@ -11,6 +11,7 @@ import pytest
 
 from epizoo.envs.macros import CONTINUE
 from epizoo.vector import GossipVectorEnv
+from tests.vector.steps import step_alike
 
 KW = dict(action_mode="macro", autoreset=True, max_time=45.0)
 
@@ -108,14 +109,7 @@ def test_copies_mid_step_continue_every_envs_step() -> None:
     assert any(run is not None for run in venv._runs)  # some env is inside its step
     clones = [copy.deepcopy(venv), pickle.loads(pickle.dumps(venv))]
     for _ in range(25):
-        actions = chosen(obs, info)
-        expected = venv.step(actions)
-        for clone in clones:
-            got = clone.step(actions)
-            for k in expected[0]:
-                np.testing.assert_array_equal(got[0][k], expected[0][k], err_msg=k)
-            for a, b in zip(got[1:4], expected[1:4], strict=True):
-                np.testing.assert_array_equal(a, b)
+        expected = step_alike(venv, clones, chosen(obs, info))
         obs, info = expected[0], expected[4]
 
 

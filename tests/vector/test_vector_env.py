@@ -15,6 +15,7 @@ import pytest
 from epizoo.envs.gossip import GossipEnv
 from epizoo.vector import GossipVectorEnv
 from tests.envs.rollout import feed_digest
+from tests.vector.steps import step_alike
 
 ROOT = Path(__file__).resolve().parents[2]
 SMALL = dict(n_robots=3, width=20.0, height=20.0, n_obstacles=(2, 4), n_tasks=2, max_tasks=2,
@@ -244,14 +245,7 @@ def test_copies_mid_episode_continue_every_envs_episode(mode: str) -> None:
         venv.step(venv.sample_actions(rng))
     clones = [copy.deepcopy(venv), pickle.loads(pickle.dumps(venv))]
     for _ in range(15):
-        actions = venv.sample_actions(rng)
-        expected = venv.step(actions)
-        for clone in clones:
-            got = clone.step(actions)
-            for k in expected[0]:
-                np.testing.assert_array_equal(got[0][k], expected[0][k], err_msg=k)
-            for a, b in zip(got[1:4], expected[1:4], strict=True):
-                np.testing.assert_array_equal(a, b)
+        step_alike(venv, clones, venv.sample_actions(rng))
     for clone in clones:  # each copy steps its own worlds, not the original's
         assert all(env.world._batch is clone._batch for env in clone.envs)
         assert clone.envs[0].world is not venv.envs[0].world
