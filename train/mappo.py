@@ -476,32 +476,35 @@ def lockstep_frames(data: TensorDict) -> TensorDict:
     ended in, as a default batch does at its cut, and never chains across envs.
     """
     rows = data.reshape(-1, data.shape[-1])  # [R, T]: one row per env (and worker)
+    t = rows.shape[-1]
     deciding = (rows[GROUP, "info", "decision"] > 0).any(-1)  # [R, T]
     ended = (rows["next", GROUP, "info", "duration"] > 0).any(-1)  # [R, T] a step ends
-    parts = []
-    for r in range(rows.shape[0]):
-        starts = torch.nonzero(deciding[r]).flatten()
+    starts, stops, last = [], [], []
+    for r in range(rows.shape[0]):  # indices only: the frames are gathered once below
+        begin = torch.nonzero(deciding[r]).flatten()
         ends_at = torch.nonzero(ended[r]).flatten()
-        if len(starts) == 0 or len(ends_at) == 0:
-            continue
         # Each decision's step ends at the first ended frame at or after it (steps of one
         # env do not overlap); a decision after the last end has no outcome in the batch.
-        k = torch.searchsorted(ends_at, starts)
+        k = torch.searchsorted(ends_at, begin)
         keep = k < len(ends_at)
-        if not keep.any():
-            continue
-        starts, stops = starts[keep], ends_at[k[keep]]
-        part = rows[r][starts].clone()
-        part["next"] = rows[r][stops]["next"].clone()
-        nxt = part["next"]
-        for prefix in ((), (GROUP,)):
-            for key in ("truncated", "done"):
-                nxt[(*prefix, key)][-1] = True
-        parts.append(part)
-    if not parts:
-        raise ValueError(f"a --lockstep batch of {rows.shape[-1]} frames per env ended no "
+        if keep.any():
+            starts.append(r * t + begin[keep])
+            stops.append(r * t + ends_at[k[keep]])
+            last.append(len(stops[-1]))
+    if not starts:
+        raise ValueError(f"a --lockstep batch of {t} frames per env ended no "
                          "macro step: raise --frames-per-batch")
-    return torch.cat(parts, 0).unsqueeze(0)
+    flat = rows.reshape(-1)
+    out = flat[torch.cat(starts)]  # (indexing with a tensor gathers: a new TensorDict)
+    out["next"] = flat[torch.cat(stops)]["next"]
+    cut = torch.zeros(out.shape[0], dtype=torch.bool)
+    cut[torch.tensor(last).cumsum(0) - 1] = True  # each env's last kept frame
+    nxt = out["next"]
+    for prefix in ((), (GROUP,)):
+        for key in ("truncated", "done"):
+            flag = nxt[(*prefix, key)]
+            flag |= cut.reshape(-1, *([1] * (flag.ndim - 1)))
+    return out.unsqueeze(0)
 
 
 def smdp_advantages(data: TensorDict, critic, args: Args) -> None:
