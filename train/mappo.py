@@ -173,7 +173,7 @@ class Args:
     num_envs: int = 1
     """Envs per collector worker, batched in one ``GossipTorchEnv`` (gossip-v0 only)."""
     lockstep: bool = False
-    """A frame is one dt of every env: CONTINUE frames between decisions, dropped after GAE."""
+    """Frames of one dt of every env (CONTINUE between decisions), regrouped before GAE."""
     collector: str = "sync"
     """``sync`` (torchrl ``Collector`` / ``MultiSyncCollector``) or ``ray`` (``RayCollector``)."""
     device: str = "cpu"
