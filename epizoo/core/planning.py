@@ -144,16 +144,22 @@ def _frontier_masks(known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     twice the levels; the ``reflect`` border repeats the edge cell, and the dilation
     sees nothing unknown outside the grid (``test_heuristic_exact`` compares them)."""
     h, w = known.shape
-    level = np.where(known == UNKNOWN, 1, np.where(known == OCCUPIED, 2, 0)).astype(np.int8)
-    p = np.pad(level, 1, mode="edge")
+    unknown = known == UNKNOWN
+    level = np.where(unknown, 1, np.where(known == OCCUPIED, 2, 0)).astype(np.int8)
+    # The paddings written by hand: on these small maps np.pad's own overhead was most of
+    # this function. Edge mode: the border rows, then the border columns of those.
+    p = np.empty((h + 2, w + 2), dtype=np.int8)
+    p[1:-1, 1:-1] = level
+    p[0, 1:-1], p[-1, 1:-1] = level[0], level[-1]
+    p[:, 0], p[:, -1] = p[:, 1], p[:, -2]
     dx, dy = p[:, 2:] - p[:, :-2], p[2:, :] - p[:-2, :]
     gx = dx[:-2] + 2 * dx[1:-1] + dx[2:]
     gy = dy[:, :-2] + 2 * dy[:, 1:-1] + dy[:, 2:]
-    u = np.pad(known == UNKNOWN, 1)
-    near_unknown = np.zeros((h, w), dtype=bool)
-    for r in range(3):
-        for c in range(3):
-            near_unknown |= u[r:r + h, c:c + w]
+    u = np.zeros((h + 2, w + 2), dtype=bool)
+    u[1:-1, 1:-1] = unknown
+    # The 3 x 3 dilation as two 3-wide passes (the same cells as its nine shifts).
+    rows = u[:-2] | u[1:-1] | u[2:]
+    near_unknown = rows[:, :-2] | rows[:, 1:-1] | rows[:, 2:]
     near = near_unknown & (known == FREE)
     sobel = near & ((gx != 0) | (gy != 0))
     sobel.flags.writeable = near.flags.writeable = False
