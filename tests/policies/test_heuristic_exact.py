@@ -24,7 +24,13 @@ def test_frontier_masks_are_the_sobel_frontier_and_the_cells_next_to_unknown(see
         sobel, near = rules.frontier_masks(known)
         np.testing.assert_array_equal(sobel, planning.frontier_mask(known))
         want = ndimage.binary_dilation(known == rules.UNKNOWN, np.ones((3, 3), bool))
-        np.testing.assert_array_equal(near, want & (known == rules.FREE))
+        want &= known == rules.FREE
+        np.testing.assert_array_equal(near, want)
+        # Sec. 2.4.1's rule itself: the Sobel magnitude of the {0, 0.5, 1} levels (free,
+        # unknown, occupied; ndimage's reflect border), thresholded, on those cells.
+        level = np.where(known == rules.UNKNOWN, 0.5, np.where(known == 1, 1.0, 0.0))
+        edge = np.hypot(ndimage.sobel(level, axis=1), ndimage.sobel(level, axis=0)) > 1e-6
+        np.testing.assert_array_equal(sobel, edge & want)
 
 
 def test_cell_is_cell_of():
