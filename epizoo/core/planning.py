@@ -84,6 +84,19 @@ def cell_of(xy: np.ndarray, cell_size: float, shape: tuple[int, int]) -> np.ndar
     return out
 
 
+def cell_tuple(xy, cell_size: float, shape: tuple[int, int]) -> tuple[int, int]:
+    """``tuple(cell_of(xy, cell_size, shape))`` of one point ``(x, y)`` (what indexing a
+    grid with a cell wants), without building an array on the way for a finite point."""
+    _check_cell_size(cell_size)
+    try:
+        x, y = (float(v) for v in (xy.tolist() if isinstance(xy, np.ndarray) else xy))
+    except (TypeError, ValueError):  # not one point of two numbers: cell_of's own answer
+        return tuple(cell_of(xy, cell_size, shape))
+    if math.isfinite(x) and math.isfinite(y):
+        return cell_rc((x, y), cell_size, shape)
+    return tuple(cell_of(xy, cell_size, shape))
+
+
 def cell_rc(xy, cell_size: float, shape: tuple[int, int]) -> tuple[int, int]:
     """:func:`cell_of` of one finite point ``(x, y)`` as a ``(row, col)`` tuple: the same
     division, floor and clip on Python floats (numpy's calls cost more than that)."""
@@ -302,7 +315,7 @@ def _check_in_grid(cell: tuple[int, int], shape: tuple[int, int], name: str) -> 
 
 
 def _check_cell_size(cell_size: float) -> None:
-    if not (np.isfinite(cell_size) and cell_size > 0):
+    if not (cell_size > 0 and math.isfinite(cell_size)):  # (math: a call costs less)
         raise ValueError(f"cell_size must be a positive finite number of metres, got {cell_size}")
 
 

@@ -114,7 +114,7 @@ def reachable_on(known: np.ndarray, position: np.ndarray, kind: int, prior: str,
     if kind == UAV:
         return None
     trav = traversable_on(known, prior)
-    start = tuple(planning.cell_of(position, cell_size, trav.shape))
+    start = planning.cell_tuple(position, cell_size, trav.shape)
     return planning.reachable_mask(trav, start)
 
 
@@ -153,11 +153,11 @@ class WaypointController:
         trav = traversable(world, i)
         cs, shape = world.cell_size, trav.shape
         start = world.positions[i]
-        gcell = tuple(planning.cell_of(goal, cs, shape))
+        gcell = planning.cell_tuple(goal, cs, shape)
         if not trav[gcell]:
             gcell = planning.nearest_traversable_cell(trav, gcell)
             goal = planning.center_of(np.asarray(gcell), cs)
-        scell = tuple(planning.cell_of(start, cs, shape))
+        scell = planning.cell_tuple(start, cs, shape)
         grid = trav.copy()
         grid[scell] = True  # the robot stands here whatever its map says
         path = paths.shortest_path(grid, start, goal, cs)

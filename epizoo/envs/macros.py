@@ -372,7 +372,7 @@ class MacroController:
         trav = reachable(world, i)
         if trav is None:  # a UAV
             trav = np.ones(world.occupancy.shape, dtype=bool)
-        cell = tuple(planning.cell_of(xy, world.cell_size, trav.shape))
+        cell = planning.cell_tuple(xy, world.cell_size, trav.shape)
         if not trav[cell]:
             cell = planning.nearest_traversable_cell(trav, cell)
         return planning.center_of(np.asarray(cell), world.cell_size)
@@ -413,6 +413,6 @@ class MacroController:
         return out
 
     def _unknown_near(self, world: World, i: int, xy: np.ndarray) -> bool:
-        r, c = planning.cell_of(xy, world.cell_size, world.occupancy.shape)
+        r, c = planning.cell_tuple(xy, world.cell_size, world.occupancy.shape)
         win = world.known[i, max(0, r - 1):r + 2, max(0, c - 1):c + 2]
         return bool((win == -1).any())

@@ -383,12 +383,12 @@ class ConventionRollout:
         if self.kinds[i] != _UAV:
             trav = self._traversable()
             shape = trav.shape
-            g = tuple(planning.cell_of(goal, self.cs, shape))
+            g = planning.cell_tuple(goal, self.cs, shape)
             if not trav[g]:
                 g = planning.nearest_traversable_cell(trav, g)
                 goal = planning.center_of(np.asarray(g), self.cs)
             grid = trav.copy()
-            grid[tuple(planning.cell_of(self.pos[i], self.cs, shape))] = True
+            grid[planning.cell_tuple(self.pos[i], self.cs, shape)] = True
             path = paths.shortest_path(grid, self.pos[i], goal, self.cs)
         if path is None:
             path = np.vstack([self.pos[i], goal])
@@ -432,12 +432,12 @@ class ConventionRollout:
 
     def _reachable(self, xy: np.ndarray) -> np.ndarray:
         trav = self._traversable()
-        cell = tuple(planning.cell_of(xy, self.cs, trav.shape))
+        cell = planning.cell_tuple(xy, self.cs, trav.shape)
         if not trav[cell]:
             cell = planning.nearest_traversable_cell(trav, cell)
         return planning.center_of(np.asarray(cell), self.cs)
 
     def _unknown_near(self, xy: np.ndarray) -> bool:
-        r, c = planning.cell_of(xy, self.cs, self.map.shape)
+        r, c = planning.cell_tuple(xy, self.cs, self.map.shape)
         win = self.map[max(0, r - 1):r + 2, max(0, c - 1):c + 2]
         return bool((win == planning.UNKNOWN).any())

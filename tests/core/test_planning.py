@@ -58,6 +58,20 @@ def test_cell_of_clips_and_keeps_batch_shape() -> None:
     assert out[0, 1].tolist() == [0, 0]
 
 
+def test_cell_tuple_is_the_tuple_of_cell_of() -> None:
+    rng = np.random.default_rng(0)
+    points = [*rng.uniform(-3.0, 23.0, size=(300, 2)), np.array([2.5, 1.0]),  # on borders
+              np.array([np.nan, 1.0]), np.array([1.0, np.inf]), [3, 4],
+              np.array([1.2, 3.3], dtype=np.float32), np.array([[1.0, 2.0]])]
+    for xy in points:
+        want = tuple(cell_of(xy, 0.5, (40, 30)))
+        got = planning.cell_tuple(xy, 0.5, (40, 30))
+        assert len(got) == len(want)
+        assert all(np.array_equal(a, b) for a, b in zip(got, want, strict=True)), xy
+    with pytest.raises(ValueError, match="cell_size"):
+        planning.cell_tuple([1.0, 1.0], 0.0, (4, 4))
+
+
 def test_center_of_inverts_cell_of() -> None:
     cells = np.array([[0, 0], [2, 3]])
     xy = center_of(cells, 0.5)
