@@ -158,12 +158,16 @@ class ConventionRollout:
         k = clip(f * (t - self.t0) / self.dt, 0.0, self.steps)
         lo = np.floor(k).astype(np.int64)
         hi = np.minimum(lo + 1, self.steps)
-        w = (k - lo)[:, None]
+        w = (k - lo)[..., None]
         return self._traj[lo, robots] * (1 - w) + self._traj[hi, robots] * w
 
     def hypotheses(self, t: float, hyp: np.ndarray) -> np.ndarray:
-        """(N, H, 2): every robot's particle under every speed hypothesis ``hyp`` (H,)."""
-        return np.stack([self.positions(t, f) for f in np.asarray(hyp, dtype=float)], axis=1)
+        """(N, H, 2): every robot's particle under every speed hypothesis ``hyp`` (H,):
+        :meth:`positions` at each, read for all of them at once (the same operations
+        element by element, so the same floats)."""
+        self.advance_to(t)
+        f = np.asarray(hyp, dtype=float)[None, :] / self.known_factor[:, None]  # (N, H)
+        return self._read(np.minimum(f, 1.0), t, np.arange(self.n)[:, None])
 
     def goal_of(self, i: int, t: float, factor: float = 1.0) -> np.ndarray:
         """Where robot i's particle under speed factor ``factor`` is heading at ``t``."""

@@ -1,5 +1,6 @@
 """The common-belief rollout of the team convention, and what is read from it (issue 10)."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -51,6 +52,20 @@ def test_robots_sharing_a_record_compute_bit_identical_rollouts():
     shared = {id(env._epi.rollout(w, i)) for i in range(w.n_robots)}
     assert len(shared) == 1
     assert not np.array_equal(first[:, 0], rolls[0].positions(rolls[0].t0))  # it moved
+
+
+def test_hypotheses_are_the_positions_at_each_hypothesis():
+    env, *_ = _disconnected_del_env()
+    w = env.world
+    rec = dataclasses.replace(_record_rows(env)[0],  # known faults: f / known > 1 too
+                              factor=np.array([1.0, 0.5, 0.25, 0.0][:w.n_robots]))
+    roll = ConventionRollout(rec, env.spec, w.kinds, w.home, 120.0)
+    hyp = np.array([1.0, 0.75, 0.5, 0.3, 0.0])
+    for t in (w.time, w.time + 7.3, w.time + 61.0):
+        got = roll.hypotheses(t, hyp)
+        want = np.stack([roll.positions(t, f) for f in hyp], axis=1)
+        assert got.shape == (w.n_robots, len(hyp), 2)
+        np.testing.assert_array_equal(got, want)  # bit for bit
 
 
 def test_incremental_advance_equals_one_long_advance():
