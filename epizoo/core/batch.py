@@ -341,13 +341,10 @@ class WorldBatch:
         self.links[rows] = adj
         if adj.ndim == 2:
             comm.merge_world(members[0], adj)
-            w = members[0]
-            if not w.labels.any():
-                w.sync_time[:] = w.time  # everyone connected: a global sync
-            return new_contacts
-        comm.merge_stacked(self, rows, members, adj)
-        whole = np.flatnonzero(~self.labels[rows].any(axis=-1))  # everyone connected
-        for k in whole.tolist():
+        else:
+            comm.merge_stacked(self, rows, members, adj)
+        labels = self.labels[rows].reshape(len(members), -1)
+        for k in np.flatnonzero(~labels.any(axis=-1)).tolist():  # everyone connected:
             members[k].sync_time[:] = members[k].time  # a global sync
         return new_contacts
 

@@ -399,9 +399,10 @@ class GossipEnv(ParallelEnv, EzPickle):
             if result is not None:
                 return result
 
-    # One step() in pieces (what _run loops over, what a vector env steps for all its envs
-    # and what a lockstep one holds across its frames): start it, then per dt the velocities, the world's step
-    # (the caller's), and the rest of the dt, until the step's result comes back.
+    # One step() in pieces (what _run loops over, what a vector env steps for all its
+    # envs, and what a lockstep one holds across its frames): start it, then per dt the
+    # velocities, the world's step (the caller's) and the rest of the dt, until the step's
+    # result comes back.
     def _begin_run(self, commands: list[Any]) -> StepRun:
         """Start a ``step()`` with checked ``commands``: the deciding robots' macros begin."""
         if self.action_mode == "macro":

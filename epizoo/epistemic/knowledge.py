@@ -209,7 +209,7 @@ class Knowledge:
         # _record_sync records only when the whole team is one component, or at t = 0.
         for e in np.flatnonzero(~labels.any(axis=-1) | (np.array([w.time for w in worlds])
                                                         <= 0)):
-            kbs[e]._record_sync(worlds[e], checked=True)
+            kbs[e]._store_sync(worlds[e])
 
     def empathy_source(self, macro: bool = False) -> tuple[np.ndarray, ...]:
         """(time, pos, plan, arc, factor) of what each j last learned of i, indexed [i, j]
@@ -241,11 +241,15 @@ class Knowledge:
             goal[has] = ends[np.searchsorted(ids, plan[has])]
         return goal, has, self.kb_macro
 
-    def _record_sync(self, world: World, checked: bool = False) -> None:
-        """Record a sync when the whole team is one component (or at t = 0);
-        ``checked``: the caller has found that it is."""
-        if not checked and world.labels.any() and world.time > 0:  # not everyone connected
+    def _record_sync(self, world: World) -> None:
+        """Record a sync when the whole team is one component (or at t = 0)."""
+        if world.labels.any() and world.time > 0:  # not everyone connected
             return  # (the initial state is common knowledge: a sync at t = 0)
+        self._store_sync(world)
+
+    def _store_sync(self, world: World) -> None:
+        """:meth:`_record_sync` once its condition holds: the record of now (if new), and
+        only the records some robot still holds."""
         t = float(world.time)
         if t not in self.syncs:  # rows are identical after a global merge: take row 0
             macro, goal = (None, None) if self.status_source is None else self.status_source()

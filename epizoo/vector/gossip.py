@@ -42,7 +42,8 @@ only ``CONTINUE`` (which its robots must send), reward 0, ``duration`` 0,
 ``decision`` 0 for every robot, not ended. Leaving out the CONTINUE frames gives
 each env exactly the episode it plays without lockstep (tested), so a semi-Markov
 trainer (γ^duration, λ = 1 between decisions) computes the same advantages with or
-without them and may drop them before its updates (``train/mappo.py --lockstep``).
+without them (``train/mappo.py --lockstep`` regroups each batch into the default
+frames before GAE).
 
 **Resets.** ``reset(mask=m)`` resets only the envs where ``m`` is true; the
 others keep running and their current observation is returned. With
