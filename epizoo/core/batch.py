@@ -191,9 +191,13 @@ class WorldBatch:
         single = old.ndim == 2  # a batch of one: (N, ...) results, not (E', N, ...)
         gained = self.observe(worlds)
         gained = (gained,) if single else gained
-        for w in members:
-            for hook in w.after_sensing:
-                hook(w)
+        if len({len(w.after_sensing) for w in members}) == 1:
+            for hooks in zip(*(w.after_sensing for w in members), strict=True):
+                _run_hooks(hooks, members)  # the k-th hook of every world
+        else:  # worlds built differently: each its own hooks
+            for w in members:
+                for hook in w.after_sensing:
+                    hook(w)
         new_contacts = self.communicate(worlds)
         new_contacts = (new_contacts,) if single else new_contacts
         for k, ev in enumerate(events):
@@ -347,6 +351,18 @@ class WorldBatch:
         for k in np.flatnonzero(~labels.any(axis=-1)).tolist():  # everyone connected:
             members[k].sync_time[:] = members[k].time  # a global sync
         return new_contacts
+
+
+def _run_hooks(hooks: tuple, worlds: list[World]) -> None:
+    """``hooks[k](worlds[k])`` for every k: as one ``run_all(hooks, worlds)`` where every
+    hook is of one class that has it (worlds are independent, so the order over them
+    does not matter)."""
+    run_all = getattr(type(hooks[0]), "run_all", None)
+    if run_all is not None and len(hooks) > 1 and all(type(h) is type(hooks[0]) for h in hooks):
+        run_all(list(hooks), worlds)
+    else:
+        for hook, w in zip(hooks, worlds, strict=True):
+            hook(w)
 
 
 def stacked(worlds: list[World], name: str) -> np.ndarray:

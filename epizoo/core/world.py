@@ -76,7 +76,9 @@ class World:
     scenario's ``coverage_target`` (``nan`` until then): exact even inside macro steps."""
     after_sensing: list = field(default_factory=list)
     """Callbacks ``f(world)`` run each step after own sensing, before the merge: the
-    epistemic layer writes each robot's own announced plan into its KB row here."""
+    epistemic layer writes each robot's own announced plan into its KB row here. A batch
+    runs the k-th hooks of its worlds as one ``type(hook).run_all(hooks, worlds)`` where
+    that class has one (``epizoo.epistemic.knowledge.OwnRows``)."""
     kb_extra: list[np.ndarray] = field(default_factory=list)
     """More (N, N, ...) knowledge-base columns (e.g. announced plans) that travel with
     ``kb_time`` through merges: the epistemic layer registers them here."""

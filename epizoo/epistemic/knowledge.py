@@ -28,7 +28,7 @@ import numpy as np
 from epizoo.core.batch import RowStacks, stacked
 from epizoo.core.comm import stacked_extra
 from epizoo.core.world import World
-from epizoo.epistemic.plans import NO_PLAN, PlanBook
+from epizoo.epistemic.plans import NO_PLAN, PlanBook, project_across
 
 
 @dataclass(frozen=True)
@@ -65,7 +65,7 @@ class Knowledge:
         self._extra = world.kb_extra
         world.kb_extra.extend([np.full((n, n), NO_PLAN, dtype=np.int64), np.zeros((n, n)),
                                np.zeros((n, n), dtype=np.int64)])
-        world.after_sensing.append(self._write_own_rows)
+        world.after_sensing.append(OwnRows(self))
         # Snapshots start as everyone's initial knowledge (initial positions are known).
         depth = n if second_order else 1
         self.snap_time = np.zeros((n, n, depth))
@@ -107,30 +107,53 @@ class Knowledge:
 
     def _write_own_rows(self, world: World) -> None:
         """Own plan into own KB row; sensed teammates re-anchored on the plan known for them."""
-        # A sensed teammate's recorded position is its true one and its known plan is
-        # usually its own, so most projections repeat one already made this step: they
-        # are looked up by (plan, position), which gives the very same float.
+        Knowledge.write_own_rows_all([self], [world])
+
+    @staticmethod
+    def write_own_rows_all(kbs: list[Knowledge], worlds: list[World]) -> None:
+        """:meth:`_write_own_rows` of every ``kbs[k]`` on ``worlds[k]``, with the own-plan
+        projections of all of them in one pass (:func:`project_across`): a vector env's
+        envs at once, the same floats."""
+        todo = [(kb, w, moving) for kb, w in zip(kbs, worlds, strict=True)
+                if (moving := kb._write_own_plans()) is not None]
+        if not todo:
+            return
+        own_arcs = project_across([kb.plans for kb, _, _ in todo],
+                                  [[int(kb.own_plan[i]) for i in moving] for kb, _, moving in todo],
+                                  [w.positions[moving] for _, w, moving in todo])
+        for (kb, w, moving), arcs in zip(todo, own_arcs, strict=True):
+            kb._write_arcs(w, moving, arcs)
+
+    def _write_own_plans(self) -> list[int] | None:
+        """The first part of :meth:`_write_own_rows`: own macros and plans into the own
+        entries; the robots with a plan to project onto (None: no plan anywhere)."""
         n = len(self.own_plan)
         if self.status_source is not None:
             self.kb_macro[range(n), range(n)] = self.status_source()[0]
         if not self.plans.announced_any:
             # No plan anywhere (primitive mode, or none yet): every plan entry is NO_PLAN
             # and every arc 0 already (nothing else writes them), so nothing to write.
-            return
-        arcs: dict[tuple[int, float, float], float] = {}
-        project = self.plans.project
+            return None
         own = self.own_plan.tolist()
         self.kb_plan[range(n), range(n)] = own
         self.kb_arc[range(n), range(n)] = 0.0
-        moving = [i for i, pid in enumerate(own) if pid != NO_PLAN]
-        if moving:
-            pids = [own[i] for i in moving]
-            for i, pid, arc in zip(moving, pids, self.plans.project_many(
-                    pids, world.positions[moving]), strict=True):
-                arcs[(pid, *world.positions[i].tolist())] = arc
-                self.kb_arc[i, i] = arc
+        return [i for i, pid in enumerate(own) if pid != NO_PLAN]
+
+    def _write_arcs(self, world: World, moving: list[int], own_arcs: list[float]) -> None:
+        """The rest of :meth:`_write_own_rows`, given the ``moving`` robots' arcs on their
+        own plans: those, then the arcs of sensed teammates on the plans known for them."""
+        # A sensed teammate's recorded position is its true one and its known plan is
+        # usually its own, so most projections repeat one already made this step: they
+        # are looked up by (plan, position), which gives the very same float.
+        arcs: dict[tuple[int, float, float], float] = {}
+        kb_arc = self.kb_arc
+        own = self.own_plan
+        for i, arc in zip(moving, own_arcs, strict=True):
+            arcs[(int(own[i]), *world.positions[i].tolist())] = arc
+            kb_arc[i, i] = arc
         if not world.sees.any():
             return
+        project = self.plans.project
         kb_plan = self.kb_plan.tolist()
         for i, j in zip(*np.nonzero(world.sees), strict=True):
             pid = kb_plan[i][j]
@@ -140,7 +163,7 @@ class Knowledge:
                 arc = arcs.get(key)
                 if arc is None:
                     arc = arcs[key] = project(pid, xy)
-                self.kb_arc[i, j] = arc
+                kb_arc[i, j] = arc
 
     # -- after the merge ----------------------------------------------------------------
     def after_merge(self, world: World) -> None:
@@ -266,3 +289,19 @@ class Knowledge:
         for rec in self.syncs.values():
             refs.update(rec.plan.tolist())
         return refs
+
+
+class OwnRows:
+    """The hook (``World.after_sensing``) that writes a knowledge base's own rows after
+    sensing. A batch of worlds whose hooks are all ``OwnRows`` runs them as one
+    :meth:`run_all`."""
+
+    def __init__(self, knowledge: Knowledge) -> None:
+        self.knowledge = knowledge
+
+    def __call__(self, world: World) -> None:
+        self.knowledge._write_own_rows(world)
+
+    @staticmethod
+    def run_all(hooks: list[OwnRows], worlds: list[World]) -> None:
+        Knowledge.write_own_rows_all([h.knowledge for h in hooks], worlds)

@@ -29,7 +29,7 @@ class PlanBook:
         self._segs: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._frozen: dict[int, np.ndarray] = {}  # read-only copies handed to views
         self._next = 0
-        self._many_key: tuple[int, ...] = ()  # the plans of project_many's last call
+        self._many_key: tuple[int, ...] = ()  # the plans of _segment_tables's last call
         self._many: tuple[np.ndarray, ...] = ()
         # By plan id (ids are 0, 1, 2, ...): its length, and its row in the tables below.
         self._length_of = np.zeros(64)
@@ -130,10 +130,16 @@ class PlanBook:
     def project_many(self, pids: list[int], xy: np.ndarray) -> list[float]:
         """``[project(p, q) for p, q in zip(pids, xy)]`` in one pass over every plan's
         segments (the same operations element by element, so the same floats)."""
+        return project_across([self], [pids], [xy])[0]
+
+    def _segment_tables(self, pids: list[int]) -> tuple[list[int], tuple[np.ndarray, ...]]:
+        """The entries of ``pids`` whose plan has a segment, and those plans' segments
+        end to end (starts, vectors, squared lengths, arc at each start, segments per
+        plan, each plan's first segment), cached for the same plans as the last call
+        (own plans change rarely)."""
         multi = [k for k, p in enumerate(pids) if len(self._pts[p]) > 1]
-        out = [0.0] * len(pids)
         if not multi:
-            return out
+            return multi, ()
         key = tuple(pids[k] for k in multi)
         if key != self._many_key:
             segs = [self._segments(p) for p in key]
@@ -144,18 +150,7 @@ class PlanBook:
                           np.concatenate([sg[2] for sg in segs]),
                           np.concatenate([self._cum[p][:-1] for p in key]),
                           counts, np.cumsum(counts) - counts)
-        a, d, L2, cum, counts, starts = self._many
-        q = np.repeat(xy[multi], counts, axis=0)
-        t = clip(((q - a) * d).sum(1) / L2, 0.0, 1.0)
-        dist = np.hypot(*(a + d * t[:, None] - q).T)
-        # Each plan's first closest segment (argmin's choice): the first index of a group
-        # that equals the group's minimum.
-        low = np.flatnonzero(dist == np.repeat(np.minimum.reduceat(dist, starts), counts))
-        k = low[np.searchsorted(low, starts)]
-        arcs = (cum[k] + t[k] * np.sqrt(L2[k])).tolist()
-        for m, arc in zip(multi, arcs, strict=True):
-            out[m] = arc
-        return out
+        return multi, self._many
 
     def displacement(self, plan: np.ndarray, arc0: np.ndarray, ds: np.ndarray) -> np.ndarray:
         """Displacement (…, 2) from arc ``arc0`` to ``arc0 + ds`` along each entry's plan.
@@ -194,6 +189,44 @@ class PlanBook:
             self._frozen.pop(pid, None)
             self._free_slots.append(int(self._slot_of[pid]))
             self._slot_of[pid] = -1
+
+
+def project_across(books: list[PlanBook], pids: list[list[int]], xy: list[np.ndarray]
+                   ) -> list[list[float]]:
+    """``[b.project_many(p, q) for b, p, q in zip(books, pids, xy)]`` (``xy[k]``: one point
+    per entry of ``pids[k]``, a plan of ``books[k]``) in one pass over the segments of
+    every book's plans: the same operations element by element, so the same floats.
+
+    A vector env projects every env's robots on their own plans this way at once."""
+    out = [[0.0] * len(p) for p in pids]
+    parts = []  # (book number, entries with a segment, their tables)
+    for k, (book, p) in enumerate(zip(books, pids, strict=True)):
+        if p:
+            multi, tables = book._segment_tables(p)
+            if multi:
+                parts.append((k, multi, tables))
+    if not parts:
+        return out
+    if len(parts) == 1:
+        k, multi, (a, d, L2, cum, counts, starts) = parts[0]
+        points = xy[k][multi]
+    else:
+        a, d, L2, cum, counts = (np.concatenate([t[2][c] for t in parts]) for c in range(5))
+        starts = np.cumsum(counts) - counts
+        points = np.concatenate([xy[k][multi] for k, multi, _ in parts])
+    q = np.repeat(points, counts, axis=0)
+    t = clip(((q - a) * d).sum(1) / L2, 0.0, 1.0)
+    dist = np.hypot(*(a + d * t[:, None] - q).T)
+    # Each plan's first closest segment (argmin's choice): the first index of a group
+    # that equals the group's minimum.
+    low = np.flatnonzero(dist == np.repeat(np.minimum.reduceat(dist, starts), counts))
+    j = low[np.searchsorted(low, starts)]
+    arcs = iter((cum[j] + t[j] * np.sqrt(L2[j])).tolist())
+    for k, multi, _ in parts:
+        row = out[k]
+        for m in multi:
+            row[m] = next(arcs)
+    return out
 
 
 def _interp_rows(x: np.ndarray, row: np.ndarray, arc: np.ndarray,

@@ -3,7 +3,7 @@ plan gives (the per-step path moves every particle in one pass)."""
 
 import numpy as np
 
-from epizoo.epistemic.plans import NO_PLAN, PlanBook
+from epizoo.epistemic.plans import NO_PLAN, PlanBook, project_across
 
 
 def _random_book(rng: np.random.Generator) -> tuple[PlanBook, list[int]]:
@@ -68,3 +68,19 @@ def test_project_many_equals_project_one_by_one():
         for _ in range(2):  # the second call reuses the stacked segments
             assert book.project_many(chosen, xy) == [book.project(p, q)
                                                     for p, q in zip(chosen, xy, strict=True)]
+
+
+def test_project_across_books_equals_each_book_alone():
+    rng = np.random.default_rng(4)
+    for _ in range(300):
+        books, pids, xy = [], [], []
+        for _ in range(int(rng.integers(1, 6))):
+            book, ids = _random_book(rng)
+            chosen = ([int(rng.choice(ids)) for _ in range(int(rng.integers(0, 4)))]
+                      if ids else [])
+            books.append(book)
+            pids.append(chosen)
+            xy.append(rng.uniform(-2, 52, (len(chosen), 2)))
+        expected = [[b.project(p, q) for p, q in zip(ps, qs, strict=True)]
+                    for b, ps, qs in zip(books, pids, xy, strict=True)]
+        assert project_across(books, pids, xy) == expected
