@@ -13,6 +13,7 @@ import numpy as np
 from gymnasium import spaces
 
 from epizoo.core import paths, planning, sight
+from epizoo.core.fastnp import unit_steps
 from epizoo.core.sensing import FREE, OCCUPIED
 from epizoo.core.world import UAV, World
 
@@ -210,14 +211,21 @@ class WaypointController:
 
 def _path_cells(path: np.ndarray | None, cell_size: float,
                 shape: tuple[int, int]) -> np.ndarray:
-    """(M, 2) cells a polyline crosses, sampled every quarter cell."""
+    """(M, 2) cells a polyline crosses, sampled every quarter cell, in path order. A cell
+    may come more than once: :meth:`WaypointController._blocked` only asks whether any is
+    occupied, and sorting them out cost more than reading a few cells twice."""
     if path is None:
         return np.zeros((0, 2), dtype=np.int64)
-    cells = planning.cell_of(sight.path_samples(path, cell_size), cell_size, shape)
-    # Distinct cells by flat index: the rows np.unique(axis=0) gives, in the same order,
-    # without its sort of structured rows.
-    flat = np.unique(cells[:, 0] * shape[1] + cells[:, 1])
-    return np.stack([flat // shape[1], flat % shape[1]], axis=1)
+    if len(path) == 2:  # a straight path (most: the free line needs no search)
+        # sight.path_samples's points: its one segment, from its first sample (0.0 * the
+        # segment added to the start is the start itself), in one expression.
+        a, b = path
+        gap = b - a
+        n = max(1, int(np.ceil(np.hypot(*gap) / (0.25 * cell_size))))
+        points = a + gap * unit_steps(n + 1)[:, None]
+    else:
+        points = sight.path_samples(path, cell_size)
+    return planning.cell_of(points, cell_size, shape)
 
 
 def make_controller(mode: str, world: World) -> PrimitiveController | WaypointController:

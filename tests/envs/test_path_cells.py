@@ -1,0 +1,23 @@
+"""The cells a waypoint path is checked against: the distinct cells of its quarter-cell
+samples (``sight.path_samples`` then ``planning.cell_of``), whatever the path."""
+
+import numpy as np
+
+from epizoo.core import planning, sight
+from epizoo.envs.actions import _path_cells
+
+
+def test_path_cells_are_the_cells_of_the_paths_samples():
+    rng = np.random.default_rng(11)
+    shape, cs = (40, 30), 0.5
+    for _ in range(400):
+        points = int(rng.integers(2, 6))
+        path = rng.uniform(-1.0, 21.0, (points, 2))  # some samples off the grid: clipped
+        if rng.random() < 0.2:
+            path[1] = path[0]  # a zero-length segment
+        samples = sight.path_samples(path, cs)
+        expected = planning.cell_of(samples, cs, shape)
+        got = _path_cells(path, cs, shape)
+        # the same cells in the same order (points and rounding alike), not just the same set
+        np.testing.assert_array_equal(got, expected)
+    assert _path_cells(None, cs, shape).shape == (0, 2)
