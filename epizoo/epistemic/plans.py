@@ -229,6 +229,42 @@ def project_across(books: list[PlanBook], pids: list[list[int]], xy: list[np.nda
     return out
 
 
+def displacement_across(books: list[PlanBook], plan: np.ndarray, arc0: np.ndarray,
+                        ds: np.ndarray) -> np.ndarray:
+    """``np.stack([b.displacement(plan[e], arc0[e], ds[e]) for e, b in enumerate(books)])``
+    (``plan``, ``arc0``: ``(E, S...)``, entry ``[e, ...]`` a plan of ``books[e]``; ``ds``:
+    ``(E, S..., H)``) in one lookup over every book's plans: their by-id arrays and padded
+    tables end to end (a wider table only adds +inf columns, which no arc reaches), so
+    the same operations on the same values, the same floats.
+
+    A vector env moves every env's particles along their plans this way at once."""
+    out = np.zeros((*ds.shape, 2))
+    live = plan != NO_PLAN
+    if not live.any():
+        return out  # nobody announced anything: nothing moves
+    ids = np.cumsum([0] + [len(b._length_of) for b in books])
+    rows = np.cumsum([0] + [b._tab_arc.shape[0] for b in books])
+    width = max(b._tab_arc.shape[1] for b in books)
+    tab_arc = np.full((int(rows[-1]), width), np.inf)
+    tab_pts = np.zeros((int(rows[-1]), width, 2))
+    for b, r in zip(books, rows.tolist(), strict=False):
+        h, w = b._tab_arc.shape
+        tab_arc[r:r + h, :w], tab_pts[r:r + h, :w] = b._tab_arc, b._tab_pts
+    lengths = np.concatenate([b._length_of for b in books])
+    slots = np.concatenate([b._slot_of + r for b, r in zip(books, rows.tolist(), strict=False)])
+    gid = np.where(live, plan + ids[:-1].reshape(-1, *(1,) * (plan.ndim - 1)), 0)
+    ends = np.where(live, lengths[gid], np.inf)  # PlanBook._lengths
+    moving = live & (arc0 < ends) & (ds > 0).any(axis=-1)
+    sel = np.nonzero(moving)
+    if len(sel[0]) == 0:
+        return out
+    a0 = arc0[sel][:, None]
+    both = _interp_rows(np.concatenate([a0, a0 + ds[sel]], axis=1), slots[gid[sel]], tab_arc,
+                        tab_pts)
+    out[sel] = both[:, 1:] - both[:, :1]
+    return out
+
+
 def _interp_rows(x: np.ndarray, row: np.ndarray, arc: np.ndarray,
                  pts: np.ndarray) -> np.ndarray:
     """(M, K, 2) positions at arcs ``x`` (M, K), entry m on the plan in row ``row[m]`` of

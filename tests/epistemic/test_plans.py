@@ -3,7 +3,7 @@ plan gives (the per-step path moves every particle in one pass)."""
 
 import numpy as np
 
-from epizoo.epistemic.plans import NO_PLAN, PlanBook, project_across
+from epizoo.epistemic.plans import NO_PLAN, PlanBook, displacement_across, project_across
 
 
 def _random_book(rng: np.random.Generator) -> tuple[PlanBook, list[int]]:
@@ -84,3 +84,22 @@ def test_project_across_books_equals_each_book_alone():
         expected = [[b.project(p, q) for p, q in zip(ps, qs, strict=True)]
                     for b, ps, qs in zip(books, pids, xy, strict=True)]
         assert project_across(books, pids, xy) == expected
+
+
+def test_displacement_across_books_equals_each_book_alone():
+    rng = np.random.default_rng(6)
+    for _ in range(200):
+        books, plans = [], []
+        shape, h = (4, 3), 3
+        for _ in range(int(rng.integers(1, 6))):
+            book, pids = _random_book(rng)
+            books.append(book)
+            plans.append(rng.choice(pids + [NO_PLAN], shape) if pids and rng.random() < 0.9
+                         else np.full(shape, NO_PLAN))  # a book none of whose plans is read
+        plan = np.stack(plans)
+        arc0 = rng.uniform(0, 60, plan.shape)
+        ds = rng.uniform(0, 20, (*plan.shape, h))
+        ds[rng.random(ds.shape) < 0.2] = 0.0
+        want = np.stack([b.displacement(p, a, d)
+                         for b, p, a, d in zip(books, plan, arc0, ds, strict=True)])
+        assert np.array_equal(displacement_across(books, plan, arc0, ds), want)

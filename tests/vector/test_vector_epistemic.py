@@ -21,6 +21,11 @@ CASES = {
     "macro_rollout": ("multi_task", "macro", dict(
         n_robots=4, width=30.0, height=30.0, comm_radius=6.0, n_faults=1,
         fault_window=(0.0, 0.2), max_time=400.0)),
+    # Plan-model particles: disconnected teammates (and my empathy particles) move along
+    # their announced plans, not the convention rollout, so every plan rollout is read.
+    "macro_plan_second_order": ("multi_task", "macro", dict(
+        n_robots=3, width=30.0, height=30.0, comm_radius=6.0, n_faults=1, belief_order=2,
+        belief_model="plan", fault_window=(0.0, 0.2), max_time=400.0)),
 }
 PARTICLES = ("refuted", "n_refuted", "belief", "empathy", "_last_time")
 KNOWLEDGE = ("kb_plan", "kb_arc", "kb_macro", "snap_time", "snap_pos", "snap_plan",
