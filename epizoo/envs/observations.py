@@ -12,16 +12,22 @@ so ``dx, dy`` lie in [-1, 1].
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from gymnasium import spaces
 
 from epizoo.config import KINDS
 from epizoo.core.fastnp import clip
+from epizoo.core.tasks import progress_of
 from epizoo.core.world import World
 from epizoo.envs.belief_obs import belief_blocks, told_bits
 from epizoo.envs.frame import Frame
 from epizoo.envs.macros import FAMILIES, MacroIds
 from epizoo.epistemic.state import EpistemicState
+
+if TYPE_CHECKING:
+    from epizoo.core.batch import WorldBatch
 
 SELF_FIELDS = ("x", "y", "is_ugv", "is_uav", "speed_factor", "time", "since_sync", "at_home")
 TEAM_FIELDS = ("dx", "dy", "age", "speed_factor", "linked")
@@ -245,4 +251,30 @@ class ObservationEncoder:
         clock = [world.time / self.max_time, world.coverage()]
         flat = np.concatenate([robots.ravel(), tasks.ravel(), clock,
                                world.covered.ravel().astype(float)])
+        return clip(flat, 0.0, 1.0).astype(np.float32)
+
+    def state_of_batch(self, batch: WorldBatch) -> np.ndarray:
+        """``(E, S)``: :meth:`state` of each of ``batch``'s worlds in row order, built from
+        its stacked arrays at once (the same operations element by element, so the same
+        values: a vector env's critic states)."""
+        worlds = batch.worlds
+        e, n = batch.positions.shape[:2]
+        at_home = ((batch.positions - batch.ends) ** 2).sum(-1) <= worlds[0].home_radius ** 2
+        robots = np.zeros((e, self.slots, 2 + _ONE_HOT_KIND.shape[1] + 2))
+        np.divide(batch.positions, self.extent, out=robots[:, :n, :2])
+        robots[:, :n, 2:-2] = _ONE_HOT_KIND[batch.kinds]
+        robots[:, :n, -2] = batch.factor
+        robots[:, :n, -1] = at_home
+        tasks = np.zeros((e, self.max_tasks, len(TASK_STATE_FIELDS)))
+        t = batch.task_pos.shape[1]
+        if t:
+            np.divide(batch.task_pos, self.extent, out=tasks[:, :t, :2])
+            k = 2 + len(KINDS)
+            np.divide(batch.task_requirement, self.slots, out=tasks[:, :t, 2:k])
+            tasks[:, :t, k] = progress_of(batch.task_remaining, batch.task_work, batch.task_done)
+            tasks[:, :t, k + 1] = batch.task_done
+            tasks[:, :t, k + 2] = 1.0
+        clock = np.array([[w.time / self.max_time, w.coverage()] for w in worlds])
+        flat = np.concatenate([robots.reshape(e, -1), tasks.reshape(e, -1), clock,
+                               batch.sensor.covered.reshape(e, -1).astype(float)], axis=1)
         return clip(flat, 0.0, 1.0).astype(np.float32)

@@ -312,7 +312,11 @@ class GossipVectorEnv:
 
     def state(self) -> np.ndarray:
         """``(E, S)`` true global states: for centralized critics only."""
-        return np.stack([env.state() for env in self.envs])
+        for env in self.envs:
+            env._require_reset("state()")
+        if self.num_envs == 1:
+            return self.envs[0].state()[None]
+        return self.envs[0]._encoder.state_of_batch(self._batch)  # the worlds in env order
 
     def action_masks(self) -> np.ndarray:
         """``(E, N, n_macros)`` int8: the masks the robots were last shown (macro mode)."""

@@ -249,3 +249,22 @@ def test_copies_mid_episode_continue_every_envs_episode(mode: str) -> None:
     for clone in clones:  # each copy steps its own worlds, not the original's
         assert all(env.world._batch is clone._batch for env in clone.envs)
         assert clone.envs[0].world is not venv.envs[0].world
+
+
+@pytest.mark.parametrize(("scenario", "kw"), [
+    ("multi_task", dict(n_robots=3, max_robots=5, max_time=40.0)),  # padded robot rows
+    ("hetero", dict(n_faults=1, fault_window=(0.0, 0.1), max_time=40.0)),
+])
+def test_the_batched_critic_state_is_each_envs_own(scenario, kw) -> None:
+    venv = GossipVectorEnv(scenario, 3, action_mode="macro", autoreset=True, **kw)
+    venv.reset(seed=21)
+    rng = np.random.default_rng(2)
+    resets = 0
+    for _ in range(40):
+        _, _, term, trunc, _ = venv.step(venv.sample_actions(rng))
+        resets += int((term | trunc).sum())
+        state = venv.state()
+        own = np.stack([env.state() for env in venv.envs])  # each world's own state()
+        assert state.dtype == own.dtype == np.float32
+        np.testing.assert_array_equal(state, own)
+    assert resets > 0  # rows of new episodes are read too
