@@ -259,12 +259,11 @@ class ObservationEncoder:
         values: a vector env's critic states)."""
         worlds = batch.worlds
         e, n = batch.positions.shape[:2]
-        at_home = ((batch.positions - batch.ends) ** 2).sum(-1) <= worlds[0].home_radius ** 2
         robots = np.zeros((e, self.slots, 2 + _ONE_HOT_KIND.shape[1] + 2))
         np.divide(batch.positions, self.extent, out=robots[:, :n, :2])
         robots[:, :n, 2:-2] = _ONE_HOT_KIND[batch.kinds]
         robots[:, :n, -2] = batch.factor
-        robots[:, :n, -1] = at_home
+        robots[:, :n, -1] = batch.at_home()  # World.at_home of every world
         tasks = np.zeros((e, self.max_tasks, len(TASK_STATE_FIELDS)))
         t = batch.task_pos.shape[1]
         if t:

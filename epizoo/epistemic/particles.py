@@ -48,8 +48,9 @@ import numpy as np
 from epizoo.core import planning
 from epizoo.core.batch import RowStacks, stacked
 from epizoo.core.world import World
+from epizoo.epistemic.batched_rollouts import rest_all, roll_all, unread
 from epizoo.epistemic.knowledge import Knowledge, SyncRecord
-from epizoo.epistemic.plans import NO_PLAN, PlanBook, displacement_across
+from epizoo.epistemic.plans import NO_PLAN, PlanBook
 
 
 def rollout(plans: PlanBook, pos: np.ndarray, plan: np.ndarray, arc: np.ndarray,
@@ -150,9 +151,9 @@ class Particles:
         # Every env's plan rollouts in one go; the rest of _predict env by env, writing
         # into its rows of the stacked beliefs.
         if any(p.kb.plans.announced_any for p in parts):
-            belief = _roll_all(parts, worlds, rows)
+            belief = roll_all(parts, worlds, rows)
         else:  # nothing announced anywhere (primitive mode): no plan to move along
-            belief = _rest_all(parts, worlds, rows)
+            belief = rest_all(parts, worlds, rows)
         preds = [p._predict(w, rolled=True) for p, w in zip(parts, worlds, strict=True)]
         inconsistent = np.stack([p._inconsistent_of(w)
                                  for p, w in zip(parts, worlds, strict=True)])
@@ -181,7 +182,8 @@ class Particles:
                  ) -> tuple[np.ndarray | None, np.ndarray]:
         """Belief and empathy particles of this step (before refutation); returns the
         observer rollouts (or None) and the (N, N) disconnected pairs. ``rolled``: the
-        plan rollouts and own rows are already in place (:func:`_rest_all`)."""
+        plan rollouts and own rows are already in place (``batched_rollouts.roll_all``,
+        ``rest_all``)."""
         kb = self.kb
         apart = world.labels[:, None] != world.labels[None, :]  # (N, N) disconnected pairs
         if not rolled:
@@ -190,7 +192,7 @@ class Particles:
             self.empathy_age = world.time - t
             kb_plan = kb.kb_plan
             if self.rollout_of is not None:
-                kb_plan, plan = _unread(kb_plan, apart), _unread(plan, apart)
+                kb_plan, plan = unread(kb_plan, apart), unread(plan, apart)
             self.belief, self.empathy = rollout_pair(
                 kb.plans, (world.kb_pos, kb_plan, kb.kb_arc, age, self._belief_speed),
                 (pos, plan, arc, self.empathy_age, self._empathy_speed))
@@ -326,80 +328,6 @@ def at_own_hypothesis(empathy: np.ndarray, own: np.ndarray) -> np.ndarray:
     if not own.any():  # nobody faulted: the nominal hypothesis for every robot
         return empathy[..., 0, :].copy()
     return np.take_along_axis(empathy, own[..., :, None, None, None], axis=-2)[..., 0, :]
-
-
-def _unread(plan: np.ndarray, apart: np.ndarray) -> np.ndarray:
-    """``plan`` with ``NO_PLAN`` for the disconnected pairs ``apart``: under the convention
-    rollout (``rollout_of``) their belief and empathy particles are replaced by its own
-    (:meth:`Particles._predict`, :meth:`Particles._empathy`), so moving them along plans
-    first would be lost (connected pairs keep their plans: the same floats, fewer
-    lookups)."""
-    return np.where(apart, NO_PLAN, plan) if apart.any() else plan
-
-
-def _roll_all(parts: list[Particles], worlds: list, rows: RowStacks) -> np.ndarray:
-    """:meth:`Particles._predict`'s rollouts for E worlds: every belief and empathy
-    particle moved along its plan with one lookup over every env's plans
-    (:func:`displacement_across`; the same operations element by element as
-    :func:`rollout_pair`, so the same floats), a robot's own row where it is. Each
-    ``parts[e]``'s belief, empathy and empathy age become row e of new stacked arrays;
-    returns the stacked beliefs ``(E, N, N, H, 2)``."""
-    n = len(worlds[0].positions)
-    kbs = [p.kb for p in parts]
-    now = np.array([float(w.time) for w in worlds])[:, None, None]
-    if kbs[0].second_order:
-        sources = [kb.empathy_source() for kb in kbs]
-        src_time, src_pos, src_plan, src_arc = (np.stack([s[c] for s in sources])
-                                                for c in range(4))
-    else:  # empathy_source's views of the snapshots, read from their stacks
-        src_time, src_pos, src_plan, src_arc = (
-            rows.stack(name, [getattr(kb, name) for kb in kbs])[:, :, :, 0]
-            for name in ("snap_time", "snap_pos", "snap_plan", "snap_arc"))
-    age = now - stacked(worlds, "kb_time")
-    empathy_age = now - src_time
-    speed = [rows.stack(key, [getattr(p, key) for p in parts])
-             for key in ("_belief_speed", "_empathy_speed")]
-    for key, base in zip(("_belief_speed", "_empathy_speed"), speed, strict=True):
-        rows.adopt(key, base, parts, key)  # fixed for the episode: stacked once
-    # Beliefs then empathy along the robot axis, as rollout_pair concatenates them.
-    pos = np.concatenate([stacked(worlds, "kb_pos"), src_pos], axis=1)
-    plan = np.concatenate([np.stack([kb.kb_plan for kb in kbs]), src_plan], axis=1)
-    if parts[0].rollout_of is not None:
-        labels = stacked(worlds, "labels")
-        plan = _unread(plan, np.tile(labels[:, :, None] != labels[:, None, :], (1, 2, 1)))
-    arc = np.concatenate([np.stack([kb.kb_arc for kb in kbs]), src_arc], axis=1)
-    ds = np.concatenate([speed[0] * np.maximum(age, 0.0)[..., None],
-                         speed[1] * np.maximum(empathy_age, 0.0)[..., None]], axis=1)
-    moved = pos[..., None, :] + displacement_across([kb.plans for kb in kbs], plan, arc, ds)
-    belief, empathy = np.ascontiguousarray(moved[:, :n]), np.ascontiguousarray(moved[:, n:])
-    eye = np.arange(n)
-    belief[:, eye, eye] = stacked(worlds, "positions")[:, :, None, :]
-    for key, base in (("belief", belief), ("empathy", empathy), ("empathy_age", empathy_age)):
-        rows.adopt(key, base, parts, key)
-    return belief
-
-
-def _rest_all(parts: list[Particles], worlds: list, rows: RowStacks) -> np.ndarray:
-    """:meth:`Particles._predict`'s rollouts for E worlds in which no plan was announced:
-    every particle stays where it was last known (what moving by 0 gives), a robot's own
-    row is where it is. Each ``parts[e]``'s belief, empathy and empathy age become row e
-    of new stacked arrays; returns the stacked beliefs ``(E, N, N, H, 2)``."""
-    e, n, h = len(parts), len(worlds[0].positions), len(parts[0].hyp)
-    kbs = [p.kb for p in parts]
-    if kbs[0].second_order:
-        sources = [kb.empathy_source() for kb in kbs]
-        src_time, src_pos = np.stack([s[0] for s in sources]), np.stack([s[1] for s in sources])
-    else:  # empathy_source's views of the snapshots, read from their stacks
-        src_time = rows.stack("snap_time", [kb.snap_time for kb in kbs])[:, :, :, 0]
-        src_pos = rows.stack("snap_pos", [kb.snap_pos for kb in kbs])[:, :, :, 0]
-    belief = stacked(worlds, "kb_pos")[..., None, :] + np.zeros((e, n, n, h, 2))
-    empathy = src_pos[..., None, :] + np.zeros((e, n, n, h, 2))
-    eye = np.arange(n)
-    belief[:, eye, eye] = stacked(worlds, "positions")[:, :, None, :]
-    age = np.array([float(w.time) for w in worlds])[:, None, None] - src_time
-    for key, base in (("belief", belief), ("empathy", empathy), ("empathy_age", age)):
-        rows.adopt(key, base, parts, key)
-    return belief
 
 
 def _refute(refuted: np.ndarray, fresh: np.ndarray, inconsistent: np.ndarray,
