@@ -41,6 +41,7 @@ tracks that particle, the one of its own fault hypothesis (L730, L1453).
 from __future__ import annotations
 
 import copy
+import functools
 
 import numpy as np
 
@@ -68,6 +69,19 @@ def claimed_partition(points: np.ndarray, claims: np.ndarray, sites: np.ndarray,
     rc = planning.cell_of(points, cell_size, claims.shape)
     claim = claims[rc[:, 0], rc[:, 1]]
     return np.where(claim >= 0, claim, labels).astype(np.intp)
+
+
+@functools.cache
+def _sensing_disc(r: float) -> np.ndarray:
+    """(K, 2) read-only (row, col) offsets of the cells within ``r`` cells of a cell: the
+    simulated lidar's stencil, the same for every rollout of a scenario (rollouts are
+    built every few steps, contact rollouts too)."""
+    k = int(np.ceil(r))
+    dr, dc = np.mgrid[-k:k + 1, -k:k + 1]
+    inside = dr ** 2 + dc ** 2 <= r ** 2 + 1e-9
+    disc = np.stack([dr[inside], dc[inside]], axis=1)
+    disc.flags.writeable = False
+    return disc
 
 
 class ConventionRollout:
@@ -104,11 +118,7 @@ class ConventionRollout:
         H, W = self.map.shape
         self.diag = float(np.hypot(H, W) * self.cs)
         self.sensing_radius = float(s.robots.sensing_radius)
-        r = s.robots.sensing_radius / self.cs
-        k = int(np.ceil(r))
-        dr, dc = np.mgrid[-k:k + 1, -k:k + 1]
-        inside = dr ** 2 + dc ** 2 <= r ** 2 + 1e-9
-        self._disc = np.stack([dr[inside], dc[inside]], axis=1)  # sensing stencil, cells
+        self._disc = _sensing_disc(s.robots.sensing_radius / self.cs)  # stencil, cells
         self.pos = np.array(record.pos, dtype=float, copy=True)
         self.goal = self.pos.copy()
         self.paths: list[np.ndarray] = [self.pos[i][None].copy() for i in range(self.n)]
