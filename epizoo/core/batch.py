@@ -234,7 +234,9 @@ class WorldBatch:
         elif isinstance(rows, slice):
             at, world_of = self._ugv, self._ugv[0]  # (world, robot) in (E, N, 2)
         else:
-            pick = np.isin(self._ugv[0], rows)
+            member = np.zeros(len(self.worlds), dtype=bool)
+            member[rows] = True
+            pick = member[self._ugv[0]]  # np.isin(self._ugv[0], rows), without its sort
             world_of = self._ugv[0][pick]
             at = (np.searchsorted(rows, world_of), self._ugv[1][pick])  # rows of start
         if len(world_of) == 0:

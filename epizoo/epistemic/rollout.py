@@ -352,7 +352,8 @@ class ConventionRollout:
                 self.status[i] = WAITING
             elif st == EXPLORING:
                 self.needs_goal[i] = True
-        busy = np.isin(self.status, (EXPLORING, TASK, MEETING))
+        st = self.status  # np.isin(st, (EXPLORING, TASK, MEETING)) without its sorting
+        busy = (st == EXPLORING) | (st == TASK) | (st == MEETING)
         if self.meet is not None and not busy.any():
             self.meet, self.anchor = None, t  # they met: the clock (3.7) restarts
             self.first_met = min(self.first_met, t)
