@@ -379,13 +379,13 @@ class MacroController:
 
     # -- running ---------------------------------------------------------------------------
     def velocities(self, world: World) -> np.ndarray:
-        running = ~self.deciding
+        running = np.flatnonzero(~self.deciding).tolist()
         families = [self.ids.decode(a) for a in self.macro]
         for name in STEER_ORDER:
-            for i in np.flatnonzero(running):
+            for i in running:
                 family, arg = families[i]
                 if family == name:
-                    MACROS[name].steer(self, world, int(i), arg)
+                    MACROS[name].steer(self, world, i, arg)
         v = self.waypoint.velocities(world, [g.astype(float) for g in self.goal])
         v[self.deciding] = 0.0  # a robot waiting for a decision holds still
         return v
