@@ -27,6 +27,12 @@ _SCALAR_COLUMNS = 24  # segments spanning at most this many columns: _line_free_
 
 def path_samples(path: np.ndarray, cell_size: float) -> np.ndarray:
     """(S, 2) points along a polyline every quarter cell, in order, ends included."""
+    if len(path) == 2:  # one segment (most paths: a free line needs no search)
+        # The loop's points in one expression: 0.0 times the segment added to the start
+        # is the start itself, so the first sample is the start row exactly.
+        a, b = path
+        n = max(1, int(np.ceil(np.hypot(*(b - a)) / (0.25 * cell_size))))
+        return a + (b - a) * unit_steps(n + 1)[:, None]
     pts = [path[:1]]
     for a, b in zip(path[:-1], path[1:], strict=False):
         n = max(1, int(np.ceil(np.hypot(*(b - a)) / (0.25 * cell_size))))

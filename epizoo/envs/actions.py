@@ -13,7 +13,6 @@ import numpy as np
 from gymnasium import spaces
 
 from epizoo.core import paths, planning, sight
-from epizoo.core.fastnp import unit_steps
 from epizoo.core.sensing import FREE, OCCUPIED
 from epizoo.core.world import UAV, World
 
@@ -216,16 +215,7 @@ def _path_cells(path: np.ndarray | None, cell_size: float,
     occupied, and sorting them out cost more than reading a few cells twice."""
     if path is None:
         return np.zeros((0, 2), dtype=np.int64)
-    if len(path) == 2:  # a straight path (most: the free line needs no search)
-        # sight.path_samples's points: its one segment, from its first sample (0.0 * the
-        # segment added to the start is the start itself), in one expression.
-        a, b = path
-        gap = b - a
-        n = max(1, int(np.ceil(np.hypot(*gap) / (0.25 * cell_size))))
-        points = a + gap * unit_steps(n + 1)[:, None]
-    else:
-        points = sight.path_samples(path, cell_size)
-    return planning.cell_of(points, cell_size, shape)
+    return planning.cell_of(sight.path_samples(path, cell_size), cell_size, shape)
 
 
 def make_controller(mode: str, world: World) -> PrimitiveController | WaypointController:

@@ -156,30 +156,10 @@ class PlanBook:
         """Displacement (…, 2) from arc ``arc0`` to ``arc0 + ds`` along each entry's plan.
 
         ``plan`` and ``arc0`` have shape S, ``ds`` shape S + (H,) (one per
-        hypothesis). Entries with ``NO_PLAN`` do not move.
+        hypothesis). Entries with ``NO_PLAN`` do not move (:func:`displacement_across`
+        of this book alone).
         """
-        out = np.zeros((*ds.shape, 2))
-        if plan.size == 0 or plan.max() == NO_PLAN:
-            return out  # nobody announced anything (primitive mode): nothing moves
-        # Entries that cannot move are left at zero, which is exactly what the lookup
-        # gives them (the same position twice): no time elapsed (ds = 0, fresh news),
-        # or already at the plan's end (both arcs clamp to its last point).
-        ends = self._lengths(plan)
-        moving = (plan != NO_PLAN) & (arc0 < ends) & (ds > 0).any(axis=-1)
-        sel = np.nonzero(moving)
-        if len(sel[0]) == 0:
-            return out
-        row = self._slot_of[plan[sel]]
-        a0 = arc0[sel][:, None]
-        # Column 0 is the start, the others every hypothesis' end: one lookup for all.
-        both = _interp_rows(np.concatenate([a0, a0 + ds[sel]], axis=1), row, self._tab_arc,
-                            self._tab_pts)
-        out[sel] = both[:, 1:] - both[:, :1]
-        return out
-
-    def _lengths(self, plan: np.ndarray) -> np.ndarray:
-        """Each entry's plan length (inf for ``NO_PLAN``: never "at the end")."""
-        return np.where(plan == NO_PLAN, np.inf, self._length_of[plan])
+        return displacement_across([self], plan[None], arc0[None], ds[None])[0]
 
     def prune(self, keep: set[int]) -> None:
         """Forget plans nobody references any more (memory stays bounded)."""
@@ -241,19 +221,28 @@ def displacement_across(books: list[PlanBook], plan: np.ndarray, arc0: np.ndarra
     out = np.zeros((*ds.shape, 2))
     live = plan != NO_PLAN
     if not live.any():
-        return out  # nobody announced anything: nothing moves
-    ids = np.cumsum([0] + [len(b._length_of) for b in books])
-    rows = np.cumsum([0] + [b._tab_arc.shape[0] for b in books])
-    width = max(b._tab_arc.shape[1] for b in books)
-    tab_arc = np.full((int(rows[-1]), width), np.inf)
-    tab_pts = np.zeros((int(rows[-1]), width, 2))
-    for b, r in zip(books, rows.tolist(), strict=False):
-        h, w = b._tab_arc.shape
-        tab_arc[r:r + h, :w], tab_pts[r:r + h, :w] = b._tab_arc, b._tab_pts
-    lengths = np.concatenate([b._length_of for b in books])
-    slots = np.concatenate([b._slot_of + r for b, r in zip(books, rows.tolist(), strict=False)])
-    gid = np.where(live, plan + ids[:-1].reshape(-1, *(1,) * (plan.ndim - 1)), 0)
-    ends = np.where(live, lengths[gid], np.inf)  # PlanBook._lengths
+        return out  # nobody announced anything (primitive mode): nothing moves
+    if len(books) == 1:  # its own tables (a single env, every step)
+        b = books[0]
+        lengths, slots, tab_arc, tab_pts = b._length_of, b._slot_of, b._tab_arc, b._tab_pts
+        gid = np.where(live, plan, 0)
+    else:
+        ids = np.cumsum([0] + [len(b._length_of) for b in books])
+        rows = np.cumsum([0] + [b._tab_arc.shape[0] for b in books])
+        width = max(b._tab_arc.shape[1] for b in books)
+        tab_arc = np.full((int(rows[-1]), width), np.inf)
+        tab_pts = np.zeros((int(rows[-1]), width, 2))
+        for b, r in zip(books, rows.tolist(), strict=False):
+            h, w = b._tab_arc.shape
+            tab_arc[r:r + h, :w], tab_pts[r:r + h, :w] = b._tab_arc, b._tab_pts
+        lengths = np.concatenate([b._length_of for b in books])
+        slots = np.concatenate([b._slot_of + r
+                                for b, r in zip(books, rows.tolist(), strict=False)])
+        gid = np.where(live, plan + ids[:-1].reshape(-1, *(1,) * (plan.ndim - 1)), 0)
+    # Entries that cannot move are left at zero, which is exactly what the lookup gives
+    # them (the same position twice): no time elapsed (ds = 0, fresh news), or already
+    # at the plan's end (both arcs clamp to its last point).
+    ends = np.where(live, lengths[gid], np.inf)  # each entry's plan length
     moving = live & (arc0 < ends) & (ds > 0).any(axis=-1)
     sel = np.nonzero(moving)
     if len(sel[0]) == 0:

@@ -314,8 +314,6 @@ class GossipVectorEnv:
         """``(E, S)`` true global states: for centralized critics only."""
         for env in self.envs:
             env._require_reset("state()")
-        if self.num_envs == 1:
-            return self.envs[0].state()[None]
         return self.envs[0]._encoder.state_of_batch(self._batch)  # the worlds in env order
 
     def action_masks(self) -> np.ndarray:
