@@ -32,8 +32,9 @@ with the teacher for everyone; the least mission time wins. That teacher is priv
 (the copies hold the true state); the student is not: it still reads its own
 observation only.
 
-**Model and loss.** The MLP of ``train/mappo.py`` (``build_mlp``, ``--hidden``,
-``--layers``), cross-entropy of the masked logits against the teacher's macro.
+**Model and loss.** The actor of ``train/mappo.py`` (``build_actor``: ``--arch``
+``mlp`` or ``conv``, ``--hidden``, ``--layers``), cross-entropy of the masked logits
+against the teacher's macro.
 Every tenth round-0 episode (every eleventh when the number of team sizes shares a
 factor with 10, so that every size is held out) is kept for a validation loss and
 accuracy per epoch.
@@ -73,7 +74,8 @@ from torch import nn  # noqa: E402
 
 from epizoo.config import parse_overrides  # noqa: E402
 from epizoo.policies import base  # noqa: E402
-from epizoo.policies.learned import build_mlp, load_checkpoint, save_atomic  # noqa: E402
+from epizoo.policies.actor_nets import ARCHS, build_actor  # noqa: E402
+from epizoo.policies.learned import load_checkpoint, save_atomic  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # train/lookahead.py beside this
 import lookahead  # noqa: E402
@@ -141,6 +143,9 @@ class ImitateArgs:
     """Units per hidden layer (the actor of ``train/mappo.py``)."""
     layers: int = 2
     """Hidden layers."""
+    arch: str = "mlp"
+    """Actor network (``epizoo.policies.actor_nets``): ``mlp`` or ``conv`` (a CNN over the
+    map beside the other keys)."""
     seed: int = 0
     """Seed of the initial weights and the minibatch order."""
     out_dir: str = "runs/bc"
@@ -190,6 +195,8 @@ def arg_problems(args: ImitateArgs) -> list[str]:
                      ("workers", 1)):
         if getattr(args, name) < lo:
             out.append(f"--{name.replace('_', '-')} {getattr(args, name)!r}; allowed: >= {lo}")
+    if args.arch not in ARCHS:
+        out.append(f"--arch {args.arch!r}; allowed: {', '.join(ARCHS)}")
     if args.seed_start < 0:
         out.append(f"--seed-start {args.seed_start!r}; allowed: >= 0")
     if not -1 <= args.lookahead_from <= args.dagger_rounds:
@@ -289,7 +296,7 @@ def mappo_args(args: ImitateArgs, **fields: Any):
 
 def student_meta(args: ImitateArgs) -> dict[str, Any]:
     """The ``policy`` record ``train/mappo.py`` writes for this scenario and actor size."""
-    margs = mappo_args(args, hidden=args.hidden, layers=args.layers)
+    margs = mappo_args(args, hidden=args.hidden, layers=args.layers, arch=args.arch)
     probe = mappo.env_fn(margs)()
     try:
         meta = mappo.policy_meta(probe, margs)
@@ -387,7 +394,7 @@ def _record_chunk(args: ImitateArgs, meta: dict[str, Any], seeds: range, first: 
     torch.set_num_threads(1)
     student = None
     if student_state is not None:
-        student = build_mlp(meta["obs_dim"], meta["n_actions"], args.hidden, args.layers)
+        student = build_actor(meta)
         student.load_state_dict(student_state)
         student.eval()
     team_sizes = sizes(args)
@@ -498,7 +505,7 @@ def run(args: ImitateArgs) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     meta = student_meta(args)
     torch.manual_seed(args.seed)
-    net = build_mlp(meta["obs_dim"], meta["n_actions"], args.hidden, args.layers)
+    net = build_actor(meta)
     optim = torch.optim.Adam(net.parameters(), lr=args.lr)
     ckpt_path = out / "bc.pt"
     done_round, done_epoch, rows = 0, 0, []

@@ -98,8 +98,8 @@ from tensordict.nn import TensorDictModule, TensorDictSequential  # noqa: E402
 from torch import nn  # noqa: E402
 
 from epizoo.config import parse_overrides  # noqa: E402
+from epizoo.policies.actor_nets import ARCHS, arch_of, build_actor, build_mlp  # noqa: E402
 from epizoo.policies.learned import (  # noqa: E402
-    build_mlp,
     flatten_obs,
     load_checkpoint,
     recorded_train_seeds,
@@ -166,6 +166,9 @@ class Args:
     """Units per hidden layer (actor and critic)."""
     layers: int = 2
     """Hidden layers (actor and critic)."""
+    arch: str = "mlp"
+    """Actor network (``epizoo.policies.actor_nets``): ``mlp`` over the flat observation, or
+    ``conv``, a CNN over the map beside the other keys; the critic is an MLP either way."""
     reward_scale: float = 1.0
     """Multiplies the env's team reward."""
     workers: int = 1
@@ -292,6 +295,8 @@ def arg_problems(args: Args) -> list[str]:
             out.append(f"--{name.replace('_', '-')} {v!r}; allowed: a finite value{bounds}")
     if args.algo not in ("mappo", "ippo"):
         out.append(f"--algo {args.algo!r}; allowed: mappo, ippo")
+    if args.arch not in ARCHS:
+        out.append(f"--arch {args.arch!r}; allowed: {', '.join(ARCHS)}")
     if args.collector not in ("sync", "ray"):
         out.append(f"--collector {args.collector!r}; allowed: sync, ray")
     envs = args.workers * args.num_envs
@@ -433,7 +438,7 @@ def policy_meta(env, args: Args) -> dict[str, Any]:
             "obs_dim": int(sum(math.prod(s) for s in shapes.values())),
             "n_actions": n_actions, "scenario": record["scenario"],
             "n_agents": n_agents, "hidden": args.hidden, "layers": args.layers,
-            "state_dim": int(env.observation_spec["state"].shape[-1])}
+            "arch": args.arch, "state_dim": int(env.observation_spec["state"].shape[-1])}
 
 
 def build_models(meta: dict[str, Any], args: Args, action_spec):
@@ -444,7 +449,7 @@ def build_models(meta: dict[str, Any], args: Args, action_spec):
     flatten = TensorDictModule(FlattenObs(keys, meta["obs_shapes"]),
                                in_keys=[(GROUP, "observation", k) for k in keys],
                                out_keys=[(GROUP, "flat_obs")])
-    actor_mlp = build_mlp(meta["obs_dim"], meta["n_actions"], args.hidden, args.layers)
+    actor_mlp = build_actor(meta)
     logits = TensorDictModule(actor_mlp, in_keys=[(GROUP, "flat_obs")],
                               out_keys=[(GROUP, "logits")])
     actor = ProbabilisticActor(
@@ -718,6 +723,8 @@ def warm_start(actor_mlp: nn.Module, meta: dict[str, Any], path: str) -> dict[st
             "hidden", "layers")  # a padded (max_robots) actor fits every team size
     diff = [f"{k}: {theirs.get(k)!r} (checkpoint) vs {meta[k]!r} (this run)"
             for k in keys if _plain(theirs.get(k)) != _plain(meta[k])]
+    if arch_of(theirs) != arch_of(meta):
+        diff.append(f"arch: {arch_of(theirs)!r} (checkpoint) vs {arch_of(meta)!r} (this run)")
     if "scenario" in theirs:
         diff += [f"scenario {d}" for d in scenario_differences(theirs["scenario"],
                                                               meta["scenario"])]

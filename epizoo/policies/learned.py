@@ -4,9 +4,10 @@
     team = make_team("learned", env, checkpoint="runs/laptop/final.pt")
     metrics = run_episode(env, team, seed=10_000)
 
-The actor is a plain MLP over the flattened observation (every key but
-``action_mask``, in sorted key order, each flattened), shared by every robot
-(parameter sharing): :func:`build_mlp` and :func:`flatten_obs` are the very
+The actor reads the flattened observation (every key but ``action_mask``, in
+sorted key order, each flattened) and is shared by every robot (parameter
+sharing): an MLP, or the map CNN of :mod:`epizoo.policies.actor_nets` (the
+checkpoint's ``arch``). :func:`build_actor` and :func:`flatten_obs` are the very
 functions the trainer uses, so a checkpoint needs no torchrl to be played.
 The action is the argmax of the logits over the macros the mask allows.
 torch is imported lazily (it is the optional ``train`` extra).
@@ -44,6 +45,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from epizoo.envs.macros import CONTINUE
+from epizoo.policies.actor_nets import build_actor
 from epizoo.policies.base import Policy, register
 from epizoo.wrappers import fallback_action, flatten_observation
 
@@ -166,19 +168,6 @@ def check_shapes(what: str, trained: dict[str, tuple[int, ...]], n_actions: int,
                          f"macros; this env gives {here} with {n_here} macros")
 
 
-def build_mlp(n_in: int, n_out: int, hidden: int, layers: int):
-    """``layers`` hidden layers of ``hidden`` units (Tanh), then a linear head."""
-    from torch import nn
-
-    mods: list[nn.Module] = []
-    width = n_in
-    for _ in range(layers):
-        mods += [nn.Linear(width, hidden), nn.Tanh()]
-        width = hidden
-    mods.append(nn.Linear(width, n_out))
-    return nn.Sequential(*mods)
-
-
 def flatten_obs(obs: dict[str, Any], keys: list[str], shapes: dict[str, tuple[int, ...]]):
     """Concatenate ``obs[k]`` for ``k`` in ``keys``, each flattened over its own ``shapes[k]``.
 
@@ -222,7 +211,7 @@ class LearnedPolicy(Policy):
         self.shapes = {k: tuple(v) for k, v in meta["obs_shapes"].items()}
         self.n_actions = int(meta["n_actions"])
         self._what, self._checked = what, False
-        self.net = build_mlp(meta["obs_dim"], meta["n_actions"], meta["hidden"], meta["layers"])
+        self.net = build_actor(meta)
         self.net.load_state_dict(ckpt["actor"])
         self.net.eval()
 

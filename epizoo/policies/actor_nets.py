@@ -1,0 +1,58 @@
+"""The actor networks a ``train/mappo.py`` / ``train/imitate.py`` checkpoint can hold.
+
+Every actor reads the *flat* observation (:func:`epizoo.policies.learned.flatten_obs`:
+every key but ``action_mask``, in sorted key order, each flattened) and returns one logit
+per macro, so the trainers, the recorded imitation data and ``LearnedPolicy`` are the
+same whatever the architecture. The checkpoint's ``policy`` record names it (``arch``;
+records without one are MLPs) and :func:`build_actor` rebuilds it from that record.
+
+- ``"mlp"``: :func:`build_mlp` over the whole flat observation;
+- ``"conv"``: :class:`epizoo.policies.map_conv.MapConvActor`, a small CNN over the
+  robot's own ``map`` (free, occupied and unknown cells, and the robot's own cell, as
+  four channels), its features beside the other keys, then the MLP.
+
+Importing this module needs no torch (the optional ``train`` extra); building an actor does.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+ARCHS = ("mlp", "conv")
+"""Actor architectures (``--arch`` of ``train/mappo.py`` and ``train/imitate.py``)."""
+
+
+def build_mlp(n_in: int, n_out: int, hidden: int, layers: int):
+    """``layers`` hidden layers of ``hidden`` units (Tanh), then a linear head."""
+    from torch import nn
+
+    mods: list[nn.Module] = []
+    width = n_in
+    for _ in range(layers):
+        mods += [nn.Linear(width, hidden), nn.Tanh()]
+        width = hidden
+    mods.append(nn.Linear(width, n_out))
+    return nn.Sequential(*mods)
+
+
+def arch_of(meta: dict[str, Any]) -> str:
+    """The architecture a ``policy`` record names (``"mlp"`` for records from before
+    ``arch`` existed), or ``ValueError`` naming it and the allowed ones."""
+    arch = meta.get("arch", "mlp")
+    if arch not in ARCHS:
+        raise ValueError(f"actor architecture {arch!r}; allowed: {list(ARCHS)}")
+    return arch
+
+
+def build_actor(meta: dict[str, Any]):
+    """The actor a ``policy`` record describes (``obs_keys``, ``obs_shapes``,
+    ``obs_dim``, ``n_actions``, ``hidden``, ``layers``, ``arch``), freshly initialised."""
+    arch = arch_of(meta)
+    if arch == "mlp":
+        return build_mlp(meta["obs_dim"], meta["n_actions"], meta["hidden"], meta["layers"])
+    from epizoo.policies.map_conv import MapConvActor  # torch: the optional train extra
+
+    full_map = meta.get("scenario", {}).get("world", {}).get("map_view", "full") == "full"
+    return MapConvActor(list(meta["obs_keys"]),
+                        {k: tuple(v) for k, v in meta["obs_shapes"].items()},
+                        meta["n_actions"], meta["hidden"], meta["layers"], own_cell=full_map)
