@@ -18,9 +18,10 @@ observation (``self``: is_ugv, is_uav), so UGVs and UAVs share it too.
 **Model.** Actor: an MLP over the flattened observation (every Dict entry but
 ``action_mask``; :func:`epizoo.policies.learned.flatten_obs`), or with ``--arch conv``
 a CNN over the robot's own map beside the other entries
-(:mod:`epizoo.policies.actor_nets`), giving logits over the macros, sampled through ``MaskedCategorical`` with the env's
-``action_mask``. Critic: MAPPO (default) reads the true global ``state()``
-plus the robot's one-hot index (a centralized critic, used only in training);
+(:mod:`epizoo.policies.actor_nets`), giving logits over the macros, sampled through
+``MaskedCategorical`` with the env's ``action_mask``. Critic: MAPPO (default) reads
+the true global ``state()`` plus the robot's one-hot index (a centralized critic, used
+only in training);
 ``--algo ippo`` reads the robot's own flattened observation.
 
 **Time-consistent advantages.** A frame is one ``env.step``, which runs until

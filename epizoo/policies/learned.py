@@ -45,7 +45,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from epizoo.envs.macros import CONTINUE
-from epizoo.policies.actor_nets import build_actor
+from epizoo.policies.actor_nets import build_actor, build_mlp  # noqa: F401  (its old home)
 from epizoo.policies.base import Policy, register
 from epizoo.wrappers import fallback_action, flatten_observation
 
