@@ -4,10 +4,6 @@ refused by name."""
 
 from __future__ import annotations
 
-import importlib.util
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -19,28 +15,15 @@ from epizoo.core.sensing import FREE, OCCUPIED, UNKNOWN
 from epizoo.policies import make_env, make_team, run_episode
 from epizoo.policies.actor_nets import arch_of, build_actor
 from epizoo.policies.learned import flatten_obs, load_checkpoint
+from tests.train.test_imitate import _args as imitate_args
+from tests.train.test_imitate import _mappo_smoke, imitate
 
 pytestmark = pytest.mark.filterwarnings("ignore:PettingZoo in TorchRL is tested")
-ROOT = Path(__file__).resolve().parents[2]
-
-
-def _imitate():
-    name = "imitate_under_test"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, ROOT / "train" / "imitate.py")
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
-
-
-imitate = _imitate()
 
 
 def _args(out: Path, **kw):
-    base = dict(scenario="laptop", episodes=6, epochs=8, batch_size=32, hidden=32, layers=1,
-                out_dir=str(out), eval_episodes=0, arch="conv")
-    return imitate.ImitateArgs(**{**base, **kw})
+    """test_imitate's tiny laptop run, with the conv actor."""
+    return imitate_args(out, **{"arch": "conv", **kw})
 
 
 def _observations(steps: int = 25):
@@ -121,14 +104,6 @@ def test_a_map_less_layout_cannot_build_a_conv_actor():
             "n_actions": 3, "hidden": 8, "layers": 1, "arch": "conv"}
     with pytest.raises(ValueError, match="arch 'conv' needs a 2-D 'map' observation"):
         build_actor(meta)
-
-
-def _mappo_smoke(out: Path, *extra: str) -> subprocess.CompletedProcess:
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    return subprocess.run([sys.executable, str(ROOT / "train" / "mappo.py"), "--preset", "smoke",
-                           "--frames-per-batch", "100", "--eval-episodes", "0", "--no-progress",
-                           "--out-dir", str(out), *extra], cwd=ROOT, env=env, text=True,
-                          capture_output=True, timeout=300)
 
 
 def test_mappo_fine_tunes_a_conv_actor_and_refuses_it_into_an_mlp_run(tmp_path):
