@@ -14,6 +14,7 @@ seeds: [47000, 47001, 47002, 47003, 47004, 47005, 47006, 47007, 47008, 47009,
 policies:
   - {name: learned, label: conv_dagger3, params: {checkpoint: ../../docs/results/multi_task_conv_dagger3/bc.pt}}
   - {name: learned, label: conv_dagger4, params: {checkpoint: ../../docs/results/multi_task_conv_dagger4/bc.pt}}
+  - {name: learned, label: conv_dagger5, params: {checkpoint: ../../docs/results/multi_task_conv_dagger5/bc.pt}}
   - {name: learned, label: mlp_dagger3, params: {checkpoint: ../../docs/results/multi_task_mlp_dagger3/bc.pt}}
   - {name: learned, label: mlp_dagger6_old, params: {checkpoint: ../../docs/results/multi_task_dagger6/bc.pt}}
   - del
