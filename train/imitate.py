@@ -34,7 +34,10 @@ observation only.
 
 **Model and loss.** The actor of ``train/mappo.py`` (``build_actor``: ``--arch``
 ``mlp`` or ``conv``, ``--hidden``, ``--layers``), cross-entropy of the masked logits
-against the teacher's macro.
+against the teacher's macro, by Adam (AdamW with ``--weight-decay``).
+``--keep-best`` ends each round on the weights of its epoch of least validation loss
+(early stopping; ``log.csv`` marks that epoch ``kept``), so the next round's student
+and the checkpoint are that actor.
 Every tenth round-0 episode (every eleventh when the number of team sizes shares a
 factor with 10, so that every size is held out) is kept for a validation loss and
 accuracy per epoch.
@@ -139,6 +142,12 @@ class ImitateArgs:
     """Samples per minibatch."""
     lr: float = 1e-3
     """Adam learning rate."""
+    weight_decay: float = 0.0
+    """Decoupled weight decay per step (AdamW); 0: plain Adam."""
+    keep_best: bool = False
+    """End each round with the weights of its epoch of least validation loss (early
+    stopping: the next round's student and the checkpoint are that epoch's actor), not the
+    last epoch's."""
     hidden: int = 128
     """Units per hidden layer (the actor of ``train/mappo.py``)."""
     layers: int = 2
@@ -170,6 +179,9 @@ def parse_args(argv: list[str] | None = None) -> ImitateArgs:
             p.add_argument(flag, nargs="*", default=list(f.default), help=docs.get(f.name))
         elif f.name == "team_sizes":
             p.add_argument(flag, nargs="*", type=int, default=[], help=docs.get(f.name))
+        elif isinstance(f.default, bool):  # before int: a bool is an int
+            p.add_argument(flag, action=argparse.BooleanOptionalAction, default=f.default,
+                           help=f"{docs.get(f.name, '')} (default: {f.default})")
         else:
             p.add_argument(flag, type=type(f.default), default=f.default,
                            help=f"{docs.get(f.name, '')} (default: {f.default})")
@@ -206,6 +218,8 @@ def arg_problems(args: ImitateArgs) -> list[str]:
         out.append(f"--dagger-beta {args.dagger_beta!r}; allowed: 0 <= beta <= 1")
     if not (math.isfinite(args.lr) and args.lr > 0):
         out.append(f"--lr {args.lr!r}; allowed: a finite value > 0")
+    if not (math.isfinite(args.weight_decay) and args.weight_decay >= 0):
+        out.append(f"--weight-decay {args.weight_decay!r}; allowed: a finite value >= 0")
     if not args.macro_max_time > 0:
         out.append(f"--macro-max-time {args.macro_max_time!r}; allowed: seconds > 0")
     macro = [n for n in base.names() if base.policy_class(n).action_mode == "macro"
@@ -477,11 +491,21 @@ def split(pooled: dict[str, np.ndarray], held_seeds: set[int]) -> tuple[dict, di
     return pick(~val), pick(val)
 
 
+def make_optimizer(net: nn.Module, args: ImitateArgs) -> torch.optim.Optimizer:
+    """Adam, or AdamW when ``--weight-decay`` is set (so runs without it are unchanged)."""
+    if args.weight_decay:
+        return torch.optim.AdamW(net.parameters(), lr=args.lr, weight_decay=args.weight_decay)
+    return torch.optim.Adam(net.parameters(), lr=args.lr)
+
+
 def save_bc(path: Path, *, args: ImitateArgs, meta, net, optim, rnd: int, epoch: int,
-            rows: list[dict[str, Any]], n_samples: int) -> None:
+            rows: list[dict[str, Any]], n_samples: int, best: dict | None = None) -> None:
+    """The checkpoint after an epoch; ``best`` (``--keep-best``) is the round's epoch of
+    least validation loss so far, its weights kept so that a resumed run restores them."""
     seeds = train_seed_range(args)
     state = {"args": asdict(args), "policy": meta, "actor": net.state_dict(),
              "optimizer": optim.state_dict(), "round": rnd, "epoch": epoch, "log": rows,
+             "best": best,
              "imitation": {"teacher": args.teacher, "lookahead_from": args.lookahead_from,
                            "train_seeds": [seeds.start, seeds.stop],
                            "rounds": rnd + 1, "samples": n_samples}}
@@ -497,7 +521,27 @@ def same_run(record: dict[str, Any] | None) -> dict[str, Any] | None:
     return {k: v for k, v in full.items() if k != "workers"}
 
 
-LOG_FIELDS = ["round", "epoch", "samples", "train_loss", "val_loss", "val_accuracy", "seconds"]
+LOG_FIELDS = ["round", "epoch", "samples", "train_loss", "val_loss", "val_accuracy", "seconds",
+              "kept"]
+
+
+def better(best: dict | None, rnd: int, epoch: int, val_loss: float, net: nn.Module
+           ) -> dict | None:
+    """``best`` updated with this epoch if its validation loss is the round's least yet."""
+    if best is not None and best["round"] == rnd and not val_loss < best["val_loss"]:
+        return best
+    if not math.isfinite(val_loss):
+        return best if best is not None and best["round"] == rnd else None
+    return {"round": rnd, "epoch": epoch, "val_loss": val_loss,
+            "actor": {k: v.detach().clone() for k, v in net.state_dict().items()}}
+
+
+def keep(best: dict, rnd: int, net: nn.Module, rows: list[dict[str, Any]]) -> None:
+    """End round ``rnd`` on its best epoch's weights, marking that epoch ``kept`` in the log."""
+    net.load_state_dict(best["actor"])
+    for row in rows:
+        if row["round"] == rnd:
+            row["kept"] = row["epoch"] == best["epoch"]
 
 
 def run(args: ImitateArgs) -> Path:
@@ -506,9 +550,9 @@ def run(args: ImitateArgs) -> Path:
     meta = student_meta(args)
     torch.manual_seed(args.seed)
     net = build_actor(meta)
-    optim = torch.optim.Adam(net.parameters(), lr=args.lr)
+    optim = make_optimizer(net, args)
     ckpt_path = out / "bc.pt"
-    done_round, done_epoch, rows = 0, 0, []
+    done_round, done_epoch, rows, best = 0, 0, [], None
     if ckpt_path.exists():  # resume: same args, continue after the last finished epoch
         ck = load_checkpoint(ckpt_path)
         if same_run(ck.get("args")) != same_run(asdict(args)):
@@ -517,6 +561,7 @@ def run(args: ImitateArgs) -> Path:
         net.load_state_dict(ck["actor"])
         optim.load_state_dict(ck["optimizer"])
         done_round, done_epoch, rows = ck["round"], ck["epoch"], list(ck["log"])
+        best = ck.get("best")
         print(f"resuming after round {done_round}, epoch {done_epoch}", flush=True)
     rounds: list[dict[str, np.ndarray]] = []
     held = validation_episodes(args)
@@ -553,10 +598,19 @@ def run(args: ImitateArgs) -> Path:
                    "train_loss": tl, "val_loss": float(vl), "val_accuracy": float(va),
                    "seconds": time.perf_counter() - t}
             rows.append(row)
+            if args.keep_best:
+                best = better(best, rnd, epoch, float(vl), net)
             save_bc(ckpt_path, args=args, meta=meta, net=net, optim=optim, rnd=rnd,
-                    epoch=epoch, rows=rows, n_samples=len(pooled["action"]))
+                    epoch=epoch, rows=rows, n_samples=len(pooled["action"]), best=best)
             print(f"[round {rnd} epoch {epoch:>3}/{args.epochs}] train loss {tl:.4f} | "
                   f"val loss {float(vl):.4f} | val accuracy {float(va):.3f}", flush=True)
+        if args.keep_best and best is not None and best["round"] == rnd:
+            keep(best, rnd, net, rows)
+            print(f"round {rnd}: kept epoch {best['epoch']} (val loss {best['val_loss']:.4f})",
+                  flush=True)
+            best = None  # the actor now holds those weights: no second copy to ship
+            save_bc(ckpt_path, args=args, meta=meta, net=net, optim=optim, rnd=rnd,
+                    epoch=args.epochs, rows=rows, n_samples=len(pooled["action"]))
         done_round, done_epoch = rnd + 1, 0
         if args.epochs == 0:  # nothing trained: still leave a playable checkpoint
             save_bc(ckpt_path, args=args, meta=meta, net=net, optim=optim, rnd=rnd,

@@ -238,3 +238,68 @@ def test_parallel_recording_from_an_unimportable_module_is_refused_with_the_reas
     with pytest.raises(ValueError, match=r"not importable; allowed: run train/imitate.py as a "
                                          r"script, or --workers 1"):
         imitate.record(args, imitate.student_meta(args), range(100_000, 100_002), None)
+
+
+def _val_loss(args, ckpt: Path) -> float:
+    """The validation loss of a checkpoint's actor, recomputed from the recorded rounds."""
+    from epizoo.policies.actor_nets import build_actor
+
+    ck = load_checkpoint(ckpt)
+    net = build_actor(ck["policy"])
+    net.load_state_dict(ck["actor"])
+    rounds = sorted(Path(args.out_dir).glob("data_round*.npz"))
+    pooled = {}
+    for path in rounds:
+        with np.load(path) as z:
+            for k in ("obs", "mask", "action", "seed"):
+                pooled.setdefault(k, []).append(z[k])
+    _, val = imitate.split({k: np.concatenate(v) for k, v in pooled.items()},
+                           imitate.validation_episodes(args))
+    with torch.no_grad():
+        return float(imitate.masked_ce(net.eval(), val["x"], val["mask"], val["y"])[0])
+
+
+def test_keep_best_ends_each_round_on_its_least_validation_loss(tmp_path):
+    args = _args(tmp_path, episodes=4, dagger_rounds=1, epochs=5, lr=3e-3, keep_best=True,
+                 weight_decay=0.01)
+    ckpt = imitate.run(args)
+    ck = load_checkpoint(ckpt)
+    assert ck["optimizer"]["param_groups"][0]["weight_decay"] == 0.01
+    assert ck["best"] is None  # the actor itself holds the kept weights
+    for rnd in (0, 1):
+        rows = [r for r in ck["log"] if r["round"] == rnd]
+        kept = [r for r in rows if r["kept"]]
+        assert len(kept) == 1
+        assert kept[0]["val_loss"] == min(r["val_loss"] for r in rows)
+    # The checkpoint's actor is the kept epoch's: its validation loss is that row's.
+    assert _val_loss(args, ckpt) == pytest.approx(kept[0]["val_loss"], rel=1e-5)
+
+
+def test_an_interrupted_keep_best_run_resumes_to_the_uninterrupted_weights(tmp_path,
+                                                                          monkeypatch):
+    kw = dict(episodes=4, dagger_rounds=1, epochs=5, lr=3e-3, keep_best=True)
+    whole = imitate.run(_args(tmp_path / "whole", **kw))
+    real = imitate.train_epoch
+    calls = {"n": 0}
+
+    def dies_in_round_one(*a, **k):  # after its first epochs, a best one among them
+        calls["n"] += 1
+        if calls["n"] == 9:
+            raise KeyboardInterrupt
+        return real(*a, **k)
+
+    monkeypatch.setattr(imitate, "train_epoch", dies_in_round_one)
+    with pytest.raises(KeyboardInterrupt):
+        imitate.run(_args(tmp_path / "cut", **kw))
+    assert load_checkpoint(tmp_path / "cut" / "bc.pt")["best"] is not None
+    monkeypatch.setattr(imitate, "train_epoch", real)
+    resumed = imitate.run(_args(tmp_path / "cut", **kw))
+    a, b = load_checkpoint(whole), load_checkpoint(resumed)
+    assert all(torch.equal(a["actor"][k], b["actor"][k]) for k in a["actor"])
+    assert [r["kept"] for r in a["log"]] == [r["kept"] for r in b["log"]]
+    assert not a["log"][-1]["kept"]  # the restored epoch was not the last one
+
+
+def test_a_negative_weight_decay_is_refused_naming_it():
+    problems = imitate.arg_problems(_args(Path("x"), weight_decay=-0.1))
+    assert any("--weight-decay -0.1" in p for p in problems)
