@@ -346,14 +346,17 @@ def _field_docs(cls: type | None = None) -> dict[str, str]:
     (default ``Args``) for ``--help``; ``train/imitate.py`` reads its own through this."""
     import inspect
 
-    src = inspect.getsource(Args if cls is None else cls).splitlines()
+    src = iter(inspect.getsource(Args if cls is None else cls).splitlines())
     docs, last = {}, None
     for line in src:
         s = line.strip()
         if ":" in s and not s.startswith(('"', "#")) and "=" in s:
             last = s.split(":")[0]
         elif s.startswith('"""') and last:
-            docs[last] = s.strip('"')
+            parts = [s]
+            while not (parts[-1].endswith('"""') and len("".join(parts)) > 3):
+                parts.append(next(src).strip())  # a docstring over several lines: all of it
+            docs[last] = " ".join(parts).strip('"').strip()
             last = None
     return docs
 

@@ -72,6 +72,13 @@ def test_help_shows_the_defaults(mappo, capsys):
     assert "(default: 60000" in out and "(default: 0.99" in out and "default: laptop" in out
 
 
+def test_help_shows_a_docstring_over_several_lines_whole(mappo):
+    doc = mappo._field_docs()["arch"]  # two source lines under the field
+    assert doc.startswith("Actor network") and doc.endswith("the critic is an MLP either way.")
+    assert '"""' not in doc
+    assert "  " not in doc  # the lines are joined by single spaces
+
+
 def test_both_trainers_take_scenario_and_out_dir():
     sb3 = _load("sb3_ppo")
     a = sb3.parse_args(["--scenario", "hetero", "--out-dir", "x"])
