@@ -481,14 +481,31 @@ def train_epoch(net, optim, data: dict[str, torch.Tensor], args: ImitateArgs, rn
     return total / max(n, 1)
 
 
-def split(pooled: dict[str, np.ndarray], held_seeds: set[int]) -> tuple[dict, dict]:
-    val = np.isin(pooled["seed"], sorted(held_seeds))
+def split(rounds: list[dict[str, np.ndarray]], held_seeds: set[int]) -> tuple[dict, dict]:
+    """(training, validation) sets of the pooled rounds: the samples of the held-out
+    episodes ``held_seeds`` validate, the rest train, each in recording order.
 
-    def pick(sel):
-        return {"x": torch.from_numpy(pooled["obs"][sel]),
-                "mask": torch.from_numpy(pooled["mask"][sel]),
-                "y": torch.from_numpy(pooled["action"][sel])}
-    return pick(~val), pick(val)
+    Each set is filled round by round into one preallocated array per key, so memory
+    holds the rounds and the two sets once (no pooled copy beside them: at 300,000
+    samples of a padded ``multi_task`` observation each copy is ~3.4 GB).
+    """
+    held = sorted(held_seeds)
+    vals = [np.isin(r["seed"], held) for r in rounds]
+
+    def pick(sels: list[np.ndarray]) -> dict[str, torch.Tensor]:
+        n = sum(int(s.sum()) for s in sels)
+        out = {}
+        for name, key in (("x", "obs"), ("mask", "mask"), ("y", "action")):
+            first = rounds[0][key]
+            buf = np.empty((n, *first.shape[1:]), dtype=first.dtype)
+            at = 0
+            for r, sel in zip(rounds, sels, strict=True):
+                k = int(sel.sum())
+                buf[at:at + k] = r[key][sel]
+                at += k
+            out[name] = torch.from_numpy(buf)
+        return out
+    return pick([~v for v in vals]), pick(vals)
 
 
 def make_optimizer(net: nn.Module, args: ImitateArgs) -> torch.optim.Optimizer:
@@ -582,9 +599,9 @@ def run(args: ImitateArgs) -> Path:
                   f" succeeded) in {time.perf_counter() - t:.0f} s", flush=True)
         if rnd < done_round:
             continue  # trained before the interruption
-        pooled = {k: np.concatenate([r[k] for r in rounds]) for k in ("obs", "mask", "action",
-                                                                        "seed")}
-        train_set, val_set = split(pooled, held)
+        train_set = val_set = None  # free the last round's sets before building the new ones
+        train_set, val_set = split(rounds, held)
+        n_samples = sum(len(r["action"]) for r in rounds)
         first = done_epoch + 1 if rnd == done_round else 1
         for epoch in range(first, args.epochs + 1):
             t = time.perf_counter()
@@ -601,7 +618,7 @@ def run(args: ImitateArgs) -> Path:
             if args.keep_best:
                 best = better(best, rnd, epoch, float(vl), net)
             save_bc(ckpt_path, args=args, meta=meta, net=net, optim=optim, rnd=rnd,
-                    epoch=epoch, rows=rows, n_samples=len(pooled["action"]), best=best)
+                    epoch=epoch, rows=rows, n_samples=n_samples, best=best)
             print(f"[round {rnd} epoch {epoch:>3}/{args.epochs}] train loss {tl:.4f} | "
                   f"val loss {float(vl):.4f} | val accuracy {float(va):.3f}", flush=True)
         if args.keep_best and best is not None and best["round"] == rnd:
@@ -610,11 +627,11 @@ def run(args: ImitateArgs) -> Path:
                   flush=True)
             best = None  # the actor now holds those weights: no second copy to ship
             save_bc(ckpt_path, args=args, meta=meta, net=net, optim=optim, rnd=rnd,
-                    epoch=args.epochs, rows=rows, n_samples=len(pooled["action"]))
+                    epoch=args.epochs, rows=rows, n_samples=n_samples)
         done_round, done_epoch = rnd + 1, 0
         if args.epochs == 0:  # nothing trained: still leave a playable checkpoint
             save_bc(ckpt_path, args=args, meta=meta, net=net, optim=optim, rnd=rnd,
-                    epoch=0, rows=rows, n_samples=len(pooled["action"]))
+                    epoch=0, rows=rows, n_samples=n_samples)
     with (out / "log.csv").open("w", newline="") as f:
         w = csv.DictWriter(f, LOG_FIELDS)
         w.writeheader()

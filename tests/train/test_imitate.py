@@ -247,14 +247,11 @@ def _val_loss(args, ckpt: Path) -> float:
     ck = load_checkpoint(ckpt)
     net = build_actor(ck["policy"])
     net.load_state_dict(ck["actor"])
-    rounds = sorted(Path(args.out_dir).glob("data_round*.npz"))
-    pooled = {}
-    for path in rounds:
+    rounds = []
+    for path in sorted(Path(args.out_dir).glob("data_round*.npz")):
         with np.load(path) as z:
-            for k in ("obs", "mask", "action", "seed"):
-                pooled.setdefault(k, []).append(z[k])
-    _, val = imitate.split({k: np.concatenate(v) for k, v in pooled.items()},
-                           imitate.validation_episodes(args))
+            rounds.append({k: z[k] for k in ("obs", "mask", "action", "seed")})
+    _, val = imitate.split(rounds, imitate.validation_episodes(args))
     with torch.no_grad():
         return float(imitate.masked_ce(net.eval(), val["x"], val["mask"], val["y"])[0])
 
@@ -303,3 +300,18 @@ def test_an_interrupted_keep_best_run_resumes_to_the_uninterrupted_weights(tmp_p
 def test_a_negative_weight_decay_is_refused_naming_it():
     problems = imitate.arg_problems(_args(Path("x"), weight_decay=-0.1))
     assert any("--weight-decay -0.1" in p for p in problems)
+
+
+def test_split_fills_round_by_round_what_splitting_the_pooled_rounds_gives():
+    rng = np.random.default_rng(3)
+    rounds = [{"obs": rng.random((n, 6), dtype=np.float32), "mask": rng.random((n, 4)) < 0.5,
+               "action": rng.integers(0, 4, n), "seed": rng.integers(0, 5, n)}
+              for n in (7, 0, 11)]
+    held = {1, 3}
+    train, val = imitate.split(rounds, held)
+    pooled = {k: np.concatenate([r[k] for r in rounds]) for k in rounds[0]}
+    is_val = np.isin(pooled["seed"], sorted(held))
+    for got, sel in ((train, ~is_val), (val, is_val)):
+        for name, key in (("x", "obs"), ("mask", "mask"), ("y", "action")):
+            assert got[name].dtype == torch.from_numpy(pooled[key]).dtype
+            np.testing.assert_array_equal(got[name].numpy(), pooled[key][sel])
