@@ -545,10 +545,9 @@ LOG_FIELDS = ["round", "epoch", "samples", "train_loss", "val_loss", "val_accura
 def better(best: dict | None, rnd: int, epoch: int, val_loss: float, net: nn.Module
            ) -> dict | None:
     """``best`` updated with this epoch if its validation loss is the round's least yet."""
-    if best is not None and best["round"] == rnd and not val_loss < best["val_loss"]:
-        return best
-    if not math.isfinite(val_loss):
-        return best if best is not None and best["round"] == rnd else None
+    current = best if best is not None and best["round"] == rnd else None
+    if not math.isfinite(val_loss) or (current and not val_loss < current["val_loss"]):
+        return current
     return {"round": rnd, "epoch": epoch, "val_loss": val_loss,
             "actor": {k: v.detach().clone() for k, v in net.state_dict().items()}}
 

@@ -95,22 +95,28 @@ def test_dagger_rounds_record_student_driven_episodes_labelled_by_the_teacher(tm
     assert record["train_seeds"] == [100_000, 100_008] and record["rounds"] == 2
 
 
-def test_an_interrupted_run_resumes_to_the_uninterrupted_weights(tmp_path, monkeypatch):
-    whole = imitate.run(_args(tmp_path / "whole", epochs=4))
+def _interrupt(args, monkeypatch, at_epoch: int) -> None:
+    """Run ``args`` until its ``at_epoch``-th training epoch (counted over all rounds) is
+    interrupted, as Ctrl-C would, leaving the checkpoint of the epochs before it."""
     real = imitate.train_epoch
     calls = {"n": 0}
 
-    def dies_at_third(*a, **kw):
+    def dies(*a, **kw):
         calls["n"] += 1
-        if calls["n"] == 3:
+        if calls["n"] == at_epoch:
             raise KeyboardInterrupt
         return real(*a, **kw)
 
-    monkeypatch.setattr(imitate, "train_epoch", dies_at_third)
+    monkeypatch.setattr(imitate, "train_epoch", dies)
     with pytest.raises(KeyboardInterrupt):
-        imitate.run(_args(tmp_path / "cut", epochs=4))
-    assert load_checkpoint(tmp_path / "cut" / "bc.pt")["epoch"] == 2
+        imitate.run(args)
     monkeypatch.setattr(imitate, "train_epoch", real)
+
+
+def test_an_interrupted_run_resumes_to_the_uninterrupted_weights(tmp_path, monkeypatch):
+    whole = imitate.run(_args(tmp_path / "whole", epochs=4))
+    _interrupt(_args(tmp_path / "cut", epochs=4), monkeypatch, at_epoch=3)
+    assert load_checkpoint(tmp_path / "cut" / "bc.pt")["epoch"] == 2
     resumed = imitate.run(_args(tmp_path / "cut", epochs=4))
     a, b = load_checkpoint(whole)["actor"], load_checkpoint(resumed)["actor"]
     assert all(torch.equal(a[k], b[k]) for k in a)
@@ -276,20 +282,9 @@ def test_an_interrupted_keep_best_run_resumes_to_the_uninterrupted_weights(tmp_p
                                                                           monkeypatch):
     kw = dict(episodes=4, dagger_rounds=1, epochs=5, lr=3e-3, keep_best=True)
     whole = imitate.run(_args(tmp_path / "whole", **kw))
-    real = imitate.train_epoch
-    calls = {"n": 0}
-
-    def dies_in_round_one(*a, **k):  # after its first epochs, a best one among them
-        calls["n"] += 1
-        if calls["n"] == 9:
-            raise KeyboardInterrupt
-        return real(*a, **k)
-
-    monkeypatch.setattr(imitate, "train_epoch", dies_in_round_one)
-    with pytest.raises(KeyboardInterrupt):
-        imitate.run(_args(tmp_path / "cut", **kw))
+    # in round one, after its first epochs, a best one among them
+    _interrupt(_args(tmp_path / "cut", **kw), monkeypatch, at_epoch=9)
     assert load_checkpoint(tmp_path / "cut" / "bc.pt")["best"] is not None
-    monkeypatch.setattr(imitate, "train_epoch", real)
     resumed = imitate.run(_args(tmp_path / "cut", **kw))
     a, b = load_checkpoint(whole), load_checkpoint(resumed)
     assert all(torch.equal(a["actor"][k], b["actor"][k]) for k in a["actor"])
