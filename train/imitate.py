@@ -144,6 +144,11 @@ class ImitateArgs:
     """Adam learning rate."""
     weight_decay: float = 0.0
     """Decoupled weight decay per step (AdamW); 0: plain Adam."""
+    class_weight_power: float = 0.0
+    """Weight each training sample's loss by its label's frequency to the power ``-p``
+    (label = macro action id, counted over the round's training set; 0: unweighted, 1:
+    balanced, 0.5: inverse square root): rare labels (``TASK`` slots beside ``EXPLORE``)
+    count more. The validation loss stays the plain mean."""
     keep_best: bool = False
     """End each round with the weights of its epoch of least validation loss (early
     stopping: the next round's student and the checkpoint are that epoch's actor), not the
@@ -220,6 +225,8 @@ def arg_problems(args: ImitateArgs) -> list[str]:
         out.append(f"--lr {args.lr!r}; allowed: a finite value > 0")
     if not (math.isfinite(args.weight_decay) and args.weight_decay >= 0):
         out.append(f"--weight-decay {args.weight_decay!r}; allowed: a finite value >= 0")
+    if not (math.isfinite(args.class_weight_power) and 0 <= args.class_weight_power <= 1):
+        out.append(f"--class-weight-power {args.class_weight_power!r}; allowed: 0 <= p <= 1")
     if not args.macro_max_time > 0:
         out.append(f"--macro-max-time {args.macro_max_time!r}; allowed: seconds > 0")
     macro = [n for n in base.names() if base.policy_class(n).action_mode == "macro"
@@ -454,12 +461,23 @@ def save_npz(path: Path, data: dict[str, np.ndarray]) -> None:
 
 
 # ---------------------------------------------------------------------------- training
-def masked_ce(net: nn.Module, x: torch.Tensor, mask: torch.Tensor, y: torch.Tensor
-              ) -> tuple[torch.Tensor, torch.Tensor]:
-    """(mean cross-entropy of the masked logits, accuracy of their argmax)."""
+def masked_ce(net: nn.Module, x: torch.Tensor, mask: torch.Tensor, y: torch.Tensor,
+              weight: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """(mean cross-entropy of the masked logits, accuracy of their argmax); ``weight``:
+    per label, a weighted mean (``nn.functional.cross_entropy``'s)."""
     logits = net(x).masked_fill(~mask, -1e9)
-    loss = nn.functional.cross_entropy(logits, y)
+    loss = nn.functional.cross_entropy(logits, y, weight=weight)
     return loss, (logits.argmax(-1) == y).float().mean()
+
+
+def class_weights(y: torch.Tensor, n_actions: int, power: float) -> torch.Tensor | None:
+    """(n_actions,) label weights ``frequency ** -power``, scaled so that the mean weight
+    of the samples ``y`` is 1 (labels absent from ``y`` weigh 0); ``None`` for power 0."""
+    if power == 0 or len(y) == 0:
+        return None
+    counts = torch.bincount(y, minlength=n_actions).double()
+    w = torch.where(counts > 0, (counts / counts.sum()).clamp_min(1e-300) ** -power, 0.0)
+    return (w * len(y) / (w * counts).sum()).float()
 
 
 def epoch_seed(seed: int, rnd: int, epoch: int) -> int:
@@ -467,12 +485,14 @@ def epoch_seed(seed: int, rnd: int, epoch: int) -> int:
 
 
 def train_epoch(net, optim, data: dict[str, torch.Tensor], args: ImitateArgs, rnd: int,
-                epoch: int) -> float:
+                epoch: int, weight: torch.Tensor | None = None) -> float:
+    """One pass over ``data`` in minibatches; the mean training loss (``weight``: per
+    label, :func:`class_weights`)."""
     g = torch.Generator().manual_seed(epoch_seed(args.seed, rnd, epoch))
     perm = torch.randperm(len(data["y"]), generator=g)
     total, n = 0.0, 0
     for idx in perm.split(args.batch_size):
-        loss, _ = masked_ce(net, data["x"][idx], data["mask"][idx], data["y"][idx])
+        loss, _ = masked_ce(net, data["x"][idx], data["mask"][idx], data["y"][idx], weight)
         optim.zero_grad()
         loss.backward()
         optim.step()
@@ -602,10 +622,11 @@ def run(args: ImitateArgs) -> Path:
         train_set, val_set = split(rounds, held)
         n_samples = sum(len(r["action"]) for r in rounds)
         first = done_epoch + 1 if rnd == done_round else 1
+        weight = class_weights(train_set["y"], meta["n_actions"], args.class_weight_power)
         for epoch in range(first, args.epochs + 1):
             t = time.perf_counter()
             net.train()
-            tl = train_epoch(net, optim, train_set, args, rnd, epoch)
+            tl = train_epoch(net, optim, train_set, args, rnd, epoch, weight)
             net.eval()
             with torch.no_grad():
                 vl, va = (masked_ce(net, val_set["x"], val_set["mask"], val_set["y"])

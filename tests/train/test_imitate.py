@@ -310,3 +310,38 @@ def test_split_fills_round_by_round_what_splitting_the_pooled_rounds_gives():
         for name, key in (("x", "obs"), ("mask", "mask"), ("y", "action")):
             assert got[name].dtype == torch.from_numpy(pooled[key]).dtype
             np.testing.assert_array_equal(got[name].numpy(), pooled[key][sel])
+
+
+def test_class_weights_follow_the_label_frequency_and_average_one_per_sample():
+    y = torch.tensor([0, 0, 0, 1, 2, 2])
+    assert imitate.class_weights(y, 5, 0.0) is None
+    balanced = imitate.class_weights(y, 5, 1.0)
+    counts = torch.bincount(y, minlength=5).float()
+    assert torch.allclose(balanced[:3] * counts[:3], torch.full((3,), 2.0))  # each label alike
+    assert balanced[3:].tolist() == [0.0, 0.0]  # absent labels
+    soft = imitate.class_weights(y, 5, 0.5)
+    assert soft[1] / soft[0] == pytest.approx(3 ** 0.5, rel=1e-6)
+    for w in (balanced, soft):
+        assert w[y].mean().item() == pytest.approx(1.0, rel=1e-6)
+
+
+def test_class_weights_change_training_but_the_logged_validation_loss_is_the_plain_mean(
+        tmp_path):
+    kw = dict(episodes=4, epochs=2, lr=3e-3)
+    plain = torch.load(imitate.run(_args(tmp_path / "plain", **kw)), weights_only=False)
+    args = _args(tmp_path / "weighted", class_weight_power=1.0, **kw)
+    ck = torch.load(imitate.run(args), weights_only=False)
+    assert any(not torch.equal(plain["actor"][k], ck["actor"][k]) for k in ck["actor"])
+    with np.load(tmp_path / "weighted" / "data_round0.npz") as z:
+        rounds = [{k: z[k] for k in z.files}]
+    _, val = imitate.split(rounds, imitate.validation_episodes(args))
+    net = imitate.build_actor(ck["policy"])
+    net.load_state_dict(ck["actor"])
+    with torch.no_grad():
+        loss, _ = imitate.masked_ce(net.eval(), val["x"], val["mask"], val["y"])
+    assert float(loss) == pytest.approx(ck["log"][-1]["val_loss"], rel=1e-6)
+
+
+def test_a_class_weight_power_outside_0_to_1_is_refused_naming_it():
+    problems = imitate.arg_problems(_args(Path("x"), class_weight_power=2.0))
+    assert any("--class-weight-power 2.0" in p and "0 <= p <= 1" in p for p in problems)
