@@ -159,7 +159,8 @@ class ImitateArgs:
     """Hidden layers."""
     arch: str = "mlp"
     """Actor network (``epizoo.policies.actor_nets``): ``mlp`` or ``conv`` (a CNN over the
-    map beside the other keys)."""
+    map beside the other keys), or either with one output head per robot kind
+    (``mlp_kinds``, ``conv_kinds``: the robot's own kind picks the head)."""
     seed: int = 0
     """Seed of the initial weights and the minibatch order."""
     out_dir: str = "runs/bc"

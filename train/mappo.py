@@ -169,8 +169,9 @@ class Args:
     layers: int = 2
     """Hidden layers (actor and critic)."""
     arch: str = "mlp"
-    """Actor network (``epizoo.policies.actor_nets``): ``mlp`` over the flat observation, or
-    ``conv``, a CNN over the map beside the other keys; the critic is an MLP either way."""
+    """Actor network (``epizoo.policies.actor_nets``): ``mlp`` over the flat observation,
+    ``conv``, a CNN over the map beside the other keys, or either with one output head per
+    robot kind (``mlp_kinds``, ``conv_kinds``); the critic is an MLP either way."""
     reward_scale: float = 1.0
     """Multiplies the env's team reward."""
     workers: int = 1

@@ -9,16 +9,22 @@ records without one are MLPs) and :func:`build_actor` rebuilds it from that reco
 - ``"mlp"``: :func:`build_mlp` over the whole flat observation;
 - ``"conv"``: :class:`epizoo.policies.map_conv.MapConvActor`, a small CNN over the
   robot's own ``map`` (free, occupied and unknown cells, and the robot's own cell, as
-  four channels), its features beside the other keys, then the MLP.
+  four channels), its features beside the other keys, then the MLP;
+- ``"mlp_kinds"``, ``"conv_kinds"``: the same trunks with one output head per robot kind
+  (:class:`epizoo.policies.kind_heads.KindHeads`), the robot's own kind (its ``self``
+  one-hot) choosing the head.
 
 Importing this module needs no torch (the optional ``train`` extra); building an actor does.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
-ARCHS = ("mlp", "conv")
+from epizoo.config import KINDS
+
+ARCHS = ("mlp", "conv", "mlp_kinds", "conv_kinds")
 """Actor architectures (``--arch`` of ``train/mappo.py`` and ``train/imitate.py``)."""
 
 
@@ -48,11 +54,30 @@ def build_actor(meta: dict[str, Any]):
     """The actor a ``policy`` record describes (``obs_keys``, ``obs_shapes``,
     ``obs_dim``, ``n_actions``, ``hidden``, ``layers``, ``arch``), freshly initialised."""
     arch = arch_of(meta)
-    if arch == "mlp":
-        return build_mlp(meta["obs_dim"], meta["n_actions"], meta["hidden"], meta["layers"])
-    from epizoo.policies.map_conv import MapConvActor  # torch: the optional train extra
+    trunk_arch, kinds = arch.removesuffix("_kinds"), arch.endswith("_kinds")
+    n_kinds = len(KINDS) if kinds else 1
+    n_out = meta["n_actions"] * n_kinds
+    if trunk_arch == "mlp":
+        trunk = build_mlp(meta["obs_dim"], n_out, meta["hidden"], meta["layers"])
+    else:
+        from epizoo.policies.map_conv import MapConvActor  # torch: the optional train extra
 
-    full_map = meta.get("scenario", {}).get("world", {}).get("map_view", "full") == "full"
-    return MapConvActor(list(meta["obs_keys"]),
-                        {k: tuple(v) for k, v in meta["obs_shapes"].items()},
-                        meta["n_actions"], meta["hidden"], meta["layers"], own_cell=full_map)
+        full_map = meta.get("scenario", {}).get("world", {}).get("map_view", "full") == "full"
+        trunk = MapConvActor(list(meta["obs_keys"]),
+                             {k: tuple(v) for k, v in meta["obs_shapes"].items()},
+                             n_out, meta["hidden"], meta["layers"], own_cell=full_map)
+    if not kinds:
+        return trunk
+    from epizoo.policies.kind_heads import KindHeads
+
+    return KindHeads(trunk, meta["n_actions"], _kind_start(meta, arch), n_kinds)
+
+
+def _kind_start(meta: dict[str, Any], arch: str) -> int:
+    """Column of the flat observation where the robot's kind one-hot starts (``self``'s
+    third value, after ``x, y``: ``epizoo.envs.observations``)."""
+    keys, shapes = list(meta["obs_keys"]), meta["obs_shapes"]
+    if "self" not in keys or math.prod(shapes["self"]) < 2 + len(KINDS):
+        raise ValueError(f"arch {arch!r} needs the 'self' key (x, y, then the kind one-hot);"
+                         f" this layout has { {k: tuple(shapes[k]) for k in keys} }")
+    return sum(math.prod(shapes[k]) for k in keys[:keys.index("self")]) + 2

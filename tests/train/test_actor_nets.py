@@ -90,13 +90,13 @@ def test_cloning_a_conv_actor_drives_the_loss_down_and_it_plays_only_valid_macro
 
 def test_an_unknown_architecture_is_refused_naming_the_allowed_ones():
     with pytest.raises(ValueError, match=r"actor architecture 'transformer'; allowed: "
-                                         r"\['mlp', 'conv'\]"):
+                                         r"\['mlp', 'conv', 'mlp_kinds', 'conv_kinds'\]"):
         arch_of({"arch": "transformer"})
     assert arch_of({}) == "mlp"  # records from before ``arch`` existed
     problems = imitate.arg_problems(_args(Path("x"), arch="gnn"))
-    assert "--arch 'gnn'; allowed: mlp, conv" in problems
-    margs = imitate.mappo.Args(arch="gnn")
-    assert "--arch 'gnn'; allowed: mlp, conv" in imitate.mappo.arg_problems(margs)
+    allowed = "--arch 'gnn'; allowed: mlp, conv, mlp_kinds, conv_kinds"
+    assert allowed in problems
+    assert allowed in imitate.mappo.arg_problems(imitate.mappo.Args(arch="gnn"))
 
 
 def test_a_map_less_layout_cannot_build_a_conv_actor():
