@@ -69,7 +69,8 @@ def _normalize(row: dict[str, Any]) -> dict[str, Any]:
     cell = dict(row.get("cell") or {})
     scenario = row.get("scenario") or {}
     cell.setdefault("n_robots", (scenario.get("robots") or {}).get("n_robots"))
-    cell.setdefault("n_faults", 0)
+    # A study's overrides (not its grid) may set the faults: the episode's scenario has them.
+    cell.setdefault("n_faults", (scenario.get("faults") or {}).get("n_faults", 0))
     return {**row, "study": str(row.get("study")), "policy": str(row.get("policy")),
             "cell": cell}
 

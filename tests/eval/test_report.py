@@ -88,6 +88,14 @@ def test_load_rows_skips_bad_lines_and_dedupes(results):
     assert keys.index(("hetero", "ideal")) < keys.index(("hetero", "del"))
 
 
+def test_a_cell_without_n_faults_takes_the_episodes_scenario_faults(tmp_path):
+    row = _row("hetero", "del", 4, None, 0, 50.0)  # faults set by the study's overrides
+    row["scenario"]["faults"] = {"n_faults": 1}
+    (tmp_path / "r.jsonl").write_text(json.dumps(row) + "\n")
+    (got,) = load_rows(tmp_path)
+    assert got["cell"] == {"n_robots": 4, "n_faults": 1}
+
+
 def test_summarize_hand_computed(results):
     recs = summarize(load_rows(results))
     r = _rec(recs, "hetero", "del", 3, 0)
