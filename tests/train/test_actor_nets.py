@@ -74,9 +74,16 @@ def test_cloning_a_conv_actor_drives_the_loss_down_and_it_plays_only_valid_macro
     assert rows[-1]["train_loss"] < 0.7 * rows[0]["train_loss"]
     with np.load(tmp_path / "data_round1.npz") as z:  # the conv student drove round 1
         assert len(z["action"]) > 0
+    team = play_checking_masks(ckpt, seed=20_001)
+    assert isinstance(team["robot_0"].net, type(build_actor(saved["policy"])))
+
+
+def play_checking_masks(ckpt: Path, seed: int) -> dict:
+    """Play a ``laptop`` episode with the checkpoint as ``learned``, asserting that every
+    macro is valid under the robot's mask and chosen from its observation alone (no
+    view); returns the team."""
     env = make_env("learned", "laptop")
     team = make_team("learned", env, checkpoint=str(ckpt))
-    assert isinstance(team["robot_0"].net, type(build_actor(saved["policy"])))
     chosen = []
 
     def check(agent, obs, view, action):
@@ -84,8 +91,9 @@ def test_cloning_a_conv_actor_drives_the_loss_down_and_it_plays_only_valid_macro
         assert obs["action_mask"][action] == 1
         chosen.append(action)
 
-    run_episode(env, team, seed=20_001, recorder=check)
+    run_episode(env, team, seed=seed, recorder=check)
     assert chosen
+    return team
 
 
 def test_an_unknown_architecture_is_refused_naming_the_allowed_ones():

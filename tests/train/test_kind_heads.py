@@ -10,9 +10,10 @@ import torch
 
 import epizoo.policies.learned  # noqa: F401  (registers "learned")
 from epizoo.config import KINDS
-from epizoo.policies import make_env, make_team, run_episode
+from epizoo.policies import make_env
 from epizoo.policies.actor_nets import build_actor
 from epizoo.policies.learned import flatten_obs, load_checkpoint
+from tests.train.test_actor_nets import play_checking_masks
 from tests.train.test_imitate import _args as imitate_args
 from tests.train.test_imitate import imitate
 
@@ -44,17 +45,7 @@ def test_a_kinds_actor_learns_by_cloning_and_plays_only_valid_macros(tmp_path):
     assert saved["policy"]["arch"] == "mlp_kinds"
     losses = [row["train_loss"] for row in saved["log"]]
     assert losses[-1] < losses[0]
-    env = make_env("learned", "laptop")
-    team = make_team("learned", env, checkpoint=str(ckpt))
-    chosen = []
-
-    def check(agent, obs, view, action):
-        assert view is None
-        assert obs["action_mask"][action] == 1
-        chosen.append(action)
-
-    run_episode(env, team, seed=20_002, recorder=check)
-    assert chosen
+    play_checking_masks(ckpt, seed=20_002)
 
 
 def test_a_layout_without_the_self_key_cannot_build_a_kinds_actor():
