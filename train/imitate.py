@@ -477,7 +477,9 @@ def class_weights(y: torch.Tensor, n_actions: int, power: float) -> torch.Tensor
     if power == 0 or len(y) == 0:
         return None
     counts = torch.bincount(y, minlength=n_actions).double()
-    w = torch.where(counts > 0, (counts / counts.sum()).clamp_min(1e-300) ** -power, 0.0)
+    w = torch.zeros_like(counts)
+    present = counts > 0
+    w[present] = counts[present] ** -power  # counts, not frequencies: the scaling below
     return (w * len(y) / (w * counts).sum()).float()
 
 

@@ -41,6 +41,17 @@ def build_mlp(n_in: int, n_out: int, hidden: int, layers: int):
     return nn.Sequential(*mods)
 
 
+def flat_spans(keys: list[str], shapes: dict[str, tuple[int, ...]]
+               ) -> dict[str, tuple[int, int]]:
+    """``{key: (start, stop)}``: the columns of each key in the flat observation
+    (``keys`` in the order :func:`epizoo.policies.learned.flatten_obs` lays them out)."""
+    spans, at = {}, 0
+    for k in keys:
+        n = math.prod(shapes[k])
+        spans[k], at = (at, at + n), at + n
+    return spans
+
+
 def arch_of(meta: dict[str, Any]) -> str:
     """The architecture a ``policy`` record names (``"mlp"`` for records from before
     ``arch`` existed), or ``ValueError`` naming it and the allowed ones."""
@@ -77,7 +88,8 @@ def _kind_start(meta: dict[str, Any], arch: str) -> int:
     """Column of the flat observation where the robot's kind one-hot starts (``self``'s
     third value, after ``x, y``: ``epizoo.envs.observations``)."""
     keys, shapes = list(meta["obs_keys"]), meta["obs_shapes"]
-    if "self" not in keys or math.prod(shapes["self"]) < 2 + len(KINDS):
+    start, stop = flat_spans(keys, shapes).get("self", (0, 0))
+    if stop - start < 2 + len(KINDS):
         raise ValueError(f"arch {arch!r} needs the 'self' key (x, y, then the kind one-hot);"
                          f" this layout has { {k: tuple(shapes[k]) for k in keys} }")
-    return sum(math.prod(shapes[k]) for k in keys[:keys.index("self")]) + 2
+    return start + 2

@@ -8,12 +8,10 @@ frontier or a corridor reads the same wherever it lies.
 
 from __future__ import annotations
 
-import math
-
 import torch
 from torch import nn
 
-from epizoo.policies.actor_nets import build_mlp
+from epizoo.policies.actor_nets import build_mlp, flat_spans
 
 
 class MapConvActor(nn.Module):
@@ -38,14 +36,11 @@ class MapConvActor(nn.Module):
         if own_cell and ("self" not in keys or shapes["self"][:1] < (2,)):
             raise ValueError("arch 'conv' with a full map needs the 'self' key (x, y "
                              "first) to mark the robot's own cell")
-        sizes = [math.prod(shapes[k]) for k in keys]
-        starts = [sum(sizes[:i]) for i in range(len(keys))]
-        at = dict(zip(keys, starts, strict=True))
-        self.map_start, self.map_shape = at["map"], tuple(shapes["map"])
-        self.self_start = at.get("self", 0)
+        spans = flat_spans(keys, shapes)
+        self.map_start, self.map_shape = spans["map"][0], tuple(shapes["map"])
+        self.self_start = spans.get("self", (0, 0))[0]
         self.own_cell = own_cell
-        rest = [(s, s + n) for k, s, n in zip(keys, starts, sizes, strict=True)
-                if k != "map"]
+        rest = [span for k, span in spans.items() if k != "map"]
         self.register_buffer("rest_index", torch.cat(
             [torch.arange(a, b) for a, b in rest]) if rest else torch.zeros(0, dtype=int),
             persistent=False)
