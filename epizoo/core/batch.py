@@ -28,11 +28,11 @@ import numpy as np
 
 from epizoo.config import KINDS
 from epizoo.core import comm, sensing
-from epizoo.core.fastnp import clip, unit_steps
+from epizoo.core.fastnp import any_along, any_true, clip, flat_nonzero, total, unit_steps
 from epizoo.core.tasks import (
     TASK_FIXED,
     TASK_STATE,
-    counts_near,
+    counts_within,
     drain,
     progress_of,
 )
@@ -187,9 +187,11 @@ class WorldBatch:
         for w in members:
             w.time += dt
             w.steps += 1
-        events = self._work_tasks(rows, members, new)
+        # Squared robot-task distances, for the work on tasks and for seeing them.
+        task_d2 = total((new[..., :, None, :] - self.task_pos[rows][..., None, :, :]) ** 2, -1)
+        events = self._work_tasks(rows, members, task_d2)
         single = old.ndim == 2  # a batch of one: (N, ...) results, not (E', N, ...)
-        gained = self.observe(worlds)
+        gained = self.observe(worlds, task_d2)
         gained = (gained,) if single else gained
         if len({len(w.after_sensing) for w in members}) == 1:
             for hooks in zip(*(w.after_sensing for w in members), strict=True):
@@ -204,13 +206,14 @@ class WorldBatch:
             ev["new_contacts"], ev["cells_gained"] = new_contacts[k], gained[k]
         return events
 
-    def _work_tasks(self, rows, members: list, positions: np.ndarray) -> list[dict]:
-        """Drain the tasks robots now stand at (every world at once in a stack); the
-        events ``{"newly_done": (T,) bool}`` of each world."""
-        counts = counts_near(self.task_pos[rows], positions,
-                             self.scenario.tasks.task_radius, self.onehot[rows])
+    def _work_tasks(self, rows, members: list, task_d2: np.ndarray) -> list[dict]:
+        """Drain the tasks robots now stand at (every world at once in a stack), given
+        the squared distances ``([E',] N, T)`` from each robot to each task; the events
+        ``{"newly_done": (T,) bool}`` of each world."""
+        counts = counts_within(task_d2.swapaxes(-1, -2), self.scenario.tasks.task_radius,
+                               self.onehot[rows])
         state = [self.task_remaining[rows], self.task_done[rows], self.task_done_time[rows]]
-        single = positions.ndim == 2  # a batch of one: its (T,) rows, one time
+        single = task_d2.ndim == 2  # a batch of one: its (T,) rows, one time
         now = members[0].time if single else np.array([w.time for w in members])[:, None]
         newly = drain(*state, self.task_requirement[rows], counts, self.scenario.tasks.progress,
                       self.dt, now)
@@ -242,7 +245,7 @@ class WorldBatch:
         if len(world_of) == 0:
             return out
         stop, hit = self._advance(world_of, start[at], target[at] - start[at])
-        for m in np.flatnonzero(hit):
+        for m in hit:
             robot = tuple(int(i[m]) for i in at)
             x, y = stop[m].tolist()
             rx, ry = (target[robot] - stop[m]).tolist()
@@ -253,9 +256,9 @@ class WorldBatch:
         return out
 
     def _advance(self, world_of: np.ndarray, start: np.ndarray, seg: np.ndarray
-                 ) -> tuple[np.ndarray, np.ndarray]:
+                 ) -> tuple[np.ndarray, list[int]]:
         """Last free sample along each segment (M, 2) of a robot of world ``world_of``,
-        and which were blocked."""
+        and the numbers of those that were blocked."""
         cs = self.cell_size
         H, W = self.occupancy.shape[1:]
         s = unit_steps(self._samples + 1)[1:]  # (S,) excludes the start point
@@ -264,20 +267,23 @@ class WorldBatch:
         c = clip((pts[..., 0] // cs).astype(int), 0, W - 1)
         blocked = (self.occupancy[0][r, c] if len(self.worlds) == 1
                    else self.occupancy[world_of[:, None], r, c])
-        hit = blocked.any(axis=1)
         end = pts[:, -1].copy()
-        if not hit.any():
-            return end, hit
+        if not any_true(blocked):
+            return end, []
+        hit = flat_nonzero(any_along(blocked, 1)).tolist()
         first = np.argmax(blocked, axis=1)
-        for m in np.flatnonzero(hit):
+        for m in hit:
             end[m] = pts[m, first[m] - 1] if first[m] > 0 else start[m]
         return end, hit
 
     # -- knowledge ------------------------------------------------------------------
-    def observe(self, worlds: np.ndarray | None = None) -> np.ndarray:
+    def observe(self, worlds: np.ndarray | None = None, task_d2: np.ndarray | None = None
+                ) -> np.ndarray:
         """Own sensing: map cells, tasks and robots within r_s (and in sight, with
         ``line_of_sight``: walls hide robots and tasks as they hide cells). Returns
-        ``(E', N)`` cells each robot newly learned (``(N,)`` in a batch of one)."""
+        ``(E', N)`` cells each robot newly learned (``(N,)`` in a batch of one).
+        ``task_d2``: the squared robot-task distances ``(E', N, T)`` at the current
+        positions, where the caller has them already."""
         rows, members = self._select(worlds)
         picked = isinstance(rows, np.ndarray)
         r = self.scenario.robots.sensing_radius
@@ -286,11 +292,11 @@ class WorldBatch:
         gained = self.sensor.sense(pos, rows if picked else None)
         target = self.scenario.world.coverage_target
         # Squared distances between robots, shared with the links of communicate().
-        self._pair_d2 = d2 = ((pos[..., :, None, :] - pos[..., None, :, :]) ** 2).sum(-1)
+        self._pair_d2 = d2 = total((pos[..., :, None, :] - pos[..., None, :, :]) ** 2, -1)
         sees = (d2 <= r * r) & self.off_diagonal  # sensing.within's rule
         los = self.scenario.world.line_of_sight
         each_sees = sees.reshape(-1, n, n) if los else None  # row k: members[k]'s (views)
-        self._see_tasks(rows, members, pos, r)
+        self._see_tasks(rows, members, pos, r, task_d2)
         covered = self.sensor.covered[rows] & self.free[rows]
         covered_free = ([np.count_nonzero(covered)] if covered.ndim == 2
                         else np.count_nonzero(covered, axis=(-2, -1)).tolist())
@@ -301,7 +307,7 @@ class WorldBatch:
             if los:
                 each_sees[k] = w.in_sight(each_sees[k], w.positions[None])
         self.sees[rows] = sees
-        seen = np.nonzero(sees | self._eye)  # ([world,] holder, subject)
+        seen = (sees | self._eye).nonzero()  # ([world,] holder, subject)
         subject = seen[-1]
         if picked:  # gathered rows: write into the stacked arrays at their worlds' rows
             at = (rows[seen[0]], *seen[1:])
@@ -319,10 +325,11 @@ class WorldBatch:
             self.kb_factor[:, self._own, self._own] = self.factor
         return gained
 
-    def _see_tasks(self, rows, members: list, pos: np.ndarray, r: float) -> None:
+    def _see_tasks(self, rows, members: list, pos: np.ndarray, r: float,
+                   d2: np.ndarray | None) -> None:
         """Tasks within r_s (in sight) become known, with the progress they show now."""
-        task_pos = self.task_pos[rows]
-        d2 = ((pos[..., :, None, :] - task_pos[..., None, :, :]) ** 2).sum(-1)
+        if d2 is None:
+            d2 = total((pos[..., :, None, :] - self.task_pos[rows][..., None, :, :]) ** 2, -1)
         see = d2 <= r * r  # sensing.within's rule, ([E',] N, T)
         if self.scenario.world.line_of_sight and see.shape[-1]:
             each = see.reshape(-1, *see.shape[-2:])  # one (N, T) mask per member
@@ -342,13 +349,16 @@ class WorldBatch:
         rows, members = self._select(worlds)
         adj = comm.links_from_d2(self._pair_d2, self.scenario.robots.comm_radius,
                                  self.off_diagonal)
-        new_contacts = (adj & ~self.links[rows]).sum(axis=-1)
+        new_contacts = total(adj > self.links[rows], -1)  # (bools: linked now, not before)
         self.contacts[rows] += new_contacts
         self.links[rows] = adj
         if adj.ndim == 2:
-            comm.merge_world(members[0], adj)
-        else:
-            comm.merge_stacked(self, rows, members, adj)
+            w = members[0]
+            comm.merge_world(w, adj)
+            if not np.count_nonzero(w.labels):  # everyone connected: a global sync
+                w.sync_time[:] = w.time
+            return new_contacts
+        comm.merge_stacked(self, rows, members, adj)
         labels = self.labels[rows].reshape(len(members), -1)
         for k in np.flatnonzero(~labels.any(axis=-1)).tolist():  # everyone connected:
             members[k].sync_time[:] = members[k].time  # a global sync

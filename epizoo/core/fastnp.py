@@ -3,7 +3,10 @@
 ``np.clip`` is a Python wrapper (``_wrapfunc`` → ``ndarray.clip`` → ``_methods._clip``,
 with an ``iinfo`` lookup for integer arrays) around the ``clip`` ufunc; on the small
 arrays of one env step the wrapper costs more than the work. Calling the ufunc gives
-the same values (it is what the wrapper ends in) at half the cost.
+the same values (it is what the wrapper ends in) at half the cost. The same holds for
+``ndarray.sum``/``any``/``all`` (``_methods._sum`` → ``add.reduce`` …) and
+``np.nonzero``/``np.flatnonzero`` (``_wrapfunc`` → ``ndarray.nonzero``): the helpers
+below call what those end in.
 """
 
 from __future__ import annotations
@@ -15,6 +18,45 @@ import numpy as np
 _umath = (getattr(np, "_core", None) or np.core).umath  # numpy 2 renamed np.core
 
 clip = _umath.clip
+_count_nonzero = np._core.multiarray.count_nonzero if hasattr(np, "_core") else np.count_nonzero
+
+
+def any_true(a: np.ndarray) -> bool:
+    """``bool(a.any())`` over the whole array."""
+    return bool(_count_nonzero(a))
+
+
+def all_true(a: np.ndarray) -> bool:
+    """``bool(a.all())`` of a bool array."""
+    return bool(_count_nonzero(a) == a.size)
+
+
+def total(a: np.ndarray, axis: int | tuple[int, ...]) -> np.ndarray:
+    """``a.sum(axis=axis)`` (bools count as int64, as there)."""
+    return np.add.reduce(a, axis=axis)
+
+
+def any_along(a: np.ndarray, axis: int | tuple[int, ...]) -> np.ndarray:
+    """``a.any(axis=axis)``."""
+    return np.logical_or.reduce(a, axis=axis)
+
+
+def all_along(a: np.ndarray, axis: int | tuple[int, ...]) -> np.ndarray:
+    """``a.all(axis=axis)``."""
+    return np.logical_and.reduce(a, axis=axis)
+
+
+@functools.lru_cache(maxsize=64)
+def index_range(n: int) -> np.ndarray:
+    """``np.arange(n)``, read-only and made once per ``n`` (an index, e.g. a diagonal's)."""
+    out = np.arange(n)
+    out.flags.writeable = False
+    return out
+
+
+def flat_nonzero(a: np.ndarray) -> np.ndarray:
+    """``np.flatnonzero(a)``."""
+    return a.ravel().nonzero()[0]
 
 
 @functools.lru_cache(maxsize=256)

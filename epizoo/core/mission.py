@@ -33,6 +33,7 @@ from typing import ClassVar
 import numpy as np
 
 from epizoo.config import MISSIONS, Scenario
+from epizoo.core.fastnp import all_true, any_true
 from epizoo.core.world import World
 
 
@@ -64,7 +65,7 @@ class Mission(ABC):
                         events: dict[str, np.ndarray]) -> tuple[float, float]:
         r = self.scenario.rewards
         newly = events["newly_done"]
-        done_reward = float(world.tasks.reward[newly].sum()) if newly.any() else 0.0
+        done_reward = float(world.tasks.reward[newly].sum()) if any_true(newly) else 0.0
         return -r.time_penalty * self.scenario.world.dt, r.task_weight * done_reward
 
 
@@ -87,7 +88,7 @@ class ExploreMission(Mission):
     def success(self, world: World) -> bool:
         w = self.scenario.world
         covered = not w.coverage_required or world.coverage() >= w.coverage_target - 1e-12
-        return bool(world.tasks.done.all() and covered and world.at_home().all())
+        return all_true(world.tasks.done) and covered and all_true(world.at_home())
 
 
 class OpenMTSPMission(Mission):

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from epizoo.config import KINDS, Scenario
-from epizoo.core.fastnp import clip
+from epizoo.core.fastnp import all_along, any_true, clip, total
 
 
 @dataclass
@@ -97,7 +97,12 @@ def counts_near(task_pos: np.ndarray, positions: np.ndarray, radius: float,
     ``(..., N, K)`` (``np.eye(len(KINDS), dtype=np.int64)[kinds]``)."""
     if task_pos.shape[-2] == 0:
         return np.zeros((*task_pos.shape[:-1], onehot.shape[-1]), dtype=np.int64)
-    d2 = ((task_pos[..., :, None, :] - positions[..., None, :, :]) ** 2).sum(-1)
+    d2 = total((task_pos[..., :, None, :] - positions[..., None, :, :]) ** 2, -1)
+    return counts_within(d2, radius, onehot)
+
+
+def counts_within(d2: np.ndarray, radius: float, onehot: np.ndarray) -> np.ndarray:
+    """:func:`counts_near` from the ``(..., T, N)`` squared task-robot distances."""
     inside = d2 <= radius * radius  # (..., T, N)
     return inside.astype(np.int64) @ onehot
 
@@ -117,11 +122,11 @@ def drain(remaining: np.ndarray, done: np.ndarray, done_time: np.ndarray,
     if remaining.shape[-1] == 0:
         return np.zeros(remaining.shape, dtype=bool)
     if mode == "simultaneous":
-        rate = np.all(counts >= requirement, axis=-1).astype(float)
+        rate = all_along(counts >= requirement, -1).astype(float)
     else:
-        rate = counts.sum(axis=-1).astype(float)
+        rate = total(counts, -1).astype(float)
     active = ~done & (rate > 0)
-    if not active.any():
+    if not any_true(active):
         return active  # nothing drains: no task completes (all False)
     remaining[active] -= rate[active] * dt
     newly = active & (remaining <= 1e-9)

@@ -59,12 +59,3 @@ def belief_blocks(f: Frame, level: str, extent: np.ndarray, max_time: float
     return {k: clip(v, -1.0, 1.0, out=np.empty(v.shape, dtype=np.float32))
             for k, v in out.items()}
 
-
-def told_bits(f: Frame, max_tasks: int) -> np.ndarray:
-    """(…, N, max_tasks, N): robot i believes robot j knows the task in i's slot."""
-    n = f.positions.shape[-2]
-    out = np.zeros((*f.lead, n, max_tasks, n), dtype=np.float32)
-    known = np.nonzero(f.slots >= 0)  # ([env,] holder, task)
-    env, holder, task = known[:-2], known[-2], known[-1]
-    out[(*env, holder, f.slots[known])] = f.told[(*env, holder, slice(None), task)]
-    return out

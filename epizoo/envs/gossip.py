@@ -178,6 +178,7 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec, parallel_to_aec_wrapper
 
 from epizoo.config import MAX_MACRO_STEPS, Scenario, make_scenario
+from epizoo.core.fastnp import total
 from epizoo.core.mission import make_mission
 from epizoo.core.world import build_world
 from epizoo.envs import actions as act
@@ -521,7 +522,7 @@ class GossipEnv(ParallelEnv, EzPickle):
         # the world changed since (a new episode) or it is the first dt.
         w_then, steps_then, prev_done = self._seen_done
         if w_then is not w or steps_then != w.steps:
-            prev_done = (w.task_progress_seen >= 1.0).sum(axis=1)
+            prev_done = total(w.task_progress_seen >= 1.0, 1)
         if self.action_mode != "macro":  # only a macro's end compares slots and faults
             return velocity, (None, None, prev_done)
         return velocity, (self._slots.copy(), w.factor.copy(), prev_done)
@@ -537,7 +538,7 @@ class GossipEnv(ParallelEnv, EzPickle):
             events["new_refutations"] = self._epi.after_step(w)
         seen_done = events.get("seen_done")  # (a vector env counts for all its envs)
         if seen_done is None:
-            seen_done = (w.task_progress_seen >= 1.0).sum(axis=1)
+            seen_done = total(w.task_progress_seen >= 1.0, 1)
         self._seen_done = (w, w.steps, seen_done)  # the next dt's prev_done
         events["tasks_seen_done"] = seen_done > prev_done
         if self.action_mode != "macro":

@@ -18,10 +18,10 @@ import numpy as np
 from gymnasium import spaces
 
 from epizoo.config import KINDS
-from epizoo.core.fastnp import clip
+from epizoo.core.fastnp import any_true, clip, total
 from epizoo.core.tasks import progress_of
 from epizoo.core.world import World
-from epizoo.envs.belief_obs import belief_blocks, told_bits
+from epizoo.envs.belief_obs import belief_blocks
 from epizoo.envs.frame import Frame
 from epizoo.envs.macros import FAMILIES, MacroIds
 from epizoo.epistemic.state import EpistemicState
@@ -60,10 +60,10 @@ def task_slots(world: World, slots: np.ndarray) -> None:
     layout reveals nothing the robot was not told.
     """
     new = world.task_known & (slots < 0)
-    if not new.any():
+    if not any_true(new):
         return
-    for i, k in zip(*np.nonzero(new), strict=False):
-        slots[i, k] = int((slots[i] >= 0).sum())
+    for i, k in zip(*new.nonzero(), strict=False):
+        slots[i, k] = int(total(slots[i] >= 0, 0))
 
 
 class ObservationEncoder:
@@ -120,12 +120,10 @@ class ObservationEncoder:
         blocks = {
             "self": self._self(f), "map": self._maps(f),
             "team": self._team(f, links),
-            "tasks": self._tasks(f, self.n if f.epistemic else 0),
+            "tasks": self._tasks(f, told=f.epistemic),
             "links": links,
         }
         if f.epistemic:
-            # The told-bits fill the task block's last N columns (written in place).
-            blocks["tasks"][..., len(TASK_FIELDS):] = told_bits(f, self.max_tasks)
             blocks.update(belief_blocks(f, self.level, self.extent, self.max_time))
             if self.intent:
                 blocks["intent"] = self._intent(f)
@@ -196,12 +194,14 @@ class ObservationEncoder:
         out[..., 4] = links
         return clip(out, -1.0, 1.0, out=np.empty(out.shape, dtype=np.float32))
 
-    def _tasks(self, f: Frame, extra: int = 0) -> np.ndarray:
-        """(…, N, max_tasks, len(TASK_FIELDS) + extra): the task fields, ``extra`` zero
-        columns after them (for the told-bits)."""
-        out = np.zeros((*f.lead, self.n, self.max_tasks, len(TASK_FIELDS) + extra),
+    def _tasks(self, f: Frame, told: bool = False) -> np.ndarray:
+        """(…, N, max_tasks, len(TASK_FIELDS) [+ N]): the task fields of each robot's
+        slots; with ``told``, N more columns, the told-bits: robot i believes robot j
+        knows the task in i's slot (from i's own ``told`` rows)."""
+        fields = len(TASK_FIELDS)
+        out = np.zeros((*f.lead, self.n, self.max_tasks, fields + (self.n if told else 0)),
                        dtype=np.float32)
-        known = np.nonzero(f.slots >= 0)  # ([env,] holder, task)
+        known = (f.slots >= 0).nonzero()  # ([env,] holder, task)
         env, holder, task = known[:-2], known[-2], known[-1]
         if len(holder) == 0:
             return out
@@ -214,7 +214,10 @@ class ObservationEncoder:
         block[:, 4] = seen
         block[:, 5] = 1.0
         block[:, 6] = seen >= 1.0
-        out[(*env, holder, rows, slice(0, len(TASK_FIELDS)))] = block
+        out[(*env, holder, rows, slice(0, fields))] = block
+        if told:
+            told_of = f.told[(*env, holder, slice(None), task)]  # (K, N) of i's rows
+            out[(*env, holder, rows, slice(fields, None))] = told_of
         return out
 
     def _intent(self, f: Frame) -> np.ndarray:

@@ -26,7 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from epizoo.core.batch import RowStacks, stacked
-from epizoo.core.comm import stacked_extra
+from epizoo.core.comm import component_pairs, stacked_extra
+from epizoo.core.fastnp import any_along, any_true
 from epizoo.core.world import World
 from epizoo.epistemic.plans import NO_PLAN, PlanBook, project_across
 
@@ -168,7 +169,7 @@ class Knowledge:
     # -- after the merge ----------------------------------------------------------------
     def after_merge(self, world: World) -> None:
         """Refresh contact snapshots, told-bits and the sync record from the merged KBs."""
-        same = world.labels[:, None] == world.labels[None, :]  # (N, N) includes i == j
+        same = component_pairs(world.labels)[0]  # (N, N) includes i == j
         if self.second_order:
             hi, hj = np.nonzero(same)
             self.snap_time[hi, hj] = world.kb_time[hi]
@@ -189,7 +190,7 @@ class Knowledge:
         # What any member believes a teammate knows travels with the merge like the rest of
         # its knowledge (a known task stays known, so the union is exact).
         for members in world.groups:
-            self.told[members] = self.told[members].any(axis=0)
+            self.told[members] = any_along(self.told[members], 0)
         self._record_sync(world)
 
     @staticmethod
@@ -266,7 +267,7 @@ class Knowledge:
 
     def _record_sync(self, world: World) -> None:
         """Record a sync when the whole team is one component (or at t = 0)."""
-        if world.labels.any() and world.time > 0:  # not everyone connected
+        if any_true(world.labels) and world.time > 0:  # not everyone connected
             return  # (the initial state is common knowledge: a sync at t = 0)
         self._store_sync(world)
 

@@ -47,6 +47,8 @@ import numpy as np
 
 from epizoo.core import planning
 from epizoo.core.batch import RowStacks, stacked
+from epizoo.core.comm import component_pairs
+from epizoo.core.fastnp import any_along, any_true, index_range, total
 from epizoo.core.world import World
 from epizoo.epistemic.batched_rollouts import rest_all, roll_all, unread
 from epizoo.epistemic.knowledge import Knowledge, SyncRecord
@@ -185,7 +187,7 @@ class Particles:
         plan rollouts and own rows are already in place (``batched_rollouts.roll_all``,
         ``rest_all``)."""
         kb = self.kb
-        apart = world.labels[:, None] != world.labels[None, :]  # (N, N) disconnected pairs
+        apart = component_pairs(world.labels)[1]  # (N, N) disconnected pairs
         if not rolled:
             age = world.time - world.kb_time
             t, pos, plan, arc, _ = kb.empathy_source()
@@ -274,7 +276,7 @@ class Particles:
         for all; of a member, only what the fault they were told of rules out stays.
         """
         for m in world.groups:  # ascending members: m[0] is the lowest
-            union = self.refuted[m].any(axis=0)  # (N, H)
+            union = any_along(self.refuted[m], 0)  # (N, H)
             union[m] = inconsistent[m[0], m]
             self.refuted[m] = union[None]
 
@@ -325,7 +327,7 @@ def own_hypotheses(hyp: np.ndarray, factor: np.ndarray) -> np.ndarray:
 def at_own_hypothesis(empathy: np.ndarray, own: np.ndarray) -> np.ndarray:
     """``(..., N, N, 2)``: ``empathy[..., i, j, own[..., i]]``, holder i's particle at its
     own hypothesis (``empathy`` ``(..., N, N, H, 2)``, ``own`` ``(..., N)``)."""
-    if not own.any():  # nobody faulted: the nominal hypothesis for every robot
+    if not any_true(own):  # nobody faulted: the nominal hypothesis for every robot
         return empathy[..., 0, :].copy()
     return np.take_along_axis(empathy, own[..., :, None, None, None], axis=-2)[..., 0, :]
 
@@ -339,16 +341,16 @@ def _refute(refuted: np.ndarray, fresh: np.ndarray, inconsistent: np.ndarray,
     ``belief`` ([E,] N, N, H, 2), ``positions`` ([E,] N, 2), ``unseen`` ([E,] N, N) the
     teammates each robot does not see, ``sight(mask, points)`` the line-of-sight filter,
     ``share()`` the merge of refutations inside each comm component."""
-    refuted[fresh] = inconsistent[fresh]
-    before = refuted.sum(axis=(-2, -1))
-    d2 = ((belief - positions[..., :, None, None, :]) ** 2).sum(-1)
+    np.copyto(refuted, inconsistent, where=fresh[..., None])
+    before = total(refuted, (-2, -1))
+    d2 = total((belief - positions[..., :, None, None, :]) ** 2, -1)
     covered = sight(d2 <= r2, belief)  # walls hide
     refuted |= covered & (unseen & ~fresh)[..., None]
     refuted |= inconsistent
     share()
-    eye = np.arange(refuted.shape[-3])
+    eye = index_range(refuted.shape[-3])
     refuted[..., eye, eye, :] = False
-    return refuted.sum(axis=(-2, -1)) > before
+    return total(refuted, (-2, -1)) > before
 
 
 def _share_stacked(refuted: np.ndarray, inconsistent: np.ndarray, labels: np.ndarray) -> None:
