@@ -83,6 +83,7 @@ class WorldBatch:
         H, W = first.occupancy.shape
         self.cell_size, self.dt = s.world.cell_size, s.world.dt
         self._map_max = np.array([W, H]) * self.cell_size - 1e-6
+        self._last_cell = np.array([W - 1, H - 1])  # of a (col, row) cell index
         self._eye = np.eye(n, dtype=bool)
         self.off_diagonal = ~self._eye
         self._own = np.arange(n)
@@ -193,7 +194,10 @@ class WorldBatch:
         single = old.ndim == 2  # a batch of one: (N, ...) results, not (E', N, ...)
         gained = self.observe(worlds, task_d2)
         gained = (gained,) if single else gained
-        if len({len(w.after_sensing) for w in members}) == 1:
+        if single:
+            for hook in members[0].after_sensing:
+                hook(members[0])
+        elif len({len(w.after_sensing) for w in members}) == 1:
             for hooks in zip(*(w.after_sensing for w in members), strict=True):
                 _run_hooks(hooks, members)  # the k-th hook of every world
         else:  # worlds built differently: each its own hooks
@@ -244,11 +248,11 @@ class WorldBatch:
             at = (np.searchsorted(rows, world_of), self._ugv[1][pick])  # rows of start
         if len(world_of) == 0:
             return out
-        stop, hit = self._advance(world_of, start[at], target[at] - start[at])
-        for m in hit:
+        hit, stops = self._advance(world_of, start[at], target[at] - start[at])
+        for m, stop in zip(hit, stops, strict=True):
             robot = tuple(int(i[m]) for i in at)
-            x, y = stop[m].tolist()
-            rx, ry = (target[robot] - stop[m]).tolist()
+            x, y = stop.tolist()
+            rx, ry = (target[robot] - stop).tolist()
             w = self.worlds[int(world_of[m])]
             x, y = w._slide(x, y, rx, 0.0)
             x, y = w._slide(x, y, 0.0, ry)
@@ -256,25 +260,19 @@ class WorldBatch:
         return out
 
     def _advance(self, world_of: np.ndarray, start: np.ndarray, seg: np.ndarray
-                 ) -> tuple[np.ndarray, list[int]]:
-        """Last free sample along each segment (M, 2) of a robot of world ``world_of``,
-        and the numbers of those that were blocked."""
-        cs = self.cell_size
-        H, W = self.occupancy.shape[1:]
+                 ) -> tuple[list[int], list[np.ndarray]]:
+        """Which of the segments (M, 2) of robots of worlds ``world_of`` are blocked (their
+        numbers), and the last free sample along each of those."""
         s = unit_steps(self._samples + 1)[1:]  # (S,) excludes the start point
         pts = start[:, None, :] + seg[:, None, :] * s[None, :, None]  # (M, S, 2)
-        r = clip((pts[..., 1] // cs).astype(int), 0, H - 1)
-        c = clip((pts[..., 0] // cs).astype(int), 0, W - 1)
-        blocked = (self.occupancy[0][r, c] if len(self.worlds) == 1
-                   else self.occupancy[world_of[:, None], r, c])
-        end = pts[:, -1].copy()
+        cell = clip((pts // self.cell_size).astype(int), 0, self._last_cell)  # (col, row)
+        blocked = (self.occupancy[0][cell[..., 1], cell[..., 0]] if len(self.worlds) == 1
+                   else self.occupancy[world_of[:, None], cell[..., 1], cell[..., 0]])
         if not any_true(blocked):
-            return end, []
+            return [], []
         hit = flat_nonzero(any_along(blocked, 1)).tolist()
         first = np.argmax(blocked, axis=1)
-        for m in hit:
-            end[m] = pts[m, first[m] - 1] if first[m] > 0 else start[m]
-        return end, hit
+        return hit, [pts[m, first[m] - 1] if first[m] > 0 else start[m] for m in hit]
 
     # -- knowledge ------------------------------------------------------------------
     def observe(self, worlds: np.ndarray | None = None, task_d2: np.ndarray | None = None

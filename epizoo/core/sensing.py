@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from epizoo.core.fastnp import clip, unit_steps
+from epizoo.core.fastnp import all_true, clip, unit_steps
 
 UNKNOWN, FREE, OCCUPIED = -1, 0, 1
 
@@ -65,6 +65,7 @@ class Sensor:
         self.sensed_p = np.zeros((E, n, Hp, Wp), dtype=bool)
         self.covered_p = np.zeros((E, Hp, Wp), dtype=bool)
         self.offsets = np.arange(self.K) - self.K // 2
+        self._offsets_p = self.offsets + P  # a window's padded indices from its centre's cell
         self._plane = Hp * Wp  # cells of one padded map
         # Flat offsets of a window's cells from its top-left cell, of each robot's map in
         # the stacked maps, and of each world's plane (truth, covered).
@@ -72,7 +73,9 @@ class Sensor:
         self._map_base = np.arange(E * n) * self._plane  # each robot's map, robots in order
         self._world_base = np.repeat(np.arange(E) * self._plane, n)  # per robot: its world
         self._single = E == 1  # then every world offset is 0, and no sum is needed
-        self._interior = (P, P + H - self.K, P, P + W - self.K)  # top-left rows/cols inside
+        # Top-left (row, col) of the windows that lie wholly inside the map.
+        self._inside_lo, self._inside_hi = np.array([P, P]), np.array([P + H - self.K,
+                                                                       P + W - self.K])
         self._link_views()
 
     def _link_views(self) -> None:
@@ -108,18 +111,16 @@ class Sensor:
             map_base = map_base.reshape(-1, n)[worlds]
             world_base = world_base.reshape(-1, n)[worlds].reshape(-1)
         pos = positions if positions.ndim == 2 else positions.reshape(E * n, 2)
-        cells = np.floor(pos[:, ::-1] / cs).astype(np.int64)  # (E*N, 2) row, col
-        rows = cells[:, :1] + self.offsets[None, :] + P  # (E*N, K) padded indices
-        cols = cells[:, 1:] + self.offsets[None, :] + P
-        dy = (rows - P + 0.5) * cs - pos[:, 1:2]
-        dx = (cols - P + 0.5) * cs - pos[:, 0:1]
-        R, C = rows[:, :, None], cols[:, None, :]
-        mask = (dy[:, :, None] ** 2 + dx[:, None, :] ** 2 <= self.radius ** 2)
-        r_lo, r_hi, c_lo, c_hi = self._interior
-        top, left = rows[:, 0], cols[:, 0]
-        if not (top.min() >= r_lo and top.max() <= r_hi and left.min() >= c_lo
-                and left.max() <= c_hi):  # a window reaches past the map's edge
-            mask &= self.inside_p[R, C]  # (a no-op for the windows inside the map)
+        # (E*N, 2, K): each window's padded row indices, then its column indices.
+        rc = np.floor(pos[:, ::-1] / cs).astype(np.int64)[:, :, None] + self._offsets_p
+        gap = (rc - P + 0.5) * cs - pos[:, ::-1, None]  # cell centres' dy, then dx
+        gap2 = gap ** 2
+        mask = gap2[:, 0, :, None] + gap2[:, 1, None, :] <= self.radius ** 2
+        rows, cols = rc[:, 0], rc[:, 1]
+        top_left = rc[:, :, 0]
+        if not all_true((top_left >= self._inside_lo) & (top_left <= self._inside_hi)):
+            # a window reaches past the map's edge
+            mask &= self.inside_p[rows[:, :, None], cols[:, None, :]]  # (no-op inside)
         if self.los:
             for k in range(E * n):
                 mask[k] = _visible_window(mask[k], rows[k], cols[k], P, pos[k],
@@ -128,7 +129,7 @@ class Sensor:
         # less than rewriting each whole window (and unlike a masked ``|=`` over the
         # windows, overlapping robots' cells cannot overwrite one another).
         known, sensed, covered, truth = self._flat
-        cell = (top * self.inside_p.shape[1] + left)[:, None, None] + self._window
+        cell = (rows[:, 0] * self.inside_p.shape[1] + cols[:, 0])[:, None, None] + self._window
         mine = (cell + (map_base if worlds is None else map_base.reshape(-1))[:, None, None]
                 )[mask]  # in the stacked maps
         cell = cell[mask] if self._single else (cell + world_base[:, None, None])[mask]
