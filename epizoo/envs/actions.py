@@ -34,6 +34,8 @@ def validate(mode: str, space: spaces.Space, agent: str, action: Any) -> Any:
     if mode == "primitive":
         if type(action) is int and 0 <= action < space.n:
             return action  # the common case, without building an array (bool is refused below)
+        if isinstance(action, np.integer) and 0 <= action < space.n:  # (np.bool_ is not one)
+            return int(action)
         a = np.asarray(action)
         ok = a.shape == () and np.issubdtype(a.dtype, np.integer) and 0 <= a < space.n
         if not ok:

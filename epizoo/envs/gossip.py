@@ -585,8 +585,9 @@ class GossipEnv(ParallelEnv, EzPickle):
     def _validated(self, actions: dict[str, Any]) -> list[Any]:
         if not isinstance(actions, dict):
             raise ValueError(f"actions must be a dict keyed by agent name, got {type(actions)}")
-        unknown = sorted(str(k) for k in actions if k not in self._index)
+        unknown = [k for k in actions if k not in self._index]
         if unknown:
+            unknown = sorted(str(k) for k in unknown)
             raise ValueError(f"unknown agent(s) {unknown}; allowed: {self.possible_agents}")
         missing = [a for a in self.agents if a not in actions]
         if missing:
