@@ -11,6 +11,8 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
+from epizoo.core.fastnp import any_along, index_range, max_along
+
 
 def adjacency(positions: np.ndarray, radius: float) -> np.ndarray:
     """(N, N) bool: i and j are linked when ``‖x_i − x_j‖ ≤ r_c`` (i ≠ j).
@@ -91,9 +93,9 @@ def merge_latest(times: np.ndarray, values: list[np.ndarray], members: np.ndarra
     ``values`` is (N, N, ...) indexed the same way. Updated in place.
     """
     sub = times[members]  # (M, N)
-    best = members[np.argmax(sub, axis=0)]  # (N,) holder with newest info on j
+    best = members[sub.argmax(axis=0)]  # (N,) holder with newest info on j
     best[members] = members
-    cols = np.arange(times.shape[1])
+    cols = index_range(times.shape[1])
     for arr in (times, *values):
         arr[members] = arr[best, cols][None]
 
@@ -150,11 +152,11 @@ def merge_world(w, links: np.ndarray) -> None:
     for group in w.groups:
         # The whole team as one component (often, near home): slices, not gathers.
         sel = slice(None) if len(group) == n else group
-        w.known[sel] = w.known[sel].max(axis=0)
-        w.task_known[sel] = w.task_known[sel].any(axis=0)
-        w.task_progress_seen[sel] = w.task_progress_seen[sel].max(axis=0)
+        w.known[sel] = max_along(w.known[sel], 0)
+        w.task_known[sel] = any_along(w.task_known[sel], 0)
+        w.task_progress_seen[sel] = max_along(w.task_progress_seen[sel], 0)
         merge_latest(w.kb_time, [w.kb_pos, w.kb_factor, *w.kb_extra], group)
-        w.sync_time[group] = w.sync_time[group].max()
+        w.sync_time[group] = max_along(w.sync_time[group], None)
 
 
 def merge_stacked(batch, rows, members: list, adj: np.ndarray) -> None:

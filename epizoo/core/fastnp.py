@@ -54,6 +54,19 @@ def index_range(n: int) -> np.ndarray:
     return out
 
 
+def max_along(a: np.ndarray, axis: int | None) -> np.ndarray:
+    """``a.max(axis=axis)`` (of a non-empty array)."""
+    return np.maximum.reduce(a, axis=axis)
+
+
+@functools.lru_cache(maxsize=64)
+def zeros_of(shape: tuple[int, ...]) -> np.ndarray:
+    """``np.zeros(shape)``, read-only and made once per shape (an operand, never an output)."""
+    out = np.zeros(shape)
+    out.flags.writeable = False
+    return out
+
+
 def flat_nonzero(a: np.ndarray) -> np.ndarray:
     """``np.flatnonzero(a)``."""
     return a.ravel().nonzero()[0]

@@ -48,7 +48,7 @@ import numpy as np
 from epizoo.core import planning
 from epizoo.core.batch import RowStacks, stacked
 from epizoo.core.comm import component_pairs
-from epizoo.core.fastnp import any_along, any_true, index_range, total
+from epizoo.core.fastnp import any_along, any_true, index_range, total, zeros_of
 from epizoo.core.world import World
 from epizoo.epistemic.batched_rollouts import rest_all, roll_all, unread
 from epizoo.epistemic.knowledge import Knowledge, SyncRecord
@@ -62,7 +62,7 @@ def rollout(plans: PlanBook, pos: np.ndarray, plan: np.ndarray, arc: np.ndarray,
     ``speed`` is (S…, H) metres per second; ``age`` (S…) seconds.
     """
     if not plans.announced_any or _no_plans(plan):  # nothing announced (primitive mode)
-        return pos[..., None, :] + np.zeros((*speed.shape, 2))  # what moving by 0 gives
+        return pos[..., None, :] + zeros_of((*speed.shape, 2))  # what moving by 0 gives
     ds = speed * np.maximum(age, 0.0)[..., None]
     return pos[..., None, :] + plans.displacement(plan, arc, ds)
 
