@@ -92,7 +92,7 @@ def _smooth(path: np.ndarray, trav: np.ndarray, cell_size: float) -> np.ndarray:
             continue
         if blocked is None:
             blocked = _blocked_prefix(trav)
-        free = np.flatnonzero(_segments_free(blocked, cells[i], cells[i + 2:last]))
+        free = _segments_free(blocked, cells[i], cells[i + 2:last]).nonzero()[0]
         keep.append(i + 2 + int(free[-1]) if len(free) else i + 1)
     return path[keep]
 
@@ -196,17 +196,18 @@ def _segments_free(blocked: np.ndarray, a: np.ndarray, bs: np.ndarray) -> np.nda
     bx, by = np.where(swap, ax0, bx0), np.where(swap, ay0, by0)
     first = np.ceil(ax - 1 - eps)
     count = (np.floor(bx + eps) + 1 - first).astype(np.intp)
-    seg = np.repeat(np.arange(len(bs)), count)
+    seg = np.arange(len(bs)).repeat(count)
     starts = np.zeros(len(bs), dtype=np.intp)
-    np.cumsum(count[:-1], out=starts[1:])
+    np.add.accumulate(count[:-1], out=starts[1:])
     cols = first[seg] + (np.arange(len(seg)) - starts[seg])
     sax, say, sbx, sby = ax[seg], ay[seg], bx[seg], by[seg]
     xl = np.maximum(cols - eps, sax)
     xh = np.minimum(cols + 1 + eps, sbx)
     dx = sbx - sax
-    with np.errstate(divide="ignore", invalid="ignore"):  # dx == 0 rows take the else
-        yl = np.where(dx > 0, say + (sby - say) * ((xl - sax) / dx), say)
-        yh = np.where(dx > 0, say + (sby - say) * ((xh - sax) / dx), sby)
+    sloped = dx > 0  # (dx >= 0 after the swap)
+    dx = np.where(sloped, dx, 1.0)  # a vertical segment takes the else: no 0/0
+    yl = np.where(sloped, say + (sby - say) * ((xl - sax) / dx), say)
+    yh = np.where(sloped, say + (sby - say) * ((xh - sax) / dx), sby)
     lo, hi = np.minimum(say, sby), np.maximum(say, sby)
     ylo = np.maximum(np.minimum(yl, yh), lo)
     yhi = np.minimum(np.maximum(yl, yh), hi)

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from epizoo.core.fastnp import clip
+from epizoo.core.fastnp import any_along, any_true, clip, flat_nonzero, total
 
 NO_PLAN = -1
 
@@ -194,12 +194,12 @@ def project_across(books: list[PlanBook], pids: list[list[int]], xy: list[np.nda
         a, d, L2, cum, counts = (np.concatenate([t[2][c] for t in parts]) for c in range(5))
         starts = np.cumsum(counts) - counts
         points = np.concatenate([xy[k][multi] for k, multi, _ in parts])
-    q = np.repeat(points, counts, axis=0)
-    t = clip(((q - a) * d).sum(1) / L2, 0.0, 1.0)
+    q = points.repeat(counts, axis=0)
+    t = clip(total((q - a) * d, 1) / L2, 0.0, 1.0)
     dist = np.hypot(*(a + d * t[:, None] - q).T)
     # Each plan's first closest segment (argmin's choice): the first index of a group
     # that equals the group's minimum.
-    low = np.flatnonzero(dist == np.repeat(np.minimum.reduceat(dist, starts), counts))
+    low = flat_nonzero(dist == np.minimum.reduceat(dist, starts).repeat(counts))
     j = low[np.searchsorted(low, starts)]
     arcs = iter((cum[j] + t[j] * np.sqrt(L2[j])).tolist())
     for k, multi, _ in parts:
@@ -220,7 +220,7 @@ def displacement_across(books: list[PlanBook], plan: np.ndarray, arc0: np.ndarra
     A vector env moves every env's particles along their plans this way at once."""
     out = np.zeros((*ds.shape, 2))
     live = plan != NO_PLAN
-    if not live.any():
+    if not any_true(live):
         return out  # nobody announced anything (primitive mode): nothing moves
     if len(books) == 1:  # its own tables (a single env, every step)
         b = books[0]
@@ -243,8 +243,8 @@ def displacement_across(books: list[PlanBook], plan: np.ndarray, arc0: np.ndarra
     # them (the same position twice): no time elapsed (ds = 0, fresh news), or already
     # at the plan's end (both arcs clamp to its last point).
     ends = np.where(live, lengths[gid], np.inf)  # each entry's plan length
-    moving = live & (arc0 < ends) & (ds > 0).any(axis=-1)
-    sel = np.nonzero(moving)
+    moving = live & (arc0 < ends) & any_along(ds > 0, -1)
+    sel = moving.nonzero()
     if len(sel[0]) == 0:
         return out
     a0 = arc0[sel][:, None]
@@ -268,7 +268,7 @@ def _interp_rows(x: np.ndarray, row: np.ndarray, arc: np.ndarray,
     """
     c = arc[row]  # (M, W)
     # j: the last knot at or before x (numpy's binary search finds the same one).
-    j = (c[:, None, :] <= x[..., None]).sum(axis=-1) - 1
+    j = total(c[:, None, :] <= x[..., None], -1) - 1
     jj = np.maximum(j, 0)  # below the first knot: the first knot's value
     r = row[:, None]
     cj, cj1 = arc[r, jj], arc[r, jj + 1]
