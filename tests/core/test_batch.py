@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from epizoo.config import make_scenario
-from epizoo.core import comm
+from epizoo.core import comm, fastnp
 from epizoo.core.batch import BOUND, WorldBatch
 from epizoo.core.world import build_world
 
@@ -137,6 +137,50 @@ def test_components_of_a_stack_equal_each_graphs_components() -> None:
         stacked = comm.components_many(np.stack(graphs))
         for adj, labels in zip(graphs, stacked, strict=True):
             np.testing.assert_array_equal(labels, comm.components(adj))
+
+
+def test_cached_partitions_and_pairs_equal_a_fresh_computation() -> None:
+    """A single world's merge reads its components, groups and same/apart pairs from a
+    cache keyed by the link pattern: every answer, first asked or repeated, must be
+    the one computed afresh, and the shared arrays read-only (no caller can corrupt
+    the next world's answer)."""
+    rng = np.random.default_rng(3)
+    for n in (1, 2, 3, 5, 8):
+        for _ in range(60):
+            a = rng.random((n, n)) < 0.3
+            adj = (a | a.T) & ~np.eye(n, dtype=bool)
+            for _ in range(2):  # the second time from the cache
+                labels, groups = comm.partition(adj)
+                np.testing.assert_array_equal(labels, comm.components(adj))
+                want = comm.groups(comm.components(adj))
+                assert [g.tolist() for g in groups] == [g.tolist() for g in want]
+                same, apart = comm.component_pairs(labels)
+                np.testing.assert_array_equal(same, labels[:, None] == labels[None, :])
+                np.testing.assert_array_equal(apart, ~same)
+                for arr in (labels, *groups, same, apart):
+                    assert not arr.flags.writeable
+
+
+def test_fastnp_helpers_equal_the_numpy_calls_they_replace() -> None:
+    rng = np.random.default_rng(4)
+    for shape in ((0,), (5,), (3, 4), (2, 3, 4)):
+        b = rng.random(shape) < 0.4
+        x = rng.normal(size=shape)
+        assert fastnp.any_true(b) is bool(b.any())
+        assert fastnp.all_true(b) is bool(b.all())
+        assert fastnp.all_true(np.ones(shape, dtype=bool)) is True
+        np.testing.assert_array_equal(fastnp.flat_nonzero(b), np.flatnonzero(b))
+        for axis in range(-len(shape), 0):
+            for got, want in ((fastnp.total(x, axis), x.sum(axis=axis)),
+                              (fastnp.total(b, axis), b.sum(axis=axis)),
+                              (fastnp.any_along(b, axis), b.any(axis=axis)),
+                              (fastnp.all_along(b, axis), b.all(axis=axis))):
+                assert got.dtype == want.dtype
+                np.testing.assert_array_equal(got, want)  # bit for bit
+            if x.size:
+                np.testing.assert_array_equal(fastnp.max_along(x, axis), x.max(axis=axis))
+    assert not fastnp.index_range(4).flags.writeable
+    assert not fastnp.zeros_of((2, 3)).flags.writeable
 
 
 def test_batched_merges_carry_the_registered_knowledge_columns() -> None:
