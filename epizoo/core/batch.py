@@ -130,6 +130,10 @@ class WorldBatch:
 
     def _derive(self) -> None:
         self._ugv = np.nonzero(self.kinds == UGV)  # (world, robot) of every UGV
+        # Whether a task with nobody at it never drains: work drained per robot present,
+        # or every requirement asks for at least one robot (else it is met by nobody).
+        self._idle_tasks_wait = (self.scenario.tasks.progress != "simultaneous"
+                                 or bool((self.task_requirement.sum(-1) > 0).all()))
 
     def _bind(self, e: int, world: World) -> None:
         for name in BOUND:
@@ -214,10 +218,14 @@ class WorldBatch:
         """Drain the tasks robots now stand at (every world at once in a stack), given
         the squared distances ``([E',] N, T)`` from each robot to each task; the events
         ``{"newly_done": (T,) bool}`` of each world."""
-        counts = counts_within(task_d2.swapaxes(-1, -2), self.scenario.tasks.task_radius,
-                               self.onehot[rows])
-        state = [self.task_remaining[rows], self.task_done[rows], self.task_done_time[rows]]
+        radius = self.scenario.tasks.task_radius
         single = task_d2.ndim == 2  # a batch of one: its (T,) rows, one time
+        if self._idle_tasks_wait and not any_true(task_d2 <= radius * radius):
+            # Nobody at any task, and every task needs someone: nothing drains.
+            newly = np.zeros(self.task_done[rows].shape, dtype=bool)
+            return [{"newly_done": row} for row in ((newly,) if single else newly)]
+        counts = counts_within(task_d2.swapaxes(-1, -2), radius, self.onehot[rows])
+        state = [self.task_remaining[rows], self.task_done[rows], self.task_done_time[rows]]
         now = members[0].time if single else np.array([w.time for w in members])[:, None]
         newly = drain(*state, self.task_requirement[rows], counts, self.scenario.tasks.progress,
                       self.dt, now)
@@ -333,6 +341,8 @@ class WorldBatch:
             each = see.reshape(-1, *see.shape[-2:])  # one (N, T) mask per member
             see = np.stack([w.in_sight(m, w.tasks.pos[None])
                             for w, m in zip(members, each, strict=True)]).reshape(see.shape)
+        if not any_true(see):
+            return  # no task in sight: nothing learned
         self.task_known[rows] |= see
         progress = progress_of(self.task_remaining[rows], self.task_work[rows],
                                self.task_done[rows])
