@@ -180,9 +180,14 @@ class Knowledge:
             self.snap_macro[hi, hj] = self.kb_macro[hi]
             self.told[hi, hj] = world.task_known[hi]
         else:  # [i, j, 0] = holder i's own row, wherever j is with i: masked copies
-            for snap, kb in ((self.snap_time, world.kb_time), (self.snap_plan, self.kb_plan),
-                             (self.snap_arc, self.kb_arc), (self.snap_factor, world.kb_factor),
-                             (self.snap_macro, self.kb_macro)):
+            pairs = [(self.snap_time, world.kb_time), (self.snap_factor, world.kb_factor)]
+            # Before any plan (primitive mode) every plan entry is NO_PLAN and every arc 0,
+            # in the snapshots as in the rows; without a status source every macro is 0.
+            if self.plans.announced_any:
+                pairs += [(self.snap_plan, self.kb_plan), (self.snap_arc, self.kb_arc)]
+            if self.status_source is not None:
+                pairs.append((self.snap_macro, self.kb_macro))
+            for snap, kb in pairs:
                 np.copyto(snap[:, :, 0], kb.diagonal()[:, None], where=same)
             np.copyto(self.snap_pos[:, :, 0], world.kb_pos.diagonal().T[:, None, :],
                       where=same[..., None])
