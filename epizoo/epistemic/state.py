@@ -92,7 +92,9 @@ class EpistemicState:
             held = set(self.knowledge.syncs)
             self._common = {t: c for t, c in self._common.items() if t in held}
             self._anchors = {t: a for t, a in self._anchors.items() if t in held}
-        self._rollouts = {t: r for t, r in self._rollouts.items() if t in self.knowledge.syncs}
+        if self._rollouts:
+            syncs = self.knowledge.syncs
+            self._rollouts = {t: r for t, r in self._rollouts.items() if t in syncs}
         if self._contacts:
             held = _contact_keys(world, self.knowledge.empathy_source()[0])
             self._contacts = {k: r for k, r in self._contacts.items() if k in held}
