@@ -13,6 +13,7 @@ import numpy as np
 from gymnasium import spaces
 
 from epizoo.core import paths, planning, sight
+from epizoo.core.fastnp import any_true
 from epizoo.core.sensing import FREE, OCCUPIED
 from epizoo.core.world import UAV, World
 
@@ -171,7 +172,7 @@ class WaypointController:
         if self.paths[i] is None:
             return True
         cells = self.checks[i]
-        return bool((world.known[i][cells[:, 0], cells[:, 1]] == OCCUPIED).any())
+        return any_true(world.known[i][cells[:, 0], cells[:, 1]] == OCCUPIED)
 
     def _off_course(self, world: World, i: int) -> bool:
         """Noise pushed the robot where its next waypoint is no longer in straight sight."""
@@ -185,29 +186,35 @@ class WaypointController:
         return not sight.line_free_cells(traversable(world, i), x / cs, y / cs, gx / cs,
                                          gy / cs)
 
-    def _follow(self, world: World, i: int, speed: float, dt: float) -> np.ndarray:
+    def _follow(self, world: World, i: int, speed: float, dt: float) -> tuple[float, float]:
+        """Robot i's velocity toward its next waypoint (skipping those already reached).
+
+        In Python floats: the same operations as on ``(2,)`` arrays, element by element
+        (``np.hypot`` itself for the distances), without an array per waypoint."""
         path = self.paths[i]
         if path is None or speed <= 0:
-            return np.zeros(2)
-        pos, k = world.positions[i], self.cursor[i]
+            return 0.0, 0.0
+        (px, py), k = world.positions[i].tolist(), int(self.cursor[i])
         reach = max(0.25 * world.cell_size, speed * dt * 0.5)
         last = len(path) - 1
         delta = None
         while k < last:  # skip the waypoints already reached
-            gap = path[k] - pos
-            d = np.hypot(*gap)
+            gx, gy = path[k].tolist()
+            d = np.hypot(gx - px, gy - py)
             if not d <= reach:
-                delta, dist = gap, float(d)  # the next waypoint: its gap is measured
+                delta, dist = (gx - px, gy - py), float(d)  # the next waypoint's gap
                 break
             k += 1
         self.cursor[i] = k
         if delta is None:
-            delta = path[min(k, last)] - pos
+            gx, gy = path[min(k, last)].tolist()
+            delta = (gx - px, gy - py)
             dist = float(np.hypot(*delta))
         if dist <= 1e-9:
-            return np.zeros(2)
+            return 0.0, 0.0
         # Slow down to land on the waypoint rather than overshoot it.
-        return delta / dist * min(speed, dist / dt)
+        step = min(speed, dist / dt)
+        return delta[0] / dist * step, delta[1] / dist * step
 
 
 def _path_cells(path: np.ndarray | None, cell_size: float,
