@@ -27,7 +27,7 @@ import numpy as np
 
 from epizoo.core.batch import RowStacks, stacked
 from epizoo.core.comm import component_pairs, stacked_extra
-from epizoo.core.fastnp import any_along, any_true
+from epizoo.core.fastnp import any_along, any_true, index_range
 from epizoo.core.world import World
 from epizoo.epistemic.plans import NO_PLAN, PlanBook, project_across
 
@@ -128,16 +128,16 @@ class Knowledge:
     def _write_own_plans(self) -> list[int] | None:
         """The first part of :meth:`_write_own_rows`: own macros and plans into the own
         entries; the robots with a plan to project onto (None: no plan anywhere)."""
-        n = len(self.own_plan)
+        eye = index_range(len(self.own_plan))  # the own entries [i, i]
         if self.status_source is not None:
-            self.kb_macro[range(n), range(n)] = self.status_source()[0]
+            self.kb_macro[eye, eye] = self.status_source()[0]
         if not self.plans.announced_any:
             # No plan anywhere (primitive mode, or none yet): every plan entry is NO_PLAN
             # and every arc 0 already (nothing else writes them), so nothing to write.
             return None
         own = self.own_plan.tolist()
-        self.kb_plan[range(n), range(n)] = own
-        self.kb_arc[range(n), range(n)] = 0.0
+        self.kb_plan[eye, eye] = self.own_plan
+        self.kb_arc[eye, eye] = 0.0
         return [i for i, pid in enumerate(own) if pid != NO_PLAN]
 
     def _write_arcs(self, world: World, moving: list[int], own_arcs: list[float]) -> None:
@@ -152,11 +152,11 @@ class Knowledge:
         for i, arc in zip(moving, own_arcs, strict=True):
             arcs[(int(own[i]), *world.positions[i].tolist())] = arc
             kb_arc[i, i] = arc
-        if not world.sees.any():
+        if not any_true(world.sees):
             return
         project = self.plans.project
         kb_plan = self.kb_plan.tolist()
-        for i, j in zip(*np.nonzero(world.sees), strict=True):
+        for i, j in zip(*world.sees.nonzero(), strict=True):
             pid = kb_plan[i][j]
             if pid != NO_PLAN:
                 xy = world.kb_pos[i, j]

@@ -200,7 +200,7 @@ def project_across(books: list[PlanBook], pids: list[list[int]], xy: list[np.nda
     # Each plan's first closest segment (argmin's choice): the first index of a group
     # that equals the group's minimum.
     low = flat_nonzero(dist == np.minimum.reduceat(dist, starts).repeat(counts))
-    j = low[np.searchsorted(low, starts)]
+    j = low[low.searchsorted(starts)]
     arcs = iter((cum[j] + t[j] * np.sqrt(L2[j])).tolist())
     for k, multi, _ in parts:
         row = out[k]
