@@ -139,6 +139,8 @@ class WaypointController:
         v = np.zeros((world.n_robots, 2))
         limit = world.speed_limit()
         dt = world.scenario.world.dt
+        # Every robot's traversable cells in one array operation (its own map: row i).
+        travs = traversable_on(world.known, world.scenario.world.prior)
         for i, goal in enumerate(targets):
             # Element-wise ==, as np.array_equal (a NaN target never equals anything).
             same = goal.tolist() == self.target[i].tolist()
@@ -146,14 +148,15 @@ class WaypointController:
                 if not same or self.paths[i] is None:
                     path = np.vstack([world.positions[i], goal])  # UAVs fly over obstacles
                     self.paths[i], self.cursor[i] = path, 1
-            elif not same or self._blocked(world, i) or self._off_course(world, i):
-                self._plan(world, i, goal)
+            elif (not same or self._blocked(world, i)
+                  or self._off_course(world, i, travs[i])):
+                self._plan(world, i, goal, travs[i])
             self.target[i] = goal
             v[i] = self._follow(world, i, limit[i], dt)
         return v
 
-    def _plan(self, world: World, i: int, goal: np.ndarray) -> None:
-        trav = traversable(world, i)
+    def _plan(self, world: World, i: int, goal: np.ndarray, trav: np.ndarray) -> None:
+        """A path to ``goal`` on robot i's traversable cells ``trav`` (its own map)."""
         cs, shape = world.cell_size, trav.shape
         start = world.positions[i]
         gcell = planning.cell_tuple(goal, cs, shape)
@@ -174,8 +177,9 @@ class WaypointController:
         cells = self.checks[i]
         return any_true(world.known[i][cells[:, 0], cells[:, 1]] == OCCUPIED)
 
-    def _off_course(self, world: World, i: int) -> bool:
-        """Noise pushed the robot where its next waypoint is no longer in straight sight."""
+    def _off_course(self, world: World, i: int, trav: np.ndarray) -> bool:
+        """Noise pushed the robot where its next waypoint is no longer in straight sight
+        (on its traversable cells ``trav``)."""
         path, k = self.paths[i], self.cursor[i]
         if path is None or k >= len(path):
             return False
@@ -183,8 +187,7 @@ class WaypointController:
         (x, y), (gx, gy) = world.positions[i].tolist(), path[k].tolist()
         # line_is_free's test on the same floats (x / cs is its division, element by
         # element), without its per-call checks and array conversions.
-        return not sight.line_free_cells(traversable(world, i), x / cs, y / cs, gx / cs,
-                                         gy / cs)
+        return not sight.line_free_cells(trav, x / cs, y / cs, gx / cs, gy / cs)
 
     def _follow(self, world: World, i: int, speed: float, dt: float) -> tuple[float, float]:
         """Robot i's velocity toward its next waypoint (skipping those already reached).
