@@ -100,17 +100,17 @@ def merge_latest(times: np.ndarray, values: list[np.ndarray], members: np.ndarra
         arr[members] = arr[best, cols][None]
 
 
-# (N, links bytes) -> (labels, groups) of small teams, whose link patterns repeat from
+# (dtype, N, links bytes) -> (labels, groups) of small teams, whose link patterns repeat from
 # step to step (a team of N has at most 2^(N(N-1)/2) of them, a few dozen in practice):
 # a lookup costs a tenth of the search and the groups' arrays. Read-only arrays, shared.
-_PARTITIONS: dict[tuple[int, bytes], tuple[np.ndarray, list[np.ndarray]]] = {}
+_PARTITIONS: dict[tuple[str, int, bytes], tuple[np.ndarray, list[np.ndarray]]] = {}
 _PARTITIONS_MAX = 4096  # entries kept; cleared beyond (links of large teams rarely repeat)
 
 
 def partition(links: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
     """``(components(links), groups(labels))`` of an (N, N) bool adjacency, cached: the
     arrays are read-only and shared between callers."""
-    key = (len(links), links.tobytes())
+    key = (links.dtype.str, len(links), links.tobytes())
     hit = _PARTITIONS.get(key)
     if hit is None:
         if len(_PARTITIONS) >= _PARTITIONS_MAX:
@@ -123,14 +123,14 @@ def partition(links: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
     return hit
 
 
-_PAIRS: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+_PAIRS: dict[tuple[str, int, bytes], tuple[np.ndarray, np.ndarray]] = {}
 
 
 def component_pairs(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(same, apart)``: the (N, N) bool pairs of robots in one component (i == j
     included) and in different ones, from one world's (N,) ``labels``; cached like
     :func:`partition` (read-only, shared)."""
-    key = labels.tobytes()
+    key = (labels.dtype.str, len(labels), labels.tobytes())  # (bytes alone: ambiguous)
     hit = _PAIRS.get(key)
     if hit is None:
         if len(_PAIRS) >= _PARTITIONS_MAX:

@@ -159,6 +159,10 @@ def test_cached_partitions_and_pairs_equal_a_fresh_computation() -> None:
                 np.testing.assert_array_equal(apart, ~same)
                 for arr in (labels, *groups, same, apart):
                     assert not arr.flags.writeable
+    # Labels of other widths or lengths with the same bytes are other keys.
+    same4, _ = comm.component_pairs(np.array([0, 0, 1, 0], dtype=np.int32))
+    same2, _ = comm.component_pairs(np.array([0, 1], dtype=np.int64))
+    assert same4.shape == (4, 4) and same2.shape == (2, 2) and not same2[0, 1]
 
 
 def test_fastnp_helpers_equal_the_numpy_calls_they_replace() -> None:
