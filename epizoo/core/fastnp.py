@@ -68,7 +68,7 @@ def zeros_of(shape: tuple[int, ...]) -> np.ndarray:
 
 
 def flat_nonzero(a: np.ndarray) -> np.ndarray:
-    """``np.flatnonzero(a)``."""
+    """``np.flatnonzero(a)`` of an ndarray."""
     return a.ravel().nonzero()[0]
 
 
