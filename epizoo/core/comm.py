@@ -12,6 +12,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
 from epizoo.core.fastnp import any_along, index_range, max_along
+from epizoo.core.planning import _Recent
 
 
 def adjacency(positions: np.ndarray, radius: float) -> np.ndarray:
@@ -100,47 +101,46 @@ def merge_latest(times: np.ndarray, values: list[np.ndarray], members: np.ndarra
         arr[members] = arr[best, cols][None]
 
 
-# (dtype, N, links bytes) -> (labels, groups) of small teams, whose link patterns repeat from
-# step to step (a team of N has at most 2^(N(N-1)/2) of them, a few dozen in practice):
-# a lookup costs a tenth of the search and the groups' arrays. Read-only arrays, shared.
-_PARTITIONS: dict[tuple[str, int, bytes], tuple[np.ndarray, list[np.ndarray]]] = {}
-_PARTITIONS_MAX = 4096  # entries kept; cleared beyond (links of large teams rarely repeat)
+# Link patterns repeat from step to step (a team of N has at most 2^(N(N-1)/2) of them, a
+# few dozen in practice): a lookup costs a tenth of the search and the groups' arrays.
+_PARTITIONS = _Recent(256)  # (labels, groups) by links' dtype, size and bytes (read-only)
+_PAIRS = _Recent(256)  # (same, apart) by labels' dtype, size and bytes (read-only)
 
 
 def partition(links: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
     """``(components(links), groups(labels))`` of an (N, N) bool adjacency, cached: the
     arrays are read-only and shared between callers."""
-    key = (links.dtype.str, len(links), links.tobytes())
-    hit = _PARTITIONS.get(key)
-    if hit is None:
-        if len(_PARTITIONS) >= _PARTITIONS_MAX:
-            _PARTITIONS.clear()
-        labels = components(links)
-        hit = (labels, groups(labels))
-        for a in (labels, *hit[1]):
-            a.flags.writeable = False
-        _PARTITIONS[key] = hit
-    return hit
+    return _PARTITIONS.get(_key(links), lambda: _read_only(_partition(links)))
 
 
-_PAIRS: dict[tuple[str, int, bytes], tuple[np.ndarray, np.ndarray]] = {}
+def _partition(links: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
+    labels = components(links)
+    return labels, groups(labels)
 
 
 def component_pairs(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(same, apart)``: the (N, N) bool pairs of robots in one component (i == j
     included) and in different ones, from one world's (N,) ``labels``; cached like
     :func:`partition` (read-only, shared)."""
-    key = (labels.dtype.str, len(labels), labels.tobytes())  # (bytes alone: ambiguous)
-    hit = _PAIRS.get(key)
-    if hit is None:
-        if len(_PAIRS) >= _PARTITIONS_MAX:
-            _PAIRS.clear()
+    def make() -> tuple[np.ndarray, np.ndarray]:
         same = labels[:, None] == labels[None, :]
-        hit = (same, ~same)
-        for a in hit:
+        return _read_only((same, ~same))
+
+    return _PAIRS.get(_key(labels), make)
+
+
+def _key(a: np.ndarray) -> tuple[str, int, bytes]:
+    """A cache key of ``a``'s values (bytes alone are ambiguous: int32 labels of four
+    robots share their bytes with int64 labels of two)."""
+    return a.dtype.str, len(a), a.tobytes()
+
+
+def _read_only(value: tuple):
+    """``value`` (arrays, or lists of arrays) with every array made read-only."""
+    for part in value:
+        for a in (part if isinstance(part, list) else [part]):
             a.flags.writeable = False
-        _PAIRS[key] = hit
-    return hit
+    return value
 
 
 def merge_world(w, links: np.ndarray) -> None:
