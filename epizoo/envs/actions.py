@@ -13,7 +13,6 @@ import numpy as np
 from gymnasium import spaces
 
 from epizoo.core import paths, planning, sight
-from epizoo.core.fastnp import any_true
 from epizoo.core.sensing import FREE, OCCUPIED
 from epizoo.core.world import UAV, World
 
@@ -132,28 +131,44 @@ class WaypointController:
         n = world.n_robots
         self.target = np.full((n, 2), np.nan)
         self.paths: list[np.ndarray | None] = [None] * n
-        self.cursor = np.zeros(n, dtype=np.int64)
+        self.cursor: list[int] = [0] * n  # each path's next waypoint
         self.checks: list[np.ndarray] = [np.zeros((0, 2), dtype=np.int64)] * n
+        # Each path as Python floats too: the follower reads a waypoint or two a step.
+        self._points: list[list[list[float]] | None] = [None] * n
+        # Every ground robot's path cells as flat indices into the (N, H, W) known maps,
+        # end to end (robot i's from _check_starts[i]), rebuilt after a replan: the
+        # blocked test of all robots is then one gather a step (see _all_blocked).
+        self._check_flat: np.ndarray | None = None
+        self._check_starts = np.zeros(n, dtype=np.intp)
 
     def velocities(self, world: World, targets: list[np.ndarray]) -> np.ndarray:
-        v = np.zeros((world.n_robots, 2))
-        limit = world.speed_limit()
-        dt = world.scenario.world.dt
+        dt, cs = world.scenario.world.dt, world.cell_size
+        # Per-robot reads as Python floats, once a step (the same values as the arrays').
+        limit, pos, kinds = (world.speed_limit().tolist(), world.positions.tolist(),
+                             world.kinds.tolist())
+        before = self.target.tolist()
         # Every robot's traversable cells in one array operation (its own map: row i).
         travs = traversable_on(world.known, world.scenario.world.prior)
+        # Each robot's blocked test, for all robots at once (a read: robot i's own
+        # replan below changes only its own path, after its own test).
+        blocked = self._all_blocked(world)
+        v = []
         for i, goal in enumerate(targets):
             # Element-wise ==, as np.array_equal (a NaN target never equals anything).
-            same = goal.tolist() == self.target[i].tolist()
-            if world.kinds[i] == UAV:
+            same = goal.tolist() == before[i]
+            if kinds[i] == UAV:
                 if not same or self.paths[i] is None:
-                    path = np.vstack([world.positions[i], goal])  # UAVs fly over obstacles
-                    self.paths[i], self.cursor[i] = path, 1
-            elif (not same or self._blocked(world, i)
-                  or self._off_course(world, i, travs[i])):
+                    # UAVs fly over obstacles
+                    self._set_path(i, np.vstack([world.positions[i], goal]))
+            elif not same or blocked[i] or self._off_course(pos[i], i, travs[i], cs):
                 self._plan(world, i, goal, travs[i])
-            self.target[i] = goal
-            v[i] = self._follow(world, i, limit[i], dt)
-        return v
+            v.append(self._follow(pos[i], i, limit[i], dt, cs))
+        self.target[:] = targets
+        return np.array(v, dtype=float).reshape(-1, 2)
+
+    def _set_path(self, i: int, path: np.ndarray | None) -> None:
+        self.paths[i], self.cursor[i] = path, 1
+        self._points[i] = None if path is None else path.tolist()
 
     def _plan(self, world: World, i: int, goal: np.ndarray, trav: np.ndarray) -> None:
         """A path to ``goal`` on robot i's traversable cells ``trav`` (its own map)."""
@@ -167,42 +182,57 @@ class WaypointController:
         grid = trav.copy()
         grid[scell] = True  # the robot stands here whatever its map says
         path = paths.shortest_path(grid, start, goal, cs)
-        self.paths[i], self.cursor[i] = path, 1
+        self._set_path(i, path)
         self.checks[i] = _path_cells(path, cs, shape)
+        self._check_flat = None
 
-    def _blocked(self, world: World, i: int) -> bool:
-        """A cell the path crosses is now believed occupied (the robot's map changed)."""
-        if self.paths[i] is None:
-            return True
-        cells = self.checks[i]
-        return any_true(world.known[i][cells[:, 0], cells[:, 1]] == OCCUPIED)
+    def _all_blocked(self, world: World) -> list[bool]:
+        """Whether a cell each robot's path crosses is now believed occupied (its map
+        changed; ``True`` where it has no path), for every robot in one gather of the
+        path cells from the robots' own maps."""
+        h, w = world.known.shape[1:]
+        counts = [len(c) for c in self.checks]
+        if self._check_flat is None:
+            self._check_starts[1:] = np.cumsum(counts[:-1])
+            self._check_flat = np.concatenate(
+                [i * (h * w) + c[:, 0] * w + c[:, 1] for i, c in enumerate(self.checks)])
+        occupied = world.known.ravel().take(self._check_flat) == OCCUPIED
+        if len(occupied) == 0:
+            return [p is None for p in self.paths]
+        # reduceat gives an empty group the next group's first element (and wants every
+        # start inside the array): only a robot with path cells reads its own group.
+        starts = np.minimum(self._check_starts, len(occupied) - 1)
+        hit = np.logical_or.reduceat(occupied, starts).tolist()
+        return [p is None or (k > 0 and h_)
+                for p, k, h_ in zip(self.paths, counts, hit, strict=True)]
 
-    def _off_course(self, world: World, i: int, trav: np.ndarray) -> bool:
-        """Noise pushed the robot where its next waypoint is no longer in straight sight
-        (on its traversable cells ``trav``)."""
-        path, k = self.paths[i], self.cursor[i]
+    def _off_course(self, xy: list[float], i: int, trav: np.ndarray, cs: float) -> bool:
+        """Noise pushed robot i (at ``xy``) where its next waypoint is no longer in
+        straight sight (on its traversable cells ``trav``)."""
+        path, k = self._points[i], self.cursor[i]
         if path is None or k >= len(path):
             return False
-        cs = world.cell_size
-        (x, y), (gx, gy) = world.positions[i].tolist(), path[k].tolist()
+        (x, y), (gx, gy) = xy, path[k]
         # line_is_free's test on the same floats (x / cs is its division, element by
         # element), without its per-call checks and array conversions.
         return not sight.line_free_cells(trav, x / cs, y / cs, gx / cs, gy / cs)
 
-    def _follow(self, world: World, i: int, speed: float, dt: float) -> tuple[float, float]:
-        """Robot i's velocity toward its next waypoint (skipping those already reached).
+    def _follow(self, xy: list[float], i: int, speed: float, dt: float,
+                cs: float) -> tuple[float, float]:
+        """Robot i's velocity from ``xy`` toward its next waypoint (skipping those
+        already reached).
 
         In Python floats: the same operations as on ``(2,)`` arrays, element by element
         (``np.hypot`` itself for the distances), without an array per waypoint."""
-        path = self.paths[i]
+        path = self._points[i]
         if path is None or speed <= 0:
             return 0.0, 0.0
-        (px, py), k = world.positions[i].tolist(), int(self.cursor[i])
-        reach = max(0.25 * world.cell_size, speed * dt * 0.5)
+        (px, py), k = xy, self.cursor[i]
+        reach = max(0.25 * cs, speed * dt * 0.5)
         last = len(path) - 1
         delta = None
         while k < last:  # skip the waypoints already reached
-            gx, gy = path[k].tolist()
+            gx, gy = path[k]
             d = np.hypot(gx - px, gy - py)
             if not d <= reach:
                 delta, dist = (gx - px, gy - py), float(d)  # the next waypoint's gap
@@ -210,7 +240,7 @@ class WaypointController:
             k += 1
         self.cursor[i] = k
         if delta is None:
-            gx, gy = path[min(k, last)].tolist()
+            gx, gy = path[min(k, last)]
             delta = (gx - px, gy - py)
             dist = float(np.hypot(*delta))
         if dist <= 1e-9:
@@ -223,7 +253,7 @@ class WaypointController:
 def _path_cells(path: np.ndarray | None, cell_size: float,
                 shape: tuple[int, int]) -> np.ndarray:
     """(M, 2) cells a polyline crosses, sampled every quarter cell, in path order. A cell
-    may come more than once: :meth:`WaypointController._blocked` only asks whether any is
+    may come more than once: :meth:`WaypointController._all_blocked` only asks whether any is
     occupied, and sorting them out cost more than reading a few cells twice."""
     if path is None:
         return np.zeros((0, 2), dtype=np.int64)

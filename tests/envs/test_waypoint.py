@@ -63,3 +63,31 @@ def test_controller_plans_on_the_robots_own_map_only():
     env.step({"robot_0": np.array([15.5, 3.5], dtype=np.float32)})
     path = env._controller.paths[0]
     assert len(path) == 2  # believed-free straight line: the wall is unknown to it
+
+
+def test_blocked_tests_of_all_robots_equal_each_robots_own():
+    """The controller tests every robot's path cells against its own map in one gather;
+    each answer must be that robot's alone: no path, or a path cell now believed occupied
+    (through replans, new obstacles on the maps, and UAVs, which have no path cells)."""
+    from epizoo.core.sensing import OCCUPIED
+
+    env = pettingzoo.make("parallel", "epizoo/gossip-v0", scenario="hetero", n_robots=4,
+                          action_mode="waypoint", max_time=1e6)
+    env.reset(seed=3)
+    w, ctrl = env.world, env._controller
+    rng = np.random.default_rng(3)
+    high = env.action_space(env.agents[0]).high
+    goals, checked = {}, {True: 0, False: 0}
+    for step in range(300):
+        if step % 15 == 0:
+            goals = {a: rng.uniform(0, high).astype(np.float32) for a in env.agents}
+        want = [ctrl.paths[i] is None or bool(
+                    (w.known[i][ctrl.checks[i][:, 0], ctrl.checks[i][:, 1]] == OCCUPIED).any())
+                for i in range(w.n_robots)]
+        got = ctrl._all_blocked(w)
+        assert got == want, step
+        for i, g in enumerate(got):
+            if ctrl.paths[i] is not None and len(ctrl.checks[i]):
+                checked[g] += 1
+        env.step(goals)
+    assert checked[True] > 5 and checked[False] > 100, checked
