@@ -38,7 +38,10 @@ __all__ = [
 _SQRT2 = float(np.sqrt(2.0))
 
 
-_PATH_SLACK = 1.5  # shortest_path searches this many octile distances (+4 cells) first
+# shortest_path searches this many octile distances (+3 cells), then (+4 cells), first.
+# Most detours are short (the median path is 1.06 octile distances on the benchmark's
+# 50 m maps), and a search settles fewer cells the nearer it stops.
+_PATH_SLACKS = ((1.2, 3.0), (1.5, 4.0))
 
 
 _GRAPHS = _Recent(16)  # grid graphs, ~1 MB each at 150 x 150 (dijkstra does not modify them)
@@ -101,8 +104,8 @@ def shortest_path(
     b = np.asarray(goal_xy, dtype=float).reshape(2)
     dx, dy = (abs(float(v)) for v in (b - a))
     octile = max(dx, dy) + (_SQRT2 - 1.0) * min(dx, dy)
-    return shortest_path_within(traversable, a, b, cell_size,
-                                _PATH_SLACK * octile + 4.0 * cell_size)
+    limits = tuple(slack * octile + cells * cell_size for slack, cells in _PATH_SLACKS)
+    return _path_within(traversable, a, b, cell_size, limits)
 
 
 def _grid_graph(trav: np.ndarray) -> csr_matrix:
@@ -234,6 +237,14 @@ def shortest_path_within(traversable: np.ndarray, start_xy: np.ndarray, goal_xy:
     The search of :func:`_search` answers a path from a remembered distance field of
     the same cell and mask without searching again.
     """
+    return _path_within(traversable, start_xy, goal_xy, cell_size, (limit,))
+
+
+def _path_within(traversable: np.ndarray, start_xy: np.ndarray, goal_xy: np.ndarray,
+                 cell_size: float, limits: tuple[float, ...]) -> np.ndarray | None:
+    """:func:`shortest_path_within` searching as far as each of ``limits`` (ascending) in
+    turn until the goal is reached, then everywhere: the same path whichever search
+    reaches it first (see :func:`_search`)."""
     trav = _as_traversable(traversable)
     _check_cell_size(cell_size)
     start_xy = np.asarray(start_xy, dtype=float).reshape(2)
@@ -245,17 +256,19 @@ def shortest_path_within(traversable: np.ndarray, start_xy: np.ndarray, goal_xy:
     if _line_free(trav, start_xy / cell_size, goal_xy / cell_size):
         return np.stack([start_xy, goal_xy])
     src, dst = (int(np.ravel_multi_index(c, trav.shape)) for c in (start, goal))
-    bound = _cells_bound(limit, cell_size) if _BOUNDED_PATHS else np.inf
-    dist, pred = _search(trav, src, bound)
-    if not np.isfinite(dist[dst]) and bound < np.inf:
-        dist, pred = _search(trav, src, np.inf)
+    bounds = [_cells_bound(limit, cell_size) for limit in limits] if _BOUNDED_PATHS else []
+    for bound in [*bounds, np.inf]:
+        dist, pred = _search(trav, src, bound)
+        if np.isfinite(dist[dst]):
+            break
     cells = _trace(pred, src, dst)
     if cells is None:
         return None
     rc = np.stack(np.unravel_index(cells, trav.shape), axis=-1)
     inner = center_of(rc[1:-1], cell_size).reshape(-1, 2)
     raw = np.vstack([start_xy, inner, goal_xy])
-    return _smooth(raw, trav, cell_size)
+    # The straight line from start to goal was found blocked above: not tested again.
+    return _smooth(raw, trav, cell_size, ends_blocked=True)
 
 
 def _cells_bound(limit: float, cell_size: float) -> float:

@@ -33,11 +33,16 @@ def path_samples(path: np.ndarray, cell_size: float) -> np.ndarray:
         a, b = path
         n = max(1, int(np.ceil(np.hypot(*(b - a)) / (0.25 * cell_size))))
         return a + (b - a) * unit_steps(n + 1)[:, None]
-    pts = [path[:1]]
-    for a, b in zip(path[:-1], path[1:], strict=False):
-        n = max(1, int(np.ceil(np.hypot(*(b - a)) / (0.25 * cell_size))))
-        pts.append(a + (b - a) * unit_steps(n + 1)[1:, None])
-    return np.vstack(pts)
+    if len(path) < 2:
+        return path[:1].copy()
+    # Every segment's samples in one expression: each segment's own formula, element by
+    # element (its start plus its vector times linspace(0, 1, n + 1) past the start).
+    d = path[1:] - path[:-1]
+    counts = np.maximum(1, np.ceil(np.hypot(d[:, 0], d[:, 1]) / (0.25 * cell_size))
+                        ).astype(np.intp)
+    t = np.concatenate([unit_steps(n + 1)[1:] for n in counts.tolist()])
+    seg = np.arange(len(d)).repeat(counts)
+    return np.vstack([path[:1], path[:-1][seg] + d[seg] * t[:, None]])
 
 
 def line_is_free(
@@ -73,8 +78,12 @@ def smooth_path(traversable: np.ndarray, path_xy: np.ndarray, cell_size: float) 
     return _smooth(path, trav, cell_size)
 
 
-def _smooth(path: np.ndarray, trav: np.ndarray, cell_size: float) -> np.ndarray:
-    """:func:`smooth_path` on a validated ``(P, 2)`` path and traversable mask."""
+def _smooth(path: np.ndarray, trav: np.ndarray, cell_size: float,
+            ends_blocked: bool = False) -> np.ndarray:
+    """:func:`smooth_path` on a validated ``(P, 2)`` path and traversable mask.
+    ``ends_blocked``: the caller found the line from the first point to the last
+    blocked (on this mask, with these points divided by ``cell_size``), so it is not
+    tested again."""
     if len(path) <= 2:
         return path.copy()
     # Test in cell units: this loop is O(P^2) line tests in the worst case (mazes), so
@@ -87,7 +96,8 @@ def _smooth(path: np.ndarray, trav: np.ndarray, cell_size: float) -> np.ndarray:
         # The farthest later point joined by a free line (else the next point). The
         # farthest alone first: in open maps it usually is free. Then all the others at
         # once, which gives the same answer as trying them one by one, farthest first.
-        if i + 1 < last and _line_free(trav, cells[i], cells[last]):
+        if (i + 1 < last and not (i == 0 and ends_blocked)
+                and _line_free(trav, cells[i], cells[last])):
             keep.append(last)
             continue
         if blocked is None:

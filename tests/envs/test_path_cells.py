@@ -32,3 +32,5 @@ def test_path_cells_are_the_cells_of_the_paths_samples():
         # the same cells in the same order (points and rounding alike), not just the same set
         np.testing.assert_array_equal(got, expected)
     assert _path_cells(None, cs, shape).shape == (0, 2)
+    one = np.array([[3.0, 4.0]])  # a path of one point: that point alone
+    np.testing.assert_array_equal(sight.path_samples(one, cs), one)
