@@ -41,6 +41,7 @@ class PlanBook:
         self._rows_used = 0
         self._tab_arc = np.full((8, 8), np.inf)
         self._tab_pts = np.zeros((8, 8, 2))
+        self._tab_keys: np.ndarray | None = None  # _knot_keys(_tab_arc), made when asked
 
     def add(self, points: np.ndarray) -> int:
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
@@ -71,6 +72,7 @@ class PlanBook:
             arc[:rows, :width], tab[:rows, :width] = self._tab_arc, self._tab_pts
             self._tab_arc, self._tab_pts = arc, tab
         k = len(cum)
+        self._tab_keys = None
         self._tab_arc[slot] = np.inf
         self._tab_arc[slot, :k] = cum
         self._tab_pts[slot] = 0.0
@@ -225,6 +227,9 @@ def displacement_across(books: list[PlanBook], plan: np.ndarray, arc0: np.ndarra
     if len(books) == 1:  # its own tables (a single env, every step)
         b = books[0]
         lengths, slots, tab_arc, tab_pts = b._length_of, b._slot_of, b._tab_arc, b._tab_pts
+        if b._tab_keys is None:
+            b._tab_keys = _knot_keys(tab_arc)
+        keys = b._tab_keys
         gid = np.where(live, plan, 0)
     else:
         ids = np.cumsum([0] + [len(b._length_of) for b in books])
@@ -239,42 +244,63 @@ def displacement_across(books: list[PlanBook], plan: np.ndarray, arc0: np.ndarra
         slots = np.concatenate([b._slot_of + r
                                 for b, r in zip(books, rows.tolist(), strict=False)])
         gid = np.where(live, plan + ids[:-1].reshape(-1, *(1,) * (plan.ndim - 1)), 0)
+        keys = _knot_keys(tab_arc)
     # Entries that cannot move are left at zero, which is exactly what the lookup gives
     # them (the same position twice): no time elapsed (ds = 0, fresh news), or already
     # at the plan's end (both arcs clamp to its last point).
-    ends = np.where(live, lengths[gid], np.inf)  # each entry's plan length
-    moving = live & (arc0 < ends) & any_along(ds > 0, -1)
-    sel = moving.nonzero()
-    if len(sel[0]) == 0:
+    # (An entry with no plan reads plan 0's length: `live` leaves it out.)
+    moving = live & (arc0 < lengths[gid]) & any_along(ds > 0, -1)
+    sel = flat_nonzero(moving)  # entries in flat order, as moving.nonzero() lists them
+    if len(sel) == 0:
         return out
-    a0 = arc0[sel][:, None]
-    both = _interp_rows(np.concatenate([a0, a0 + ds[sel]], axis=1), slots[gid[sel]], tab_arc,
-                        tab_pts)
-    out[sel] = both[:, 1:] - both[:, :1]
+    h = ds.shape[-1]
+    a0 = arc0.ravel()[sel][:, None]
+    both = _interp_rows(np.concatenate([a0, a0 + ds.reshape(-1, h)[sel]], axis=1),
+                        slots[gid.ravel()[sel]], tab_arc, tab_pts, keys)
+    out.reshape(-1, h, 2)[sel] = both[:, 1:] - both[:, :1]  # (out is fresh: a view)
     return out
 
 
+def _knot_keys(arc: np.ndarray) -> np.ndarray:
+    """The padded arc table ``arc`` (R, W) as one sorted flat array for
+    :func:`_interp_rows`'s search: entry ``r * W + k`` is the complex ``r + arc[r, k] j``.
+    numpy orders complex numbers by real part, then imaginary part, so row by row, each
+    row's arcs ascending (+inf padding last)."""
+    keys = np.empty(arc.size, dtype=complex)
+    keys.real = np.arange(arc.shape[0]).repeat(arc.shape[1])
+    keys.imag = arc.reshape(-1)
+    return keys
+
+
 def _interp_rows(x: np.ndarray, row: np.ndarray, arc: np.ndarray,
-                 pts: np.ndarray) -> np.ndarray:
+                 pts: np.ndarray, keys: np.ndarray | None = None) -> np.ndarray:
     """(M, K, 2) positions at arcs ``x`` (M, K), entry m on the plan in row ``row[m]`` of
     the padded tables ``arc`` (R, W; +inf past a plan's end) and ``pts`` (R, W, 2):
     ``np.interp``'s rule element by element, in one pass over every plan instead of
-    one call per plan.
+    one call per plan. ``keys``: :func:`_knot_keys` of ``arc``, if the caller has it.
 
     The same floating-point operations as numpy's compiled ``interp``: below the first
     knot, at or past the last, or exactly on a knot it returns that knot's value, else
     ``slope * (x - x_j) + y_j`` with ``slope = (y_{j+1} - y_j) / (x_{j+1} - x_j)``. So
     the same values, bit for bit (``tests/epistemic/test_plans.py`` compares them).
     """
-    c = arc[row]  # (M, W)
-    # j: the last knot at or before x (numpy's binary search finds the same one).
-    j = total(c[:, None, :] <= x[..., None], -1) - 1
-    jj = np.maximum(j, 0)  # below the first knot: the first knot's value
-    r = row[:, None]
-    cj, cj1 = arc[r, jj], arc[r, jj + 1]
+    if keys is None:
+        keys = _knot_keys(arc)
+    width = arc.shape[1]
+    # j: the last knot at or before x (numpy's binary search finds the same one): one
+    # search of every entry's (row, x) among the (row, knot) keys, exact comparisons.
+    query = np.empty(x.shape, dtype=complex)
+    query.real, query.imag = row[:, None], x
+    start = (row * width)[:, None]
+    j = keys.searchsorted(query, side="right") - 1 - start
+    # Knot jj and its successor by flat index into the tables (one-axis gathers). jj + 1
+    # stays in the row: a plan's row has a +inf column past its end, which no x reaches.
+    at = start + np.maximum(j, 0)  # below the first knot: knot 0
+    flat_arc, flat_pts = arc.reshape(-1), pts.reshape(-1, 2)
+    cj, cj1 = flat_arc.take(at), flat_arc.take(at + 1)
     # Between two knots of the plan (its successor is finite) and not on a knot.
     between = (j >= 0) & (cj1 != np.inf) & (cj != x)
     dc = np.where(between, cj1 - cj, 1.0)  # elsewhere unused: no 0/0 or inf/inf
-    pj, pj1 = pts[r, jj], pts[r, jj + 1]
+    pj, pj1 = flat_pts.take(at, axis=0), flat_pts.take(at + 1, axis=0)
     value = (pj1 - pj) / dc[..., None] * (x - cj)[..., None] + pj
     return np.where(between[..., None], value, pj)

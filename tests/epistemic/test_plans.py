@@ -23,6 +23,39 @@ def _random_book(rng: np.random.Generator) -> tuple[PlanBook, list[int]]:
     return book, pids
 
 
+def _interp_reference(book: PlanBook, plan, arc0, ds) -> np.ndarray:
+    """book.displacement's answer, one np.interp per entry."""
+    want = np.zeros((*ds.shape, 2))
+    for idx in np.ndindex(plan.shape):
+        p = plan[idx]
+        if p == NO_PLAN or len(book.points(p)) == 1:
+            continue
+        arcs = np.concatenate([[arc0[idx]], arc0[idx] + ds[idx]])
+        pts, cum = book.points(p), book._cum[p]
+        at = np.stack([np.interp(arcs, cum, pts[:, 0]), np.interp(arcs, cum, pts[:, 1])], 1)
+        want[idx] = at[1:] - at[:1]
+    return want
+
+
+def test_displacement_after_the_book_changed_reads_the_new_plans():
+    """The book keeps its search keys between lookups; adding plans (which may reuse a
+    pruned plan's row or widen the tables) must not leave a lookup on the old keys."""
+    rng = np.random.default_rng(7)
+    book, pids = PlanBook(), []
+    for step in range(300):
+        n = int(rng.integers(2, 30 if rng.random() < 0.1 else 8))
+        pids.append(book.add(rng.uniform(0, 50, (n, 2))))
+        if step % 4 == 3:
+            keep = set(rng.choice(pids, max(1, len(pids) // 2)).tolist())
+            book.prune(keep)
+            pids = [p for p in pids if p in keep]
+        plan = rng.choice(pids, (3, 3))
+        arc0 = rng.uniform(0, 40, (3, 3))
+        ds = rng.uniform(0, 20, (3, 3, 2))
+        assert np.array_equal(book.displacement(plan, arc0, ds),
+                              _interp_reference(book, plan, arc0, ds)), step
+
+
 def test_displacement_equals_one_interp_per_entry():
     rng = np.random.default_rng(1)
     checked = 0
@@ -40,17 +73,8 @@ def test_displacement_equals_one_interp_per_entry():
                 cum = book._cum[plan[idx]]
                 arc0[idx] = cum[rng.integers(len(cum))]
                 ds[idx][0] = cum[-1] - arc0[idx]
-        got = book.displacement(plan, arc0, ds)
-        want = np.zeros_like(got)
-        for idx in np.ndindex(shape):
-            p = plan[idx]
-            if p == NO_PLAN or len(book.points(p)) == 1:
-                continue
-            arcs = np.concatenate([[arc0[idx]], arc0[idx] + ds[idx]])
-            pts, cum = book.points(p), book._cum[p]
-            at = np.stack([np.interp(arcs, cum, pts[:, 0]), np.interp(arcs, cum, pts[:, 1])], 1)
-            want[idx] = at[1:] - at[:1]
-        assert np.array_equal(got, want)
+        assert np.array_equal(book.displacement(plan, arc0, ds),
+                              _interp_reference(book, plan, arc0, ds))
         checked += 1
     assert checked > 300
 
