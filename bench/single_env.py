@@ -8,10 +8,14 @@
   uniformly over the map and held for 20 steps (target: >= 0.5x the env-steps/s).
 
 Every env is stepped through actions drawn before timing (seeded), on the 50 x 50 m
-``multi_task`` map. The timed rounds are interleaved: round r steps every env of a
-row once, for ``--steps`` steps each, in an order rotated each round, so drift of the
-machine (this box is shared) hits all alike; each figure is the best round. Episodes
-never end (``max_time`` is huge; MPE2's ``max_cycles`` likewise).
+``multi_task`` map. Within a timed round the envs of a row take turns, ``--chunk``
+steps each (20 by default: one held waypoint), in an order rotated each round, until
+each has stepped ``--steps``; so a burst of load on this shared box hits every env of
+the row alike, and each env's round time is the sum of its turns. A rate is the median
+over the rounds, and a ratio the median of the rounds' own ratios (their range is
+printed beside it). Rounds follow one another in the same episodes, so each round
+steps new states. Episodes never end (``max_time`` is huge; MPE2's ``max_cycles``
+likewise).
 
     python bench/single_env.py                  # 7 rounds of 400 steps
     python bench/single_env.py --rounds 3 --steps 100
@@ -76,8 +80,9 @@ def actions_for(env, steps: int, rng: np.random.Generator, hold: int = 1) -> lis
 
 
 def race(makers: dict[str, Callable[[], tuple[object, int]]], steps: int, rounds: int,
-         seed: int) -> dict[str, float]:
-    """Best env-steps/s of each env over ``rounds`` interleaved rounds."""
+         seed: int, chunk: int = HOLD) -> dict[str, list[float]]:
+    """Env-steps/s of each env in each of ``rounds`` rounds, the envs taking turns of
+    ``chunk`` steps within a round (a warm-up round first, not timed)."""
     envs, plans = {}, {}
     for key, make in makers.items():
         env, hold = make()
@@ -87,33 +92,42 @@ def race(makers: dict[str, Callable[[], tuple[object, int]]], steps: int, rounds
         for joint in plans[key][0]:  # warm-up round, not timed
             env.step(joint)
         envs[key] = env
-    best = dict.fromkeys(envs, float("inf"))
+    rates: dict[str, list[float]] = {key: [] for key in envs}
     keys = list(envs)
     for r in range(rounds):
-        for key in keys[r % len(keys):] + keys[:r % len(keys)]:
-            env, todo = envs[key], plans[key][r + 1]
-            t0 = time.perf_counter()
-            for joint in todo:
-                env.step(joint)
-            best[key] = min(best[key], time.perf_counter() - t0)
-    return {k: steps / v for k, v in best.items()}
+        spent = dict.fromkeys(keys, 0.0)
+        order = keys[r % len(keys):] + keys[:r % len(keys)]
+        for start in range(0, steps, chunk):
+            for key in order:
+                env, todo = envs[key], plans[key][r + 1][start:start + chunk]
+                t0 = time.perf_counter()
+                for joint in todo:
+                    env.step(joint)
+                spent[key] += time.perf_counter() - t0
+        for key in keys:
+            rates[key].append(steps / spent[key])
+    return rates
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--steps", type=int, default=400, help="steps per env per round")
     p.add_argument("--rounds", type=int, default=7, help="timed rounds (best kept)")
+    p.add_argument("--chunk", type=int, default=HOLD,
+                   help="steps an env takes per turn within a round")
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args(argv)
-    if args.steps < 1 or args.rounds < 1:
-        p.error("--steps and --rounds must be >= 1")
+    if args.steps < 1 or args.rounds < 1 or args.chunk < 1:
+        p.error(f"--steps, --rounds and --chunk must be >= 1 (got {args.steps}, "
+                f"{args.rounds}, {args.chunk})")
     if simple_spread_v3 is None:
         print("mpe2 is not installed (pip install 'epizoo[bench]'): the MPE2 rows are skipped",
               file=sys.stderr)
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
           f"{platform.python_version()}, numpy {np.__version__}; OMP_NUM_THREADS=1; "
-          f"best of {args.rounds} interleaved rounds of {args.steps} steps\n")
-    ratios: dict[str, float] = {}
+          f"medians of {args.rounds} rounds of {args.steps} steps, the envs of a row taking "
+          f"turns of {args.chunk} steps\n")
+    ratios: dict[str, list[float]] = {}
     rows = []
     for n in (3, 5):
         makers = {"epizoo primitive": lambda n=n: (epizoo_env(n, "primitive"), 1)}
@@ -121,22 +135,31 @@ def main(argv: list[str] | None = None) -> int:
             makers["MPE2 simple_spread"] = lambda n=n: (mpe2_env(n), 1)
         if n == 5:
             makers["epizoo waypoint (held 20)"] = lambda: (epizoo_env(5, "waypoint"), HOLD)
-        rates = race(makers, args.steps, args.rounds, args.seed)
-        for key, r in rates.items():
+        rates = race(makers, args.steps, args.rounds, args.seed, args.chunk)
+        for key, per_round in rates.items():
+            r = float(np.median(per_round))
             rows.append(f"| {key} | {n} | {r:.1f} | {r * n:.1f} |")
         if "MPE2 simple_spread" in rates:
-            ratios[f"primitive N={n} / MPE2"] = (rates["epizoo primitive"]
-                                                 / rates["MPE2 simple_spread"])
+            ratios[f"primitive N={n} / MPE2"] = [
+                a / b for a, b in zip(rates["epizoo primitive"], rates["MPE2 simple_spread"],
+                                      strict=True)]
         if n == 5:
-            ratios["waypoint / primitive N=5"] = (rates["epizoo waypoint (held 20)"]
-                                                  / rates["epizoo primitive"])
+            ratios["waypoint / primitive N=5"] = [
+                a / b for a, b in zip(rates["epizoo waypoint (held 20)"],
+                                      rates["epizoo primitive"], strict=True)]
     print("| env | N | env-steps/s | agent-steps/s |\n|---|---:|---:|---:|")
     print("\n".join(rows))
-    print("\n| target | measured | needed | |\n|---|---:|---:|---|")
+    print("\n| target | measured (median) | rounds' range | needed | |\n"
+          "|---|---:|---:|---:|---|")
     for name, need in TARGETS.items():
-        got = ratios.get(name)
-        verdict = "not measured" if got is None else ("PASS" if got >= need else "FAIL")
-        print(f"| {name} | {'' if got is None else f'{got:.2f}'} | >= {need} | {verdict} |")
+        per_round = ratios.get(name)
+        if per_round is None:
+            print(f"| {name} | | | >= {need} | not measured |")
+            continue
+        got = float(np.median(per_round))
+        verdict = "PASS" if got >= need else "FAIL"
+        print(f"| {name} | {got:.2f} | {min(per_round):.2f}-{max(per_round):.2f} | "
+              f">= {need} | {verdict} |")
     return 0
 
 
