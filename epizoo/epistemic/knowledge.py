@@ -119,8 +119,11 @@ class Knowledge:
                 if (moving := kb._write_own_plans()) is not None]
         if not todo:
             return
-        own_arcs = project_across([kb.plans for kb, _, _ in todo],
-                                  [[int(kb.own_plan[i]) for i in moving] for kb, _, moving in todo],
+        pids = []  # each env's moving robots' own plans
+        for kb, _, moving in todo:
+            own = kb.own_plan.tolist()
+            pids.append([own[i] for i in moving])
+        own_arcs = project_across([kb.plans for kb, _, _ in todo], pids,
                                   [w.positions[moving] for _, w, moving in todo])
         for (kb, w, moving), arcs in zip(todo, own_arcs, strict=True):
             kb._write_arcs(w, moving, arcs)
@@ -146,12 +149,11 @@ class Knowledge:
         # A sensed teammate's recorded position is its true one and its known plan is
         # usually its own, so most projections repeat one already made this step: they
         # are looked up by (plan, position), which gives the very same float.
-        arcs: dict[tuple[int, float, float], float] = {}
         kb_arc = self.kb_arc
-        own = self.own_plan
-        for i, arc in zip(moving, own_arcs, strict=True):
-            arcs[(int(own[i]), *world.positions[i].tolist())] = arc
-            kb_arc[i, i] = arc
+        own, pos = self.own_plan.tolist(), world.positions.tolist()
+        arcs: dict[tuple[int, float, float], float] = {
+            (own[i], *pos[i]): arc for i, arc in zip(moving, own_arcs, strict=True)}
+        kb_arc[moving, moving] = own_arcs
         if not any_true(world.sees):
             return
         project = self.plans.project
