@@ -22,7 +22,11 @@ __all__ = ["line_is_free", "path_samples", "smooth_path"]
 _TOUCH_EPS = 1e-9
 
 
-_SCALAR_COLUMNS = 24  # segments spanning at most this many columns: _line_free_scalar
+# Segments spanning at most this many columns: _line_free_scalar. It stops at the first
+# blocked cell, and on the sight tests of a waypoint run (the smoothing's long
+# anchor-to-goal lines) it took 19-24 us where the array form took 84-89 us, at 24-48
+# columns; a free line costs it about 1.2 us a column, the array form about 55 us.
+_SCALAR_COLUMNS = 64
 
 
 def path_samples(path: np.ndarray, cell_size: float) -> np.ndarray:
