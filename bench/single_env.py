@@ -158,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
             continue
         got = float(np.median(per_round))
         verdict = "PASS" if got >= need else "FAIL"
-        print(f"| {name} | {got:.2f} | {min(per_round):.2f}-{max(per_round):.2f} | "
+        print(f"| {name} | {got:.3f} | {min(per_round):.2f}-{max(per_round):.2f} | "
               f">= {need} | {verdict} |")
     return 0
 
