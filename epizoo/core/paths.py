@@ -38,9 +38,10 @@ __all__ = [
 _SQRT2 = float(np.sqrt(2.0))
 
 
-# shortest_path searches this many octile distances (+3 cells), then (+4 cells), first.
-# Most detours are short (the median path is 1.06 octile distances on the benchmark's
-# 50 m maps), and a search settles fewer cells the nearer it stops.
+# shortest_path searches as far as slack * the octile distance + extra cells, for each
+# (slack, extra) in turn, before it searches everywhere. Most detours are short (the median
+# path is 1.06 octile distances on the benchmark's 50 m maps), and a search settles fewer
+# cells the nearer it stops.
 _PATH_SLACKS = ((1.2, 3.0), (1.5, 4.0))
 
 
@@ -97,9 +98,10 @@ def shortest_path(
     segment passes :func:`line_is_free`, except that an endpoint lying
     within ``1e-9`` cells of an obstacle's border fails its touch tolerance.
     """
-    # The search stops at a few times the octile distance (a lower bound of the grid
-    # path): what lies farther cannot be on the path, and the bounded search gives the
-    # full one's path (see shortest_path_within); a longer detour searches everything.
+    # The search stops at 1.2, then 1.5 times the octile distance (a lower bound of the
+    # grid path), plus a few cells: what lies farther cannot be on the path, and a bounded
+    # search that reaches the goal gives the full one's path (see _search); a longer
+    # detour searches everything.
     a = np.asarray(start_xy, dtype=float).reshape(2)
     b = np.asarray(goal_xy, dtype=float).reshape(2)
     dx, dy = (abs(float(v)) for v in (b - a))
