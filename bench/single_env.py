@@ -112,7 +112,7 @@ def race(makers: dict[str, Callable[[], tuple[object, int]]], steps: int, rounds
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--steps", type=int, default=400, help="steps per env per round")
-    p.add_argument("--rounds", type=int, default=7, help="timed rounds (best kept)")
+    p.add_argument("--rounds", type=int, default=7, help="timed rounds (medians reported)")
     p.add_argument("--chunk", type=int, default=HOLD,
                    help="steps an env takes per turn within a round")
     p.add_argument("--seed", type=int, default=0)

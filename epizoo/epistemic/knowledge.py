@@ -115,22 +115,21 @@ class Knowledge:
         """:meth:`_write_own_rows` of every ``kbs[k]`` on ``worlds[k]``, with the own-plan
         projections of all of them in one pass (:func:`project_across`): a vector env's
         envs at once, the same floats."""
-        todo = [(kb, w, moving) for kb, w in zip(kbs, worlds, strict=True)
-                if (moving := kb._write_own_plans()) is not None]
+        todo = [(kb, w, *own) for kb, w in zip(kbs, worlds, strict=True)
+                if (own := kb._write_own_plans()) is not None]
         if not todo:
             return
-        pids = []  # each env's moving robots' own plans
-        for kb, _, moving in todo:
-            own = kb.own_plan.tolist()
-            pids.append([own[i] for i in moving])
-        own_arcs = project_across([kb.plans for kb, _, _ in todo], pids,
-                                  [w.positions[moving] for _, w, moving in todo])
-        for (kb, w, moving), arcs in zip(todo, own_arcs, strict=True):
-            kb._write_arcs(w, moving, arcs)
+        # (kb, world, moving robots, their own plans) of each env with a plan somewhere
+        own_arcs = project_across([kb.plans for kb, _, _, _ in todo],
+                                  [pids for _, _, _, pids in todo],
+                                  [w.positions[moving] for _, w, moving, _ in todo])
+        for (kb, w, moving, pids), arcs in zip(todo, own_arcs, strict=True):
+            kb._write_arcs(w, moving, pids, arcs)
 
-    def _write_own_plans(self) -> list[int] | None:
+    def _write_own_plans(self) -> tuple[list[int], list[int]] | None:
         """The first part of :meth:`_write_own_rows`: own macros and plans into the own
-        entries; the robots with a plan to project onto (None: no plan anywhere)."""
+        entries; the robots with a plan to project onto and those plans (None: no plan
+        anywhere)."""
         eye = index_range(len(self.own_plan))  # the own entries [i, i]
         if self.status_source is not None:
             self.kb_macro[eye, eye] = self.status_source()[0]
@@ -138,21 +137,23 @@ class Knowledge:
             # No plan anywhere (primitive mode, or none yet): every plan entry is NO_PLAN
             # and every arc 0 already (nothing else writes them), so nothing to write.
             return None
-        own = self.own_plan.tolist()
         self.kb_plan[eye, eye] = self.own_plan
         self.kb_arc[eye, eye] = 0.0
-        return [i for i, pid in enumerate(own) if pid != NO_PLAN]
+        moving = [(i, pid) for i, pid in enumerate(self.own_plan.tolist()) if pid != NO_PLAN]
+        return [i for i, _ in moving], [pid for _, pid in moving]
 
-    def _write_arcs(self, world: World, moving: list[int], own_arcs: list[float]) -> None:
+    def _write_arcs(self, world: World, moving: list[int], pids: list[int],
+                    own_arcs: list[float]) -> None:
         """The rest of :meth:`_write_own_rows`, given the ``moving`` robots' arcs on their
-        own plans: those, then the arcs of sensed teammates on the plans known for them."""
+        own plans ``pids``: those, then the arcs of sensed teammates on the plans known
+        for them."""
         # A sensed teammate's recorded position is its true one and its known plan is
         # usually its own, so most projections repeat one already made this step: they
         # are looked up by (plan, position), which gives the very same float.
         kb_arc = self.kb_arc
-        own, pos = self.own_plan.tolist(), world.positions.tolist()
+        pos = world.positions.tolist()
         arcs: dict[tuple[int, float, float], float] = {
-            (own[i], *pos[i]): arc for i, arc in zip(moving, own_arcs, strict=True)}
+            (pid, *pos[i]): arc for i, pid, arc in zip(moving, pids, own_arcs, strict=True)}
         kb_arc[moving, moving] = own_arcs
         if not any_true(world.sees):
             return

@@ -273,19 +273,17 @@ def _knot_keys(arc: np.ndarray) -> np.ndarray:
 
 
 def _interp_rows(x: np.ndarray, row: np.ndarray, arc: np.ndarray,
-                 pts: np.ndarray, keys: np.ndarray | None = None) -> np.ndarray:
+                 pts: np.ndarray, keys: np.ndarray) -> np.ndarray:
     """(M, K, 2) positions at arcs ``x`` (M, K), entry m on the plan in row ``row[m]`` of
     the padded tables ``arc`` (R, W; +inf past a plan's end) and ``pts`` (R, W, 2):
     ``np.interp``'s rule element by element, in one pass over every plan instead of
-    one call per plan. ``keys``: :func:`_knot_keys` of ``arc``, if the caller has it.
+    one call per plan. ``keys``: :func:`_knot_keys` of ``arc``.
 
     The same floating-point operations as numpy's compiled ``interp``: below the first
     knot, at or past the last, or exactly on a knot it returns that knot's value, else
     ``slope * (x - x_j) + y_j`` with ``slope = (y_{j+1} - y_j) / (x_{j+1} - x_j)``. So
     the same values, bit for bit (``tests/epistemic/test_plans.py`` compares them).
     """
-    if keys is None:
-        keys = _knot_keys(arc)
     width = arc.shape[1]
     # j: the last knot at or before x (numpy's binary search finds the same one): one
     # search of every entry's (row, x) among the (row, knot) keys, exact comparisons.
