@@ -41,10 +41,16 @@ class PlanBook:
         self._rows_used = 0
         self._tab_arc = np.full((8, 8), np.inf)
         self._tab_pts = np.zeros((8, 8, 2))
+        # Each knot's slope to the next, (p[k+1] - p[k]) / (arc[k+1] - arc[k]); 0 at a
+        # plan's last knot and in the padding (see _interp_rows).
+        self._tab_slope = np.zeros((8, 8, 2))
         self._tab_keys: np.ndarray | None = None  # _knot_keys(_tab_arc), made when asked
 
     def add(self, points: np.ndarray) -> int:
-        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        # + 0.0 turns a -0.0 coordinate into +0.0 and leaves every other value as it is:
+        # a lookup on the tables adds a zero to a knot's point (see _interp_rows), which
+        # must give the point back bit for bit.
+        pts = np.asarray(points, dtype=float).reshape(-1, 2) + 0.0
         seg = np.hypot(*np.diff(pts, axis=0).T) if len(pts) > 1 else np.zeros(0)
         pid, self._next = self._next, self._next + 1
         self._pts[pid] = pts
@@ -68,15 +74,22 @@ class PlanBook:
         need_r = rows if slot < rows else 2 * rows
         if (need_r, need_w) != (rows, width):
             arc = np.full((need_r, need_w), np.inf)
-            tab = np.zeros((need_r, need_w, 2))
+            tab, slope = np.zeros((need_r, need_w, 2)), np.zeros((need_r, need_w, 2))
             arc[:rows, :width], tab[:rows, :width] = self._tab_arc, self._tab_pts
-            self._tab_arc, self._tab_pts = arc, tab
+            slope[:rows, :width] = self._tab_slope
+            self._tab_arc, self._tab_pts, self._tab_slope = arc, tab, slope
         k = len(cum)
         self._tab_keys = None
         self._tab_arc[slot] = np.inf
         self._tab_arc[slot, :k] = cum
         self._tab_pts[slot] = 0.0
         self._tab_pts[slot, :k] = pts
+        self._tab_slope[slot] = 0.0
+        # np.interp's slope of each segment; a zero-length one (two equal knots) is never
+        # read (the search lands on the later knot) and is left 0 rather than 0 / 0.
+        dc = np.diff(cum)
+        long = dc > 0
+        self._tab_slope[slot, :k - 1][long] = (pts[1:] - pts[:-1])[long] / dc[long, None]
         return slot
 
     @property
@@ -226,7 +239,8 @@ def displacement_across(books: list[PlanBook], plan: np.ndarray, arc0: np.ndarra
         return out  # nobody announced anything (primitive mode): nothing moves
     if len(books) == 1:  # its own tables (a single env, every step)
         b = books[0]
-        lengths, slots, tab_arc, tab_pts = b._length_of, b._slot_of, b._tab_arc, b._tab_pts
+        lengths, slots, tab_arc, tab_pts, tab_slope = (b._length_of, b._slot_of, b._tab_arc,
+                                                       b._tab_pts, b._tab_slope)
         if b._tab_keys is None:
             b._tab_keys = _knot_keys(tab_arc)
         keys = b._tab_keys
@@ -237,9 +251,11 @@ def displacement_across(books: list[PlanBook], plan: np.ndarray, arc0: np.ndarra
         width = max(b._tab_arc.shape[1] for b in books)
         tab_arc = np.full((int(rows[-1]), width), np.inf)
         tab_pts = np.zeros((int(rows[-1]), width, 2))
+        tab_slope = np.zeros((int(rows[-1]), width, 2))
         for b, r in zip(books, rows.tolist(), strict=False):
             h, w = b._tab_arc.shape
             tab_arc[r:r + h, :w], tab_pts[r:r + h, :w] = b._tab_arc, b._tab_pts
+            tab_slope[r:r + h, :w] = b._tab_slope
         lengths = np.concatenate([b._length_of for b in books])
         slots = np.concatenate([b._slot_of + r
                                 for b, r in zip(books, rows.tolist(), strict=False)])
@@ -256,7 +272,7 @@ def displacement_across(books: list[PlanBook], plan: np.ndarray, arc0: np.ndarra
     h = ds.shape[-1]
     a0 = arc0.ravel()[sel][:, None]
     both = _interp_rows(np.concatenate([a0, a0 + ds.reshape(-1, h)[sel]], axis=1),
-                        slots[gid.ravel()[sel]], tab_arc, tab_pts, keys)
+                        slots[gid.ravel()[sel]], tab_arc, tab_pts, tab_slope, keys)
     out.reshape(-1, h, 2)[sel] = both[:, 1:] - both[:, :1]  # (out is fresh: a view)
     return out
 
@@ -272,33 +288,29 @@ def _knot_keys(arc: np.ndarray) -> np.ndarray:
     return keys
 
 
-def _interp_rows(x: np.ndarray, row: np.ndarray, arc: np.ndarray,
-                 pts: np.ndarray, keys: np.ndarray) -> np.ndarray:
+def _interp_rows(x: np.ndarray, row: np.ndarray, arc: np.ndarray, pts: np.ndarray,
+                 slope: np.ndarray, keys: np.ndarray) -> np.ndarray:
     """(M, K, 2) positions at arcs ``x`` (M, K), entry m on the plan in row ``row[m]`` of
-    the padded tables ``arc`` (R, W; +inf past a plan's end) and ``pts`` (R, W, 2):
-    ``np.interp``'s rule element by element, in one pass over every plan instead of
-    one call per plan. ``keys``: :func:`_knot_keys` of ``arc``.
+    the padded tables ``arc`` (R, W; each row from 0, +inf past a plan's end), ``pts``
+    (R, W, 2) and ``slope`` (R, W, 2: each knot's slope to the next, 0 at the last):
+    ``np.interp``'s rule element by element, in one pass over every plan instead of one
+    call per plan. ``keys``: :func:`_knot_keys` of ``arc``.
 
     The same floating-point operations as numpy's compiled ``interp``: below the first
     knot, at or past the last, or exactly on a knot it returns that knot's value, else
     ``slope * (x - x_j) + y_j`` with ``slope = (y_{j+1} - y_j) / (x_{j+1} - x_j)``. So
-    the same values, bit for bit (``tests/epistemic/test_plans.py`` compares them).
+    the same values, bit for bit (``tests/epistemic/test_plans.py`` compares them): a
+    knot's own value comes out as ``slope * 0 + y_j`` or ``0 * (x - x_j) + y_j``, that
+    is ``y_j`` plus a zero, which is ``y_j`` itself (no table holds a -0.0).
     """
-    width = arc.shape[1]
-    # j: the last knot at or before x (numpy's binary search finds the same one): one
-    # search of every entry's (row, x) among the (row, knot) keys, exact comparisons.
+    # Below the first knot (arc 0) reads as on it: x clamped to 0 gives that knot.
+    x = np.maximum(x, 0.0)
+    # The last knot at or before x (numpy's binary search finds the same one), as a flat
+    # index into the tables: one search of every entry's (row, x) among the (row, knot)
+    # keys, exact comparisons.
     query = np.empty(x.shape, dtype=complex)
     query.real, query.imag = row[:, None], x
-    start = (row * width)[:, None]
-    j = keys.searchsorted(query, side="right") - 1 - start
-    # Knot jj and its successor by flat index into the tables (one-axis gathers). jj + 1
-    # stays in the row: a plan's row has a +inf column past its end, which no x reaches.
-    at = start + np.maximum(j, 0)  # below the first knot: knot 0
-    flat_arc, flat_pts = arc.reshape(-1), pts.reshape(-1, 2)
-    cj, cj1 = flat_arc.take(at), flat_arc.take(at + 1)
-    # Between two knots of the plan (its successor is finite) and not on a knot.
-    between = (j >= 0) & (cj1 != np.inf) & (cj != x)
-    dc = np.where(between, cj1 - cj, 1.0)  # elsewhere unused: no 0/0 or inf/inf
-    pj, pj1 = flat_pts.take(at, axis=0), flat_pts.take(at + 1, axis=0)
-    value = (pj1 - pj) / dc[..., None] * (x - cj)[..., None] + pj
-    return np.where(between[..., None], value, pj)
+    at = keys.searchsorted(query, side="right") - 1
+    cj = arc.reshape(-1).take(at)
+    return (slope.reshape(-1, 2).take(at, axis=0) * (x - cj)[..., None]
+            + pts.reshape(-1, 2).take(at, axis=0))

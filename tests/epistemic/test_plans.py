@@ -15,12 +15,19 @@ def _random_book(rng: np.random.Generator) -> tuple[PlanBook, list[int]]:
             pts[1] = pts[0]  # a zero-length segment
         if rng.random() < 0.2:
             pts = np.round(pts)
+        if rng.random() < 0.1:  # points on the map's edges, some given as -0.0
+            pts[rng.random(pts.shape) < 0.3] = rng.choice([0.0, -0.0])
         pids.append(book.add(pts))
         if rng.random() < 0.2:  # pruned plans free their table rows for reuse
             keep = set(rng.choice(pids, len(pids) // 2).tolist())
             book.prune(keep)
             pids = [p for p in pids if p in keep]
     return book, pids
+
+
+def _same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    """Equal bit for bit (np.array_equal takes -0.0 for 0.0)."""
+    return a.shape == b.shape and np.array_equal(a.view(np.int64), b.view(np.int64))
 
 
 def _interp_reference(book: PlanBook, plan, arc0, ds) -> np.ndarray:
@@ -52,8 +59,8 @@ def test_displacement_after_the_book_changed_reads_the_new_plans():
         plan = rng.choice(pids, (3, 3))
         arc0 = rng.uniform(0, 40, (3, 3))
         ds = rng.uniform(0, 20, (3, 3, 2))
-        assert np.array_equal(book.displacement(plan, arc0, ds),
-                              _interp_reference(book, plan, arc0, ds)), step
+        assert _same_bits(book.displacement(plan, arc0, ds),
+                          _interp_reference(book, plan, arc0, ds)), step
 
 
 def test_displacement_equals_one_interp_per_entry():
@@ -66,6 +73,7 @@ def test_displacement_equals_one_interp_per_entry():
         shape, h = (5, 5), 3
         plan = rng.choice(pids + [NO_PLAN], shape)
         arc0 = rng.uniform(0, 60, shape)
+        arc0[rng.random(shape) < 0.1] = -rng.uniform(0, 5)  # below a plan's start
         ds = rng.uniform(0, 20, (*shape, h))
         ds[rng.random(ds.shape) < 0.2] = 0.0
         for idx in list(np.ndindex(shape))[:5]:  # starts and ends exactly on knots
@@ -73,8 +81,8 @@ def test_displacement_equals_one_interp_per_entry():
                 cum = book._cum[plan[idx]]
                 arc0[idx] = cum[rng.integers(len(cum))]
                 ds[idx][0] = cum[-1] - arc0[idx]
-        assert np.array_equal(book.displacement(plan, arc0, ds),
-                              _interp_reference(book, plan, arc0, ds))
+        assert _same_bits(book.displacement(plan, arc0, ds),
+                          _interp_reference(book, plan, arc0, ds))
         checked += 1
     assert checked > 300
 
