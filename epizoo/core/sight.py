@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from epizoo.core.fastnp import clip, unit_steps
+from epizoo.core.fastnp import unit_steps
 from epizoo.core.planning import _as_traversable, _check_cell_size
 
 __all__ = ["line_is_free", "path_samples", "smooth_path"]
@@ -90,36 +90,44 @@ def _smooth(path: np.ndarray, trav: np.ndarray, cell_size: float,
     tested again."""
     if len(path) <= 2:
         return path.copy()
-    # Test in cell units: this loop is O(P^2) line tests in the worst case (mazes), so
-    # per-call overhead matters.
-    cells = path / cell_size
-    blocked = None  # the prefix table, built only if a batch of tests is needed
+    # In cell units and Python floats: this loop is O(P^2) line tests in the worst case
+    # (mazes), so per-test overhead matters.
+    pts = (path / cell_size).tolist()
+    h, w = trav.shape
     keep = [0]
     last = len(path) - 1
     while (i := keep[-1]) < last:
-        # The farthest later point joined by a free line (else the next point). The
-        # farthest alone first: in open maps it usually is free. Then all the others at
-        # once, which gives the same answer as trying them one by one, farthest first.
-        if (i + 1 < last and not (i == 0 and ends_blocked)
-                and _line_free(trav, cells[i], cells[last])):
-            keep.append(last)
-            continue
-        if blocked is None:
-            blocked = _blocked_prefix(trav)
-        free = _segments_free(blocked, cells[i], cells[i + 2:last]).nonzero()[0]
-        keep.append(i + 2 + int(free[-1]) if len(free) else i + 1)
+        # The farthest later point joined by a free line, else the next point. Most
+        # candidates are blocked; a point of the segment on a blocked cell shows it in a
+        # few reads, so only the candidates that pass that are given the full test.
+        ax, ay = pts[i]
+        found = i + 1
+        for j in range(last - 1 if i == 0 and ends_blocked else last, i + 1, -1):
+            bx, by = pts[j]
+            if not _samples_blocked(trav, h, w, ax, ay, bx, by) and line_free_cells(
+                    trav, ax, ay, bx, by):
+                found = j
+                break
+        keep.append(found)
     return path[keep]
 
 
-def _blocked_prefix(trav: np.ndarray) -> np.ndarray:
-    """``(H + 1, W)`` column-wise prefix counts of non-traversable cells.
-
-    Lets :func:`_segments_free` count the blocked cells of a whole vertical
-    run of cells with two lookups instead of one per cell.
-    """
-    cum = np.zeros((trav.shape[0] + 1, trav.shape[1]), np.int32)
-    np.cumsum(~trav, axis=0, out=cum[1:])
-    return cum
+def _samples_blocked(trav: np.ndarray, h: int, w: int, ax: float, ay: float, bx: float,
+                     by: float) -> bool:
+    """Whether a point of segment a-b (cell units), taken about a cell apart, lies outside
+    the grid or on a cell that is not traversable: then :func:`line_free_cells` says the
+    segment is blocked too. (Its cells are every cell whose closed square, grown by
+    ``_TOUCH_EPS``, meets the segment; a sample is within rounding, 1e-14 cells, of the
+    segment, far inside that growth, so the cell under it is one of them.) ``False``
+    proves nothing: the full test decides."""
+    dx, dy = bx - ax, by - ay
+    n = int(max(abs(dx), abs(dy))) + 1
+    for k in range(1, n):
+        t = k / n
+        x, y = ax + dx * t, ay + dy * t
+        if not (0.0 <= x < w and 0.0 <= y < h) or not trav[int(y), int(x)]:
+            return True
+    return False
 
 
 def _line_free(trav: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
@@ -189,49 +197,6 @@ def _line_free_scalar(trav: np.ndarray, ax: float, ay: float, bx: float, by: flo
         elif not trav[r_lo:r_hi + 1, col].all():
             return False
     return True
-
-
-def _segments_free(blocked: np.ndarray, a: np.ndarray, bs: np.ndarray) -> np.ndarray:
-    """(S,) :func:`_line_free` of the segments from ``a`` to each row of ``bs`` (S, 2), on
-    the mask's :func:`_blocked_prefix` (many segments: two lookups per touched column).
-
-    The per-column formulas of :func:`_touched_runs`, evaluated for every segment's
-    columns in one flat array: the same floating-point operations in the same order per
-    element, so the same answers (``test_planning`` compares them).
-    """
-    if len(bs) == 0:
-        return np.zeros(0, dtype=bool)
-    eps = _TOUCH_EPS
-    h, w = blocked.shape[0] - 1, blocked.shape[1]
-    ax0, ay0 = float(a[0]), float(a[1])
-    bx0, by0 = bs[:, 0], bs[:, 1]
-    swap = ax0 > bx0
-    ax, ay = np.where(swap, bx0, ax0), np.where(swap, by0, ay0)
-    bx, by = np.where(swap, ax0, bx0), np.where(swap, ay0, by0)
-    first = np.ceil(ax - 1 - eps)
-    count = (np.floor(bx + eps) + 1 - first).astype(np.intp)
-    seg = np.arange(len(bs)).repeat(count)
-    starts = np.zeros(len(bs), dtype=np.intp)
-    np.add.accumulate(count[:-1], out=starts[1:])
-    cols = first[seg] + (np.arange(len(seg)) - starts[seg])
-    sax, say, sbx, sby = ax[seg], ay[seg], bx[seg], by[seg]
-    xl = np.maximum(cols - eps, sax)
-    xh = np.minimum(cols + 1 + eps, sbx)
-    dx = sbx - sax
-    sloped = dx > 0  # (dx >= 0 after the swap)
-    dx = np.where(sloped, dx, 1.0)  # a vertical segment takes the else: no 0/0
-    yl = np.where(sloped, say + (sby - say) * ((xl - sax) / dx), say)
-    yh = np.where(sloped, say + (sby - say) * ((xh - sax) / dx), sby)
-    lo, hi = np.minimum(say, sby), np.maximum(say, sby)
-    ylo = np.maximum(np.minimum(yl, yh), lo)
-    yhi = np.minimum(np.maximum(yl, yh), hi)
-    r_lo = np.ceil(ylo - 1 - eps).astype(np.intp)
-    r_hi = np.floor(yhi + eps).astype(np.intp)
-    c = cols.astype(np.intp)
-    outside = (c < 0) | (c >= w) | (r_lo < 0) | (r_hi >= h)
-    c, r_lo, r_hi = clip(c, 0, w - 1), clip(r_lo, 0, h), clip(r_hi, -1, h - 1)
-    bad = outside | ((blocked[r_hi + 1, c] - blocked[r_lo, c]) != 0)
-    return np.add.reduceat(bad.astype(np.intp), starts) == 0
 
 
 def _touched_runs(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

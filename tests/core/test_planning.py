@@ -419,20 +419,65 @@ def test_straight_line_shortcut_is_what_the_search_gives():
     assert checked > 50
 
 
-def test_batched_segment_test_equals_one_by_one():
-    """smooth_path tests many segments at once on a prefix table; each answer must be
-    line_is_free's, which reads the segment's own cells."""
-    rng = np.random.default_rng(5)
-    for _ in range(1500):
-        h, w = rng.integers(1, 15, size=2)
+def _smooth_one_by_one(trav: np.ndarray, path: np.ndarray, cs: float) -> np.ndarray:
+    """smooth_path's rule read literally: from each kept point, the farthest later point
+    joined by line_is_free, tried farthest first (else the next point)."""
+    keep, last = [0], len(path) - 1
+    while (i := keep[-1]) < last:
+        keep.append(next((j for j in range(last, i + 1, -1)
+                          if line_is_free(trav, path[i], path[j], cs)), i + 1))
+    return path[keep]
+
+
+def test_smooth_path_keeps_the_farthest_point_in_sight():
+    """smooth_path skips the full test of a segment that a sampled point shows blocked;
+    its answer must still be the one-by-one rule's, on searched paths through clutter
+    and on arbitrary polylines (points on cell borders, outside the grid)."""
+    rng = np.random.default_rng(21)
+    checked = 0
+    for _ in range(400):
+        h, w = (int(v) for v in rng.integers(4, 30, size=2))
+        cs = float(rng.choice([1.0, 0.5, 2.0]))
+        trav = rng.random((h, w)) > rng.uniform(0.0, 0.4)
+        if rng.random() < 0.5:
+            pts = rng.uniform(0, 1, size=(int(rng.integers(3, 12)), 2)) * [w * cs, h * cs]
+            if rng.random() < 0.3:
+                pts = np.round(pts / cs) * cs  # on cell corners
+            if rng.random() < 0.2:
+                pts[rng.integers(len(pts))] += [w * cs, 0.0]  # a point off the grid
+        else:
+            a, b = rng.uniform(0, 1, size=(2, 2)) * [w * cs, h * cs]
+            pts = paths.shortest_path(trav, a, b, cs)
+            if pts is None or len(pts) <= 2:
+                continue
+            # the search's raw cells, not its smoothed answer: smooth that again
+            pts = np.vstack([pts[0], planning.center_of(
+                planning.cell_of(sight.path_samples(pts, cs), cs, trav.shape)[1:-1], cs),
+                pts[-1]])
+        assert np.array_equal(smooth_path(trav, pts, cs), _smooth_one_by_one(trav, pts, cs))
+        checked += 1
+    assert checked > 250
+
+
+def test_a_blocked_sample_means_a_blocked_line():
+    """The sampled pre-test may only ever say "blocked" of a segment the full test calls
+    blocked: borders, corners, vertical and horizontal lines, the grid's edges."""
+    rng = np.random.default_rng(22)
+    said_blocked = 0
+    for _ in range(20000):
+        h, w = (int(v) for v in rng.integers(1, 15, size=2))
         trav = rng.random((h, w)) > 0.5 * rng.random()
-        pts = rng.integers(-1, max(h, w) + 1, size=(20, 2)) + rng.choice(
-            [0.0, 0.5, 1e-10, -1e-10, 0.3], size=(20, 2))
-        if rng.random() < 0.3:
-            pts[:, 0] = pts[0, 0]  # vertical segments (dx = 0)
-        got = sight._segments_free(sight._blocked_prefix(trav), pts[0], pts[1:])
-        want = [sight.line_is_free(trav, pts[0], b, 1.0) for b in pts[1:]]
-        assert got.tolist() == want
+        p = rng.integers(-1, max(h, w) + 1, size=4) + rng.choice(
+            [0.0, 0.5, 1e-10, -1e-10, 0.3, 1 - 1e-12], size=4)
+        if rng.random() < 0.2:
+            p[2] = p[0]
+        if rng.random() < 0.2:
+            p[3] = p[1]
+        ax, ay, bx, by = p.tolist()
+        if sight._samples_blocked(trav, h, w, ax, ay, bx, by):
+            said_blocked += 1
+            assert not sight.line_free_cells(trav, ax, ay, bx, by)
+    assert said_blocked > 5000
 
 
 def _line_free_by_runs(trav: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
