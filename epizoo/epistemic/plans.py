@@ -13,6 +13,8 @@ where it was last known (primitive mode announces nothing).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from epizoo.core.fastnp import any_along, any_true, clip, flat_nonzero, total
@@ -27,6 +29,7 @@ class PlanBook:
         self._pts: dict[int, np.ndarray] = {}
         self._cum: dict[int, np.ndarray] = {}
         self._segs: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._seg_floats: dict[int, list[tuple[float, ...]]] = {}  # see _segment_floats
         self._frozen: dict[int, np.ndarray] = {}  # read-only copies handed to views
         self._next = 0
         self._many_key: tuple[int, ...] = ()  # the plans of _segment_tables's last call
@@ -131,6 +134,19 @@ class PlanBook:
             segs = self._segs[pid] = (a, d, np.maximum((d ** 2).sum(1), 1e-12))
         return segs
 
+    def _segment_floats(self, pid: int) -> list[tuple[float, ...]]:
+        """Plan ``pid``'s segments as Python floats, one ``(ax, ay, dx, dy, L2, arc at
+        the start, sqrt(L2))`` tuple each (:meth:`_segments`'s values; ``math.sqrt`` and
+        numpy's are both the correctly rounded root), derived once."""
+        out = self._seg_floats.get(pid)
+        if out is None:
+            a, d, L2 = self._segments(pid)
+            l2 = L2.tolist()
+            out = self._seg_floats[pid] = [
+                (*ai, *di, li, ci, math.sqrt(li)) for ai, di, li, ci in
+                zip(a.tolist(), d.tolist(), l2, self._cum[pid][:-1].tolist(), strict=True)]
+        return out
+
     def project(self, pid: int, xy: np.ndarray) -> float:
         """Arc length of the point of the plan closest to ``xy``."""
         pts, cum = self._pts[pid], self._cum[pid]
@@ -181,6 +197,7 @@ class PlanBook:
         for pid in [p for p in self._pts if p not in keep]:
             del self._pts[pid], self._cum[pid]
             self._segs.pop(pid, None)
+            self._seg_floats.pop(pid, None)
             self._frozen.pop(pid, None)
             self._free_slots.append(int(self._slot_of[pid]))
             self._slot_of[pid] = -1
@@ -193,6 +210,8 @@ def project_across(books: list[PlanBook], pids: list[list[int]], xy: list[np.nda
     every book's plans: the same operations element by element, so the same floats.
 
     A vector env projects every env's robots on their own plans this way at once."""
+    if len(books) == 1 and len(pids[0]) <= _FEW_POINTS:
+        return [_project_few(books[0], pids[0], xy[0])]
     out = [[0.0] * len(p) for p in pids]
     parts = []  # (book number, entries with a segment, their tables)
     for k, (book, p) in enumerate(zip(books, pids, strict=True)):
@@ -221,6 +240,43 @@ def project_across(books: list[PlanBook], pids: list[list[int]], xy: list[np.nda
         row = out[k]
         for m in multi:
             row[m] = next(arcs)
+    return out
+
+
+# At most this many points (a single env's robots: one book) are projected in Python
+# floats by _project_few, where the array form's two dozen small array calls cost more.
+_FEW_POINTS = 16
+
+
+def _project_few(book: PlanBook, pids: list[int], xy: np.ndarray) -> list[float]:
+    """:func:`project_across` of one book, in Python floats: each segment's formulas of
+    the array form in the same order (``t``, its clip to [0, 1], the closest point), the
+    distances in one ``np.hypot`` call, each plan's first closest segment, its arc. So
+    the same floats (``tests/epistemic/test_plans.py`` compares them)."""
+    out = [0.0] * len(pids)
+    ts: list[float] = []
+    ex: list[float] = []
+    ey: list[float] = []
+    spans = []  # (entry, its first segment in the lists above, its segments)
+    for m, (pid, (qx, qy)) in enumerate(zip(pids, xy.tolist(), strict=True)):
+        if len(book._pts[pid]) < 2:
+            continue  # a one-point plan: arc 0
+        segs = book._segment_floats(pid)
+        spans.append((m, len(ts), segs))
+        for ax, ay, dx, dy, l2, _, _ in segs:
+            t = ((qx - ax) * dx + (qy - ay) * dy) / l2
+            t = 0.0 if t < 0.0 else 1.0 if t > 1.0 else t
+            ts.append(t)
+            ex.append(ax + dx * t - qx)
+            ey.append(ay + dy * t - qy)
+    if not spans:
+        return out
+    dist = np.hypot(ex, ey).tolist()
+    for m, first, segs in spans:
+        near = dist[first:first + len(segs)]
+        k = near.index(min(near))  # the first closest, as argmin
+        _, _, _, _, _, arc0, root = segs[k]
+        out[m] = arc0 + ts[first + k] * root
     return out
 
 

@@ -97,6 +97,9 @@ def test_project_many_equals_project_one_by_one():
         xy = rng.uniform(-2, 52, (len(chosen), 2))
         if rng.random() < 0.3:
             xy = np.round(xy)  # ties between segments
+        elif rng.random() < 0.4:  # beside a plan's corner: two segments' ends nearly tie
+            corners = [book.points(p)[rng.integers(len(book.points(p)))] for p in chosen]
+            xy = np.array(corners) + rng.normal(0, 1e-3, (len(chosen), 2))
         for _ in range(2):  # the second call reuses the stacked segments
             assert book.project_many(chosen, xy) == [book.project(p, q)
                                                     for p, q in zip(chosen, xy, strict=True)]
