@@ -63,6 +63,12 @@ def rollout(plans: PlanBook, pos: np.ndarray, plan: np.ndarray, arc: np.ndarray,
     """
     if not plans.announced_any or _no_plans(plan):  # nothing announced (primitive mode)
         return pos[..., None, :] + zeros_of((*speed.shape, 2))  # what moving by 0 gives
+    return _moved(plans, pos, plan, arc, age, speed)
+
+
+def _moved(plans: PlanBook, pos: np.ndarray, plan: np.ndarray, arc: np.ndarray,
+           age: np.ndarray, speed: np.ndarray) -> np.ndarray:
+    """:func:`rollout` where some plan is announced."""
     ds = speed * np.maximum(age, 0.0)[..., None]
     return pos[..., None, :] + plans.displacement(plan, arc, ds)
 
@@ -79,7 +85,7 @@ def rollout_pair(plans: PlanBook, first: tuple[np.ndarray, ...],
         # no lookup to share (primitive mode)
         return rollout(plans, *first), rollout(plans, *second)
     both = [np.concatenate([a, b]) for a, b in zip(first, second, strict=True)]
-    out = rollout(plans, *both)
+    out = _moved(plans, *both)  # (some plan is announced: checked above)
     return out[:len(first[0])], out[len(first[0]):]
 
 

@@ -300,7 +300,8 @@ def displacement_across(books: list[PlanBook], plan: np.ndarray, arc0: np.ndarra
         if b._tab_keys is None:
             b._tab_keys = _knot_keys(tab_arc)
         keys = b._tab_keys
-        gid = np.where(live, plan, 0)
+        # NO_PLAN (-1) reads the last by-id entry: `live` leaves those entries out below.
+        gid = plan
     else:
         ids = np.cumsum([0] + [len(b._length_of) for b in books])
         rows = np.cumsum([0] + [b._tab_arc.shape[0] for b in books])
@@ -320,7 +321,7 @@ def displacement_across(books: list[PlanBook], plan: np.ndarray, arc0: np.ndarra
     # Entries that cannot move are left at zero, which is exactly what the lookup gives
     # them (the same position twice): no time elapsed (ds = 0, fresh news), or already
     # at the plan's end (both arcs clamp to its last point).
-    # (An entry with no plan reads plan 0's length: `live` leaves it out.)
+    # (An entry with no plan reads some plan's length: `live` leaves it out.)
     moving = live & (arc0 < lengths[gid]) & any_along(ds > 0, -1)
     sel = flat_nonzero(moving)  # entries in flat order, as moving.nonzero() lists them
     if len(sel) == 0:
