@@ -154,7 +154,8 @@ class Knowledge:
         pos = world.positions.tolist()
         arcs: dict[tuple[int, float, float], float] = {
             (pid, *pos[i]): arc for i, pid, arc in zip(moving, pids, own_arcs, strict=True)}
-        kb_arc[moving, moving] = own_arcs
+        for i, arc in zip(moving, own_arcs, strict=True):  # a few scalar writes
+            kb_arc[i, i] = arc
         if not any_true(world.sees):
             return
         project = self.plans.project
