@@ -117,9 +117,9 @@ def _samples_blocked(trav: np.ndarray, h: int, w: int, ax: float, ay: float, bx:
     """Whether a point of segment a-b (cell units), taken about a cell apart, lies outside
     the grid or on a cell that is not traversable: then :func:`line_free_cells` says the
     segment is blocked too. (Its cells are every cell whose closed square, grown by
-    ``_TOUCH_EPS``, meets the segment; a sample is within rounding, 1e-14 cells, of the
-    segment, far inside that growth, so the cell under it is one of them.) ``False``
-    proves nothing: the full test decides."""
+    ``_TOUCH_EPS``, meets the segment; a sample is within rounding of it, under 1e-12
+    cells on a map a thousand cells wide, far inside that growth, so the cell under it is
+    one of them.) ``False`` proves nothing: the full test decides."""
     dx, dy = bx - ax, by - ay
     n = int(max(abs(dx), abs(dy))) + 1
     for k in range(1, n):
