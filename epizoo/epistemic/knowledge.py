@@ -27,7 +27,7 @@ import numpy as np
 
 from epizoo.core.batch import RowStacks, stacked
 from epizoo.core.comm import component_pairs, stacked_extra
-from epizoo.core.fastnp import any_along, any_true, index_range
+from epizoo.core.fastnp import any_along, any_true
 from epizoo.core.world import World
 from epizoo.epistemic.plans import NO_PLAN, PlanBook, project_across
 
@@ -130,16 +130,22 @@ class Knowledge:
         """The first part of :meth:`_write_own_rows`: own macros and plans into the own
         entries; the robots with a plan to project onto and those plans (None: no plan
         anywhere)."""
-        eye = index_range(len(self.own_plan))  # the own entries [i, i]
+        # The own entries [i, i], written one scalar at a time: a few robots' values
+        # cost less so than through index arrays.
         if self.status_source is not None:
-            self.kb_macro[eye, eye] = self.status_source()[0]
+            kb_macro = self.kb_macro
+            for i, macro in enumerate(self.status_source()[0].tolist()):
+                kb_macro[i, i] = macro
         if not self.plans.announced_any:
             # No plan anywhere (primitive mode, or none yet): every plan entry is NO_PLAN
             # and every arc 0 already (nothing else writes them), so nothing to write.
             return None
-        self.kb_plan[eye, eye] = self.own_plan
-        self.kb_arc[eye, eye] = 0.0
-        moving = [(i, pid) for i, pid in enumerate(self.own_plan.tolist()) if pid != NO_PLAN]
+        kb_plan, kb_arc = self.kb_plan, self.kb_arc
+        own = self.own_plan.tolist()
+        for i, pid in enumerate(own):
+            kb_plan[i, i] = pid
+            kb_arc[i, i] = 0.0
+        moving = [(i, pid) for i, pid in enumerate(own) if pid != NO_PLAN]
         return [i for i, _ in moving], [pid for _, pid in moving]
 
     def _write_arcs(self, world: World, moving: list[int], pids: list[int],

@@ -209,9 +209,10 @@ def project_across(books: list[PlanBook], pids: list[list[int]], xy: list[np.nda
     per entry of ``pids[k]``, a plan of ``books[k]``) in one pass over the segments of
     every book's plans: the same operations element by element, so the same floats.
 
-    A vector env projects every env's robots on their own plans this way at once."""
-    if len(books) == 1 and len(pids[0]) <= _FEW_POINTS:
-        return [_project_few(books[0], pids[0], xy[0])]
+    A vector env projects every env's robots on their own plans this way at once (book
+    by book in Python floats while each has at most ``_FEW_POINTS`` points)."""
+    if all(len(p) <= _FEW_POINTS for p in pids):
+        return [_project_few(b, p, q) for b, p, q in zip(books, pids, xy, strict=True)]
     out = [[0.0] * len(p) for p in pids]
     parts = []  # (book number, entries with a segment, their tables)
     for k, (book, p) in enumerate(zip(books, pids, strict=True)):
@@ -243,8 +244,9 @@ def project_across(books: list[PlanBook], pids: list[list[int]], xy: list[np.nda
     return out
 
 
-# At most this many points (a single env's robots: one book) are projected in Python
-# floats by _project_few, where the array form's two dozen small array calls cost more.
+# Books of at most this many points each (an env's robots) are projected book by book in
+# Python floats by _project_few: for a single env, the array form's two dozen small array
+# calls cost more; for many, so does stacking every book's segment tables each step.
 _FEW_POINTS = 16
 
 

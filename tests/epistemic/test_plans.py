@@ -111,8 +111,10 @@ def test_project_across_books_equals_each_book_alone():
         books, pids, xy = [], [], []
         for _ in range(int(rng.integers(1, 6))):
             book, ids = _random_book(rng)
-            chosen = ([int(rng.choice(ids)) for _ in range(int(rng.integers(0, 4)))]
-                      if ids else [])
+            # more points than _FEW_POINTS in some book: the array form, over every book
+            many = rng.random() < 0.3
+            count = int(rng.integers(17, 30) if many else rng.integers(0, 4))
+            chosen = [int(rng.choice(ids)) for _ in range(count)] if ids else []
             books.append(book)
             pids.append(chosen)
             xy.append(rng.uniform(-2, 52, (len(chosen), 2)))
