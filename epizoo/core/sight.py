@@ -23,9 +23,9 @@ _TOUCH_EPS = 1e-9
 
 
 # Segments spanning at most this many columns: _line_free_scalar. It stops at the first
-# blocked cell, and on the sight tests of a waypoint run (the smoothing's long
-# anchor-to-goal lines) it took 19-24 us where the array form took 84-89 us, at 24-48
-# columns; a free line costs it about 1.2 us a column, the array form about 55 us.
+# blocked cell, and on the long sight tests of a waypoint run's smoothing (measured at 24-48
+# columns) it took 19-24 us where the array form took 84-89 us; a free line costs it about
+# 1.2 us a column, the array form about 55 us.
 _SCALAR_COLUMNS = 64
 
 

@@ -113,7 +113,7 @@ class Knowledge:
     @staticmethod
     def write_own_rows_all(kbs: list[Knowledge], worlds: list[World]) -> None:
         """:meth:`_write_own_rows` of every ``kbs[k]`` on ``worlds[k]``, with the own-plan
-        projections of all of them in one pass (:func:`project_across`): a vector env's
+        projections of all of them in one :func:`project_across` call: a vector env's
         envs at once, the same floats."""
         todo = [(kb, w, *own) for kb, w in zip(kbs, worlds, strict=True)
                 if (own := kb._write_own_plans()) is not None]
@@ -145,8 +145,8 @@ class Knowledge:
         for i, pid in enumerate(own):
             kb_plan[i, i] = pid
             kb_arc[i, i] = 0.0
-        moving = [(i, pid) for i, pid in enumerate(own) if pid != NO_PLAN]
-        return [i for i, _ in moving], [pid for _, pid in moving]
+        moving = [i for i, pid in enumerate(own) if pid != NO_PLAN]
+        return moving, [own[i] for i in moving]
 
     def _write_arcs(self, world: World, moving: list[int], pids: list[int],
                     own_arcs: list[float]) -> None:

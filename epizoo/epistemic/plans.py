@@ -148,19 +148,13 @@ class PlanBook:
         return out
 
     def project(self, pid: int, xy: np.ndarray) -> float:
-        """Arc length of the point of the plan closest to ``xy``."""
-        pts, cum = self._pts[pid], self._cum[pid]
-        if len(pts) == 1:
-            return 0.0
-        a, d, L2 = self._segments(pid)
-        t = clip(((xy - a) * d).sum(1) / L2, 0.0, 1.0)
-        dist = np.hypot(*(a + d * t[:, None] - xy).T)
-        k = int(np.argmin(dist))
-        return float(cum[k] + t[k] * np.sqrt(L2[k]))
+        """Arc length of the point of the plan closest to ``xy`` (its first closest
+        segment's, on a tie)."""
+        return _project_few(self, [pid], np.asarray(xy, dtype=float).reshape(1, 2))[0]
 
     def project_many(self, pids: list[int], xy: np.ndarray) -> list[float]:
-        """``[project(p, q) for p, q in zip(pids, xy)]`` in one pass over every plan's
-        segments (the same operations element by element, so the same floats)."""
+        """``[project(p, q) for p, q in zip(pids, xy)]`` (``xy``: one point per entry),
+        the same floats."""
         return project_across([self], [pids], [xy])[0]
 
     def _segment_tables(self, pids: list[int]) -> tuple[list[int], tuple[np.ndarray, ...]]:

@@ -25,6 +25,20 @@ def _random_book(rng: np.random.Generator) -> tuple[PlanBook, list[int]]:
     return book, pids
 
 
+def _project_reference(book: PlanBook, pid: int, xy: np.ndarray) -> float:
+    """Plan pid's arc closest to xy, in numpy: every segment's closest point, the first
+    nearest (np.argmin), its arc."""
+    pts, cum = book.points(pid), book._cum[pid]
+    if len(pts) == 1:
+        return 0.0
+    a, d = pts[:-1], pts[1:] - pts[:-1]
+    L2 = np.maximum((d ** 2).sum(1), 1e-12)
+    t = np.clip(((xy - a) * d).sum(1) / L2, 0.0, 1.0)
+    dist = np.hypot(*(a + d * t[:, None] - xy).T)
+    k = int(np.argmin(dist))
+    return float(cum[k] + t[k] * np.sqrt(L2[k]))
+
+
 def _same_bits(a: np.ndarray, b: np.ndarray) -> bool:
     """Equal bit for bit (np.array_equal takes -0.0 for 0.0)."""
     return a.shape == b.shape and np.array_equal(a.view(np.int64), b.view(np.int64))
@@ -101,8 +115,9 @@ def test_project_many_equals_project_one_by_one():
             corners = [book.points(p)[rng.integers(len(book.points(p)))] for p in chosen]
             xy = np.array(corners) + rng.normal(0, 1e-3, (len(chosen), 2))
         for _ in range(2):  # the second call reuses the stacked segments
-            assert book.project_many(chosen, xy) == [book.project(p, q)
-                                                    for p, q in zip(chosen, xy, strict=True)]
+            want = [_project_reference(book, p, q) for p, q in zip(chosen, xy, strict=True)]
+            assert book.project_many(chosen, xy) == want
+            assert [book.project(p, q) for p, q in zip(chosen, xy, strict=True)] == want
 
 
 def test_project_across_books_equals_each_book_alone():
@@ -118,7 +133,7 @@ def test_project_across_books_equals_each_book_alone():
             books.append(book)
             pids.append(chosen)
             xy.append(rng.uniform(-2, 52, (len(chosen), 2)))
-        expected = [[b.project(p, q) for p, q in zip(ps, qs, strict=True)]
+        expected = [[_project_reference(b, p, q) for p, q in zip(ps, qs, strict=True)]
                     for b, ps, qs in zip(books, pids, xy, strict=True)]
         assert project_across(books, pids, xy) == expected
 
