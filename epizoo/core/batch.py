@@ -22,6 +22,7 @@ whose robots are deciding wait for the others).
 from __future__ import annotations
 
 import math
+import operator
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -390,10 +391,16 @@ def stacked(worlds: list[World], name: str) -> np.ndarray:
     copy; do not write to it) when they are that batch's worlds in row order, else a new
     stack."""
     batch = worlds[0]._batch
-    if batch.size == len(worlds) and all(w is v for w, v in zip(worlds, batch.worlds,
-                                                                 strict=True)):
+    if same_objects(worlds, batch.worlds):
         return getattr(batch, name)
     return np.stack([getattr(w, name) for w in worlds])
+
+
+def same_objects(a: list, b: list) -> bool:
+    """Whether lists ``a`` and ``b`` hold the very same objects in the same order (by
+    identity: ``==`` would compare arrays or dataclass fields). ``map`` over
+    ``operator.is_`` runs in C, a third of a generator's time on the batch's lists."""
+    return len(a) == len(b) and all(map(operator.is_, a, b))
 
 
 class RowStacks:
@@ -410,8 +417,7 @@ class RowStacks:
 
     def stack(self, key: str, arrays: list[np.ndarray]) -> np.ndarray:
         held = self._held.get(key)
-        if held is not None and len(held[1]) == len(arrays) and all(
-                a is r for a, r in zip(arrays, held[1], strict=True)):
+        if held is not None and same_objects(arrays, held[1]):
             return held[0]
         return np.stack(arrays)
 
