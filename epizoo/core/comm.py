@@ -105,6 +105,8 @@ def merge_latest(times: np.ndarray, values: list[np.ndarray], members: np.ndarra
 # few dozen in practice): a lookup costs a tenth of the search and the groups' arrays.
 _PARTITIONS = _Recent(256)  # (labels, groups) by links' dtype, size and bytes (read-only)
 _PAIRS = _Recent(256)  # (same, apart) by labels' dtype, size and bytes (read-only)
+_GROUPS = _Recent(256)  # groups by labels' dtype, size and bytes (read-only)
+_TEAMS = _Recent(16)  # [arange(n)] by team size n (read-only)
 
 
 def partition(links: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
@@ -201,14 +203,36 @@ def merge_stacked(batch, rows, members: list, adj: np.ndarray) -> None:
         at = np.flatnonzero(whole) if isinstance(rows, slice) else rows[whole]
         known = batch.sensor.known
         known[at] = known[at].max(axis=1, keepdims=True)
-    for w, linked, one in zip(members, adj.any(axis=(-2, -1)).tolist(), whole.tolist(),
-                              strict=True):
+    # The other worlds' groups: every group of s robots, over all these worlds, merges in
+    # one gather (groups are disjoint, so the order of the merges does not matter).
+    n = labels.shape[-1]
+    team = _whole_team(n)
+    world_of = range(len(members)) if isinstance(rows, slice) else rows.tolist()
+    by_size: dict[int, tuple[list, list]] = {}
+    for w, e, linked, one in zip(members, world_of, adj.any(axis=(-2, -1)).tolist(),
+                                 whole.tolist(), strict=True):
         # No link: no group; the whole team: one group (groups()'s answers, without the
         # search).
-        w.groups = [np.arange(len(w.labels))] if one else groups(w.labels) if linked else []
+        w.groups = team if one else groups_of(w.labels) if linked else []
         if not one:
             for group in w.groups:
-                w.known[group] = w.known[group].max(axis=0)
+                at_e, at_robot = by_size.setdefault(len(group), ([], []))
+                at_e.append(e)
+                at_robot.append(group)
+    known = batch.sensor.known
+    for at_e, at_robot in by_size.values():
+        e_, robot = np.array(at_e)[:, None], np.array(at_robot)  # (G, 1), (G, s)
+        known[e_, robot] = known[e_, robot].max(axis=1, keepdims=True)
+
+
+def _whole_team(n: int) -> list[np.ndarray]:
+    """``groups`` of a team of n all in one component (cached, read-only)."""
+    return _TEAMS.get(n, lambda: _read_only(([np.arange(n)],))[0])
+
+
+def groups_of(labels: np.ndarray) -> list[np.ndarray]:
+    """:func:`groups` of ``labels``, cached like :func:`partition` (read-only, shared)."""
+    return _GROUPS.get(_key(labels), lambda: _read_only((groups(labels),))[0])
 
 
 def stacked_extra(worlds: list, k: int) -> np.ndarray:
