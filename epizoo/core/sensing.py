@@ -60,6 +60,8 @@ class Sensor:
         pad = ((0, 0), (P, P), (P, P))
         self.truth_p = np.pad(truth, pad, constant_values=True).astype(np.int8)
         self.inside_p = np.pad(np.ones((H, W), dtype=bool), P, constant_values=False)
+        # inside_p[r, c] == _rows_in[r] & _cols_in[c]: two small gathers, not one per cell.
+        self._rows_in, self._cols_in = self.inside_p.any(axis=1), self.inside_p.any(axis=0)
         Hp, Wp = self.inside_p.shape
         self.known_p = np.full((E, n, Hp, Wp), UNKNOWN, dtype=np.int8)
         self.sensed_p = np.zeros((E, n, Hp, Wp), dtype=bool)
@@ -108,7 +110,7 @@ class Sensor:
         E = positions.size // (2 * n)
         map_base, world_base = self._map_base, self._world_base
         if worlds is not None:
-            map_base = map_base.reshape(-1, n)[worlds]
+            map_base = map_base.reshape(-1, n)[worlds].reshape(-1)
             world_base = world_base.reshape(-1, n)[worlds].reshape(-1)
         pos = positions if positions.ndim == 2 else positions.reshape(E * n, 2)
         # (E*N, 2, K): each window's padded row indices, then its column indices.
@@ -119,29 +121,32 @@ class Sensor:
         rows, cols = rc[:, 0], rc[:, 1]
         top_left = rc[:, :, 0]
         if not all_true((top_left >= self._inside_lo) & (top_left <= self._inside_hi)):
-            # a window reaches past the map's edge
-            mask &= self.inside_p[rows[:, :, None], cols[:, None, :]]  # (no-op inside)
+            # a window reaches past the map's edge (the test is a no-op for the others)
+            mask &= self._rows_in[rows][:, :, None] & self._cols_in[cols][:, None, :]
         if self.los:
             for k in range(E * n):
                 mask[k] = _visible_window(mask[k], rows[k], cols[k], P, pos[k],
                                           self.truth_p[world_base[k] // self._plane], cs)
         # Only the sensed cells, as flat index lists: gathering and scattering them costs
         # less than rewriting each whole window (and unlike a masked ``|=`` over the
-        # windows, overlapping robots' cells cannot overwrite one another).
+        # windows, overlapping robots' cells cannot overwrite one another). A sensed
+        # cell's flat index is its window's corner (per robot) plus its offset in the
+        # window: two gathers of the sensed cells, not sums over every window cell.
         known, sensed, covered, truth = self._flat
-        cell = (rows[:, 0] * self.inside_p.shape[1] + cols[:, 0])[:, None, None] + self._window
-        mine = (cell + (map_base if worlds is None else map_base.reshape(-1))[:, None, None]
-                )[mask]  # in the stacked maps
-        cell = cell[mask] if self._single else (cell + world_base[:, None, None])[mask]
+        corner = rows[:, 0] * self.inside_p.shape[1] + cols[:, 0]
+        at = np.flatnonzero(mask)
+        robot = at // (self.K * self.K)  # the window (robot) of each sensed cell
+        offset = self._window.reshape(-1)[at - robot * (self.K * self.K)]
+        mine = (corner + map_base)[robot] + offset  # in the stacked maps
+        cell = (corner[robot] if self._single else (corner + world_base)[robot]) + offset
         unknown = known[mine] == UNKNOWN
         learned = mine[unknown] // self._plane  # the robot (its map's number) of each
         gained = (np.bincount(learned, minlength=E * n) if worlds is None
-                  else _counts(learned, map_base.reshape(-1) // self._plane))
+                  else _counts(learned, map_base // self._plane))
         known[mine] = truth[cell]
         sensed[mine] = True
         covered[cell] = True
         return gained if positions.ndim == 2 else gained.reshape(positions.shape[:-1])
-
 
 def _counts(maps: np.ndarray, which: np.ndarray) -> np.ndarray:
     """How often each of the map numbers ``which`` (ascending, a superset of ``maps``'s
@@ -193,3 +198,4 @@ def within(positions: np.ndarray, targets: np.ndarray, radius: float) -> np.ndar
         return np.zeros((len(positions), 0), dtype=bool)
     d2 = ((positions[:, None, :] - targets[None, :, :]) ** 2).sum(-1)
     return d2 <= radius * radius
+
