@@ -29,7 +29,15 @@ import numpy as np
 
 from epizoo.config import KINDS
 from epizoo.core import comm, sensing
-from epizoo.core.fastnp import any_along, any_true, clip, flat_nonzero, total, unit_steps
+from epizoo.core.fastnp import (
+    any_along,
+    any_true,
+    cells_of,
+    clip,
+    flat_nonzero,
+    total,
+    unit_steps,
+)
 from epizoo.core.tasks import (
     TASK_FIXED,
     TASK_STATE,
@@ -274,7 +282,7 @@ class WorldBatch:
         numbers), and the last free sample along each of those."""
         s = unit_steps(self._samples + 1)[1:]  # (S,) excludes the start point
         pts = start[:, None, :] + seg[:, None, :] * s[None, :, None]  # (M, S, 2)
-        cell = clip((pts // self.cell_size).astype(int), 0, self._last_cell)  # (col, row)
+        cell = cells_of(pts, self.cell_size, self._last_cell)  # (col, row)
         blocked = (self.occupancy[0][cell[..., 1], cell[..., 0]] if len(self.worlds) == 1
                    else self.occupancy[world_of[:, None], cell[..., 1], cell[..., 0]])
         if not any_true(blocked):

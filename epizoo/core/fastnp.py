@@ -12,6 +12,7 @@ below call what those end in.
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
 
@@ -79,3 +80,17 @@ def unit_steps(n: int) -> np.ndarray:
     out = np.linspace(0.0, 1.0, n)
     out.flags.writeable = False
     return out
+
+
+def cells_of(x: np.ndarray, cell_size: float, last) -> np.ndarray:
+    """``clip((x // cell_size).astype(int), 0, last)``: grid cells of coordinates.
+
+    ``floor_divide`` on floats is slow (an ``fmod`` per element: three quarters of a
+    batch step's motion test). For a cell size that is a power of two (1 m in every
+    preset) ``x * (1 / cell_size)`` is exact, and its truncation is the floor wherever
+    ``x >= 0``; below 0 the two differ, but both are at most 0, so both clip to cell 0.
+    Other cell sizes take ``//`` itself. Values must be finite.
+    """
+    mantissa, _ = math.frexp(cell_size)
+    q = x * (1.0 / cell_size) if mantissa == 0.5 else x // cell_size
+    return clip(q.astype(np.int64), 0, last)

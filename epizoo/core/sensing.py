@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from epizoo.core.fastnp import all_true, clip, unit_steps
+from epizoo.core.fastnp import all_true, cells_of, clip, unit_steps
 
 UNKNOWN, FREE, OCCUPIED = -1, 0, 1
 
@@ -184,10 +184,10 @@ def clear_lines(occupancy: np.ndarray, starts: np.ndarray, ends: np.ndarray,
     n = max(2, int(np.ceil(dist.max(initial=0) / (0.25 * cell_size))) + 1)
     s = unit_steps(n)[None, :-1, None]
     pts = starts[:, None, :] + (ends - starts)[:, None, :] * s  # (K, S, 2)
-    pr = clip((pts[..., 1] // cell_size).astype(int), 0, H - 1)
-    pc = clip((pts[..., 0] // cell_size).astype(int), 0, W - 1)
-    er = clip((ends[:, 1] // cell_size).astype(int), 0, H - 1)
-    ec = clip((ends[:, 0] // cell_size).astype(int), 0, W - 1)
+    pr = cells_of(pts[..., 1], cell_size, H - 1)
+    pc = cells_of(pts[..., 0], cell_size, W - 1)
+    er = cells_of(ends[:, 1], cell_size, H - 1)
+    ec = cells_of(ends[:, 0], cell_size, W - 1)
     own = (pr == er[:, None]) & (pc == ec[:, None])
     return ~(occupancy[pr, pc] & ~own).any(axis=1)
 

@@ -187,6 +187,20 @@ def test_fastnp_helpers_equal_the_numpy_calls_they_replace() -> None:
     assert not fastnp.zeros_of((2, 3)).flags.writeable
 
 
+@pytest.mark.parametrize("cell_size", [1.0, 0.5, 2.0, 0.25, 0.3, 0.7])
+def test_cells_of_equals_clipped_floor_division(cell_size: float) -> None:
+    # Powers of two take the truncation route, the others floor_divide: both must give
+    # the cells of clip(x // cell_size), at cell borders and below 0 too.
+    rng = np.random.default_rng(5)
+    borders = np.arange(-20, 120) * cell_size
+    x = np.concatenate([rng.uniform(-5.0, 60.0, 20_000), borders, borders + 1e-12,
+                        borders - 1e-12, [-0.0, -1e-300, 1e-300]])
+    x = x[:len(x) // 2 * 2].reshape(-1, 2)
+    for last in (49, np.array([49, 39])):
+        want = np.clip((x // cell_size).astype(int), 0, last)
+        np.testing.assert_array_equal(fastnp.cells_of(x, cell_size, last), want)
+
+
 def test_batched_merges_carry_the_registered_knowledge_columns() -> None:
     """Columns registered in ``kb_extra`` (the epistemic layer's plans, arcs, macros)
     merge with the same newest-wins rule in a batch as in a world alone."""
