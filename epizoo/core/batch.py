@@ -429,6 +429,17 @@ class RowStacks:
             return held[0]
         return np.stack(arrays)
 
+    def reusable(self, key: str, arrays: list[np.ndarray], shape: tuple[int, ...]
+                 ) -> np.ndarray:
+        """A float64 ``shape`` array to fill and :meth:`adopt` as the new stack ``key``:
+        the held stack itself when ``arrays`` are still its rows (so the owners keep
+        their rows, and nothing is rebound), else a new empty one."""
+        held = self._held.get(key)
+        if held is not None and held[0].shape == shape and held[0].dtype == np.float64 \
+                and same_objects(arrays, held[1]):
+            return held[0]
+        return np.empty(shape)
+
     def adopt(self, key: str, base: np.ndarray, owners: list, attr: str | int) -> None:
         """Set ``owners[e].<attr>`` (``owners[e][attr]`` for an int: an item of a list) to
         row e of ``base``."""

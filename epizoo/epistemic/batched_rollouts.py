@@ -33,7 +33,8 @@ def roll_all(parts: list[Particles], worlds: list, rows: RowStacks) -> np.ndarra
     particle moved along its plan with one lookup over every env's plans
     (:func:`displacement_across`; the same operations element by element as
     :func:`rollout_pair`, so the same floats), a robot's own row where it is. Each
-    ``parts[e]``'s belief, empathy and empathy age become row e of new stacked arrays;
+    ``parts[e]``'s belief, empathy and empathy age become row e of stacked arrays (last
+    step's, refilled, where it still holds their rows: :meth:`RowStacks.reusable`);
     returns the stacked beliefs ``(E, N, N, H, 2)``."""
     n = len(worlds[0].positions)
     kbs = [p.kb for p in parts]
@@ -62,10 +63,15 @@ def roll_all(parts: list[Particles], worlds: list, rows: RowStacks) -> np.ndarra
     ds = np.concatenate([speed[0] * np.maximum(age, 0.0)[..., None],
                          speed[1] * np.maximum(empathy_age, 0.0)[..., None]], axis=1)
     moved = pos[..., None, :] + displacement_across([kb.plans for kb in kbs], plan, arc, ds)
-    belief, empathy = np.ascontiguousarray(moved[:, :n]), np.ascontiguousarray(moved[:, n:])
+    # Copied into last step's stacks where the particles still hold their rows.
+    belief, empathy, age = (rows.reusable(key, [getattr(p, key) for p in parts], shape)
+                            for key, shape in (("belief", moved[:, :n].shape),
+                                               ("empathy", moved[:, n:].shape),
+                                               ("empathy_age", empathy_age.shape)))
+    belief[...], empathy[...], age[...] = moved[:, :n], moved[:, n:], empathy_age
     eye = np.arange(n)
     belief[:, eye, eye] = stacked(worlds, "positions")[:, :, None, :]
-    for key, base in (("belief", belief), ("empathy", empathy), ("empathy_age", empathy_age)):
+    for key, base in (("belief", belief), ("empathy", empathy), ("empathy_age", age)):
         rows.adopt(key, base, parts, key)
     return belief
 
@@ -74,7 +80,8 @@ def rest_all(parts: list[Particles], worlds: list, rows: RowStacks) -> np.ndarra
     """:meth:`Particles._predict`'s rollouts for E worlds in which no plan was announced:
     every particle stays where it was last known (what moving by 0 gives), a robot's own
     row is where it is. Each ``parts[e]``'s belief, empathy and empathy age become row e
-    of new stacked arrays; returns the stacked beliefs ``(E, N, N, H, 2)``."""
+    of stacked arrays (refilled like :func:`roll_all`'s); returns the stacked beliefs
+    ``(E, N, N, H, 2)``."""
     e, n, h = len(parts), len(worlds[0].positions), len(parts[0].hyp)
     kbs = [p.kb for p in parts]
     if kbs[0].second_order:
@@ -83,11 +90,17 @@ def rest_all(parts: list[Particles], worlds: list, rows: RowStacks) -> np.ndarra
     else:  # empathy_source's views of the snapshots, read from their stacks
         src_time = rows.stack("snap_time", [kb.snap_time for kb in kbs])[:, :, :, 0]
         src_pos = rows.stack("snap_pos", [kb.snap_pos for kb in kbs])[:, :, :, 0]
-    belief = stacked(worlds, "kb_pos")[..., None, :] + np.zeros((e, n, n, h, 2))
-    empathy = src_pos[..., None, :] + np.zeros((e, n, n, h, 2))
+    # Written into last step's stacks where the particles still hold their rows (x + 0.0,
+    # the broadcast of the former sum with zeros: the same floats).
+    belief, empathy, age = (rows.reusable(key, [getattr(p, key) for p in parts], shape)
+                            for key, shape in (("belief", (e, n, n, h, 2)),
+                                               ("empathy", (e, n, n, h, 2)),
+                                               ("empathy_age", (e, n, n))))
+    np.add(stacked(worlds, "kb_pos")[..., None, :], 0.0, out=belief)
+    np.add(src_pos[..., None, :], 0.0, out=empathy)
     eye = np.arange(n)
     belief[:, eye, eye] = stacked(worlds, "positions")[:, :, None, :]
-    age = np.array([float(w.time) for w in worlds])[:, None, None] - src_time
+    np.subtract(np.array([float(w.time) for w in worlds])[:, None, None], src_time, out=age)
     for key, base in (("belief", belief), ("empathy", empathy), ("empathy_age", age)):
         rows.adopt(key, base, parts, key)
     return belief

@@ -10,7 +10,7 @@ import pytest
 
 from epizoo.config import make_scenario
 from epizoo.core import comm, fastnp
-from epizoo.core.batch import BOUND, WorldBatch
+from epizoo.core.batch import BOUND, RowStacks, WorldBatch, same_objects
 from epizoo.core.world import build_world
 
 FIELDS = (*BOUND, "known", "sensed_by", "covered")
@@ -229,3 +229,28 @@ def test_batched_merges_carry_the_registered_knowledge_columns() -> None:
             for col in batched[e].kb_extra:
                 col[np.arange(n), np.arange(n)] += 1
     assert merged > 0
+
+
+class _Owner:
+    def __init__(self, value: np.ndarray) -> None:
+        self.value = value
+
+
+def test_row_stacks_hand_back_their_stack_only_while_the_owners_hold_its_rows() -> None:
+    owners = [_Owner(np.full(3, float(k))) for k in range(4)]
+    rows = RowStacks()
+    first = rows.stack("v", [o.value for o in owners])
+    assert first.shape == (4, 3) and not np.shares_memory(first, owners[0].value)
+    rows.adopt("v", first, owners, "value")
+    assert all(np.shares_memory(o.value, first) for o in owners)
+    assert rows.stack("v", [o.value for o in owners]) is first
+    assert rows.reusable("v", [o.value for o in owners], (4, 3)) is first
+    owners[0].value[:] = 9.0  # an owner writing into its row writes into the stack
+    assert (first[0] == 9.0).all()
+    assert rows.reusable("v", [o.value for o in owners], (4, 4)) is not first  # shape
+    owners[2].value = np.zeros(3)  # an owner that replaced its array: a new stack
+    fresh = rows.reusable("v", [o.value for o in owners], (4, 3))
+    assert fresh is not first and not np.shares_memory(fresh, first)
+    again = rows.stack("v", [o.value for o in owners])
+    assert again is not first and (again[2] == 0.0).all() and (again[0] == 9.0).all()
+    assert not same_objects([1, 2], [1]) and same_objects([], [])
