@@ -181,7 +181,10 @@ class Particles:
                       sight, lambda: _share_stacked(refuted, inconsistent, labels))
         # Rows of the stacks: nothing else holds a particle array between steps.
         rows.adopt("refuted", refuted, parts, "refuted")
-        rows.adopt("last_time", times, parts, "_last_time")
+        # (into last step's stack while the particles hold its rows: nothing to hand out)
+        last = rows.reusable("last_time", [p._last_time for p in parts], times.shape)
+        last[...] = times
+        rows.adopt("last_time", last, parts, "_last_time")
         for p, w, (roll, apart), row in zip(parts, worlds, preds, new, strict=True):
             p._finish(w, roll, apart, row)
         return list(new)
