@@ -370,7 +370,7 @@ def _share_stacked(refuted: np.ndarray, inconsistent: np.ndarray, labels: np.nda
     e, n, _, h = refuted.shape
     same = labels[:, :, None] == labels[:, None, :]
     union = np.matmul(same, refuted.reshape(e, n, n * h)).reshape(e, n, n, h)
-    lowest = np.take_along_axis(inconsistent, labels[:, :, None, None], axis=1)
+    lowest = inconsistent[np.arange(e)[:, None], labels]  # [e, i] = row labels[e, i]
     refuted[...] = np.where(same[..., None], lowest, union)
 
 
