@@ -300,8 +300,11 @@ class GossipVectorEnv:
             _, success, _, duration = results[0]
             return {k: v[None] for k, v in first._info_arrays(success, duration).items()}
         worlds = [env.world for env in envs]
-        refuted = (np.stack([env._epi.particles.n_refuted for env in envs])
-                   if first._epi.enabled else 0.0)
+        refuted = 0.0
+        if first._epi.enabled:  # counters added to in place: kept as rows of one stack
+            parts = [env._epi.particles for env in envs]
+            refuted = self._rows.stack("n_refuted", [p.n_refuted for p in parts])
+            self._rows.adopt("n_refuted", refuted, parts, "n_refuted")
         decision = (np.stack([env._controller.deciding for env in envs])
                     if self.action_mode == "macro" else 1.0)
         table = info_table([w.coverage() for w in worlds],

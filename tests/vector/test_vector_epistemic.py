@@ -27,7 +27,7 @@ CASES = {
         n_robots=3, width=30.0, height=30.0, comm_radius=6.0, n_faults=1, belief_order=2,
         belief_model="plan", fault_window=(0.0, 0.2), max_time=400.0)),
 }
-PARTICLES = ("refuted", "n_refuted", "belief", "empathy", "_last_time")
+PARTICLES = ("refuted", "n_refuted", "belief", "empathy", "empathy_age", "_last_time")
 KNOWLEDGE = ("kb_plan", "kb_arc", "kb_macro", "snap_time", "snap_pos", "snap_plan",
              "snap_arc", "snap_factor", "snap_macro", "told")
 
