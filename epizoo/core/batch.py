@@ -191,8 +191,13 @@ class WorldBatch:
         scale = np.where(speed > limit, limit / np.maximum(speed, 1e-12), 1.0)
         disp = v * scale[..., None] * dt
         moving = (speed > 0) & (limit > 0)
-        noise = [w.rng.normal(0.0, self._noise_std, size=(n, 2)) for w in members]
-        noise = noise[0] if old.ndim == 2 else np.stack(noise)
+        if old.ndim == 2:
+            noise = members[0].rng.normal(0.0, self._noise_std, size=(n, 2))
+        else:  # each world's own stream, drawn into its row: normal(0, s) is 0 + s * z
+            noise = np.empty(old.shape)
+            for w, row in zip(members, noise, strict=True):
+                w.rng.standard_normal(out=row)
+            noise = noise * self._noise_std + 0.0  # (+ 0.0: -0.0 as normal gives it, +0.0)
         disp = disp + noise * moving[..., None]  # actuation noise: a parked robot stays put
         new = self._move(old, disp, rows)
         self.positions[rows] = new

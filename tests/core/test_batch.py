@@ -254,3 +254,18 @@ def test_row_stacks_hand_back_their_stack_only_while_the_owners_hold_its_rows() 
     again = rows.stack("v", [o.value for o in owners])
     assert again is not first and (again[2] == 0.0).all() and (again[0] == 9.0).all()
     assert not same_objects([1, 2], [1]) and same_objects([], [])
+
+
+@pytest.mark.parametrize("std", [0.1, 0.05 * np.sqrt(0.5), 1e-3])
+def test_noise_drawn_into_rows_equals_each_worlds_normal_draws(std: float) -> None:
+    # WorldBatch.step draws each world's standard normals into its row and scales them:
+    # the same floats, and the same streams, as Generator.normal(0, std) world by world.
+    streams = [np.random.default_rng(seed) for seed in range(6)]
+    copies = [np.random.default_rng(seed) for seed in range(6)]
+    for _ in range(30):
+        rows = np.empty((6, 4, 2))
+        for rng, row in zip(copies, rows, strict=True):
+            rng.standard_normal(out=row)
+        want = np.stack([rng.normal(0.0, std, size=(4, 2)) for rng in streams])
+        assert (rows * std + 0.0).tobytes() == want.tobytes()
+    assert [r.random() for r in streams] == [r.random() for r in copies]
