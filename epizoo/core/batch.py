@@ -197,7 +197,7 @@ class WorldBatch:
             noise = np.empty(old.shape)
             for w, row in zip(members, noise, strict=True):
                 w.rng.standard_normal(out=row)
-            noise = noise * self._noise_std + 0.0  # (+ 0.0: -0.0 as normal gives it, +0.0)
+            noise = noise * self._noise_std + 0.0  # + 0.0: a -0.0 becomes +0.0, as in normal
         disp = disp + noise * moving[..., None]  # actuation noise: a parked robot stays put
         new = self._move(old, disp, rows)
         self.positions[rows] = new

@@ -170,8 +170,9 @@ def merge_stacked(batch, rows, members: list, adj: np.ndarray) -> None:
     with the newest time (the subject itself when it is a member; ties to the lowest
     index), which is :func:`merge_latest`'s rule with the components as masks;
     a robot alone keeps its own rows. The known maps of a world whose whole team is
-    one component merge with the other such worlds' in one operation, the others group
-    by group as in a single world (gathering every robot's whole map would cost more)."""
+    one component merge with the other such worlds' in one operation; those of the
+    other worlds' groups in one gather per group size, across worlds (gathering every
+    robot's whole map, grouped or not, would cost more)."""
     labels = components_many(adj)
     batch.labels[rows] = labels
     same = labels[..., :, None] == labels[..., None, :]  # (E', N, N): one component
@@ -209,20 +210,20 @@ def merge_stacked(batch, rows, members: list, adj: np.ndarray) -> None:
     team = _whole_team(n)
     world_of = range(len(members)) if isinstance(rows, slice) else rows.tolist()
     by_size: dict[int, tuple[list, list]] = {}
-    for w, e, linked, one in zip(members, world_of, adj.any(axis=(-2, -1)).tolist(),
-                                 whole.tolist(), strict=True):
+    for w, row, linked, one in zip(members, world_of, adj.any(axis=(-2, -1)).tolist(),
+                                   whole.tolist(), strict=True):
         # No link: no group; the whole team: one group (groups()'s answers, without the
         # search).
         w.groups = team if one else groups_of(w.labels) if linked else []
         if not one:
             for group in w.groups:
-                at_e, at_robot = by_size.setdefault(len(group), ([], []))
-                at_e.append(e)
+                at_row, at_robot = by_size.setdefault(len(group), ([], []))
+                at_row.append(row)
                 at_robot.append(group)
-    known = batch.sensor.known
-    for at_e, at_robot in by_size.values():
-        e_, robot = np.array(at_e)[:, None], np.array(at_robot)  # (G, 1), (G, s)
-        known[e_, robot] = known[e_, robot].max(axis=1, keepdims=True)
+    maps = batch.sensor.known
+    for at_row, at_robot in by_size.values():
+        world, robot = np.array(at_row)[:, None], np.array(at_robot)  # (G, 1), (G, s)
+        maps[world, robot] = maps[world, robot].max(axis=1, keepdims=True)
 
 
 def _whole_team(n: int) -> list[np.ndarray]:

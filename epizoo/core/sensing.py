@@ -148,6 +148,7 @@ class Sensor:
         covered[cell] = True
         return gained if positions.ndim == 2 else gained.reshape(positions.shape[:-1])
 
+
 def _counts(maps: np.ndarray, which: np.ndarray) -> np.ndarray:
     """How often each of the map numbers ``which`` (ascending, a superset of ``maps``'s
     values) occurs in ``maps``."""
@@ -198,4 +199,3 @@ def within(positions: np.ndarray, targets: np.ndarray, radius: float) -> np.ndar
         return np.zeros((len(positions), 0), dtype=bool)
     d2 = ((positions[:, None, :] - targets[None, :, :]) ** 2).sum(-1)
     return d2 <= radius * radius
-

@@ -64,14 +64,14 @@ def roll_all(parts: list[Particles], worlds: list, rows: RowStacks) -> np.ndarra
                          speed[1] * np.maximum(empathy_age, 0.0)[..., None]], axis=1)
     moved = pos[..., None, :] + displacement_across([kb.plans for kb in kbs], plan, arc, ds)
     # Copied into last step's stacks where the particles still hold their rows.
-    belief, empathy, age = (rows.reusable(key, [getattr(p, key) for p in parts], shape)
-                            for key, shape in (("belief", moved[:, :n].shape),
-                                               ("empathy", moved[:, n:].shape),
-                                               ("empathy_age", empathy_age.shape)))
-    belief[...], empathy[...], age[...] = moved[:, :n], moved[:, n:], empathy_age
+    belief, empathy, ages = (rows.reusable(key, [getattr(p, key) for p in parts], shape)
+                             for key, shape in (("belief", moved[:, :n].shape),
+                                                ("empathy", moved[:, n:].shape),
+                                                ("empathy_age", empathy_age.shape)))
+    belief[...], empathy[...], ages[...] = moved[:, :n], moved[:, n:], empathy_age
     eye = np.arange(n)
     belief[:, eye, eye] = stacked(worlds, "positions")[:, :, None, :]
-    for key, base in (("belief", belief), ("empathy", empathy), ("empathy_age", age)):
+    for key, base in (("belief", belief), ("empathy", empathy), ("empathy_age", ages)):
         rows.adopt(key, base, parts, key)
     return belief
 

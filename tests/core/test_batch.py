@@ -256,7 +256,7 @@ def test_row_stacks_hand_back_their_stack_only_while_the_owners_hold_its_rows() 
     assert not same_objects([1, 2], [1]) and same_objects([], [])
 
 
-@pytest.mark.parametrize("std", [0.1, 0.05 * np.sqrt(0.5), 1e-3])
+@pytest.mark.parametrize("std", [0.1, 0.05 * np.sqrt(0.5), 1e-3, 0.0])
 def test_noise_drawn_into_rows_equals_each_worlds_normal_draws(std: float) -> None:
     # WorldBatch.step draws each world's standard normals into its row and scales them:
     # the same floats, and the same streams, as Generator.normal(0, std) world by world.

@@ -58,6 +58,8 @@ def test_sense_of_some_worlds_leaves_the_others_alone():
     full = all_at_once.sense(pos)
     assert np.array_equal(gained, full[worlds])
     assert np.array_equal(some.known[worlds], all_at_once.known[worlds])
+    assert np.array_equal(some.sensed_by[worlds], all_at_once.sensed_by[worlds])
+    assert np.array_equal(some.covered[worlds], all_at_once.covered[worlds])
     assert (some.known[[0, 2]] == UNKNOWN).all() and not some.covered[[0, 2]].any()
 
 
