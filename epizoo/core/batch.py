@@ -445,6 +445,15 @@ class RowStacks:
             return held[0]
         return np.empty(shape)
 
+    def refill(self, key: str, owners: list, shape: tuple[int, ...], attr: str | None = None
+               ) -> np.ndarray:
+        """The float64 ``shape`` stack ``key`` whose row e ``owners[e].<attr>`` (default
+        ``key``) is, for the caller to fill: :meth:`reusable`, then :meth:`adopt`."""
+        attr = key if attr is None else attr
+        base = self.reusable(key, [getattr(o, attr) for o in owners], shape)
+        self.adopt(key, base, owners, attr)
+        return base
+
     def adopt(self, key: str, base: np.ndarray, owners: list, attr: str | int) -> None:
         """Set ``owners[e].<attr>`` (``owners[e][attr]`` for an int: an item of a list) to
         row e of ``base``."""

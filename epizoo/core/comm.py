@@ -106,7 +106,6 @@ def merge_latest(times: np.ndarray, values: list[np.ndarray], members: np.ndarra
 _PARTITIONS = _Recent(256)  # (labels, groups) by links' dtype, size and bytes (read-only)
 _PAIRS = _Recent(256)  # (same, apart) by labels' dtype, size and bytes (read-only)
 _GROUPS = _Recent(256)  # groups by labels' dtype, size and bytes (read-only)
-_TEAMS = _Recent(16)  # [arange(n)] by team size n (read-only)
 
 
 def partition(links: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
@@ -169,10 +168,9 @@ def merge_stacked(batch, rows, members: list, adj: np.ndarray) -> None:
     Each robot takes, for every subject, the entry of the member of its component
     with the newest time (the subject itself when it is a member; ties to the lowest
     index), which is :func:`merge_latest`'s rule with the components as masks;
-    a robot alone keeps its own rows. The known maps of a world whose whole team is
-    one component merge with the other such worlds' in one operation; those of the
-    other worlds' groups in one gather per group size, across worlds (gathering every
-    robot's whole map, grouped or not, would cost more)."""
+    a robot alone keeps its own rows. The known maps merge in one gather per group
+    size, across worlds (a world whose whole team is one component is a group of N;
+    gathering every robot's whole map, grouped or not, would cost more)."""
     labels = components_many(adj)
     batch.labels[rows] = labels
     same = labels[..., :, None] == labels[..., None, :]  # (E', N, N): one component
@@ -198,16 +196,11 @@ def merge_stacked(batch, rows, members: list, adj: np.ndarray) -> None:
                                               -np.inf).max(axis=-2)
     sync = batch.sync_time[rows]
     batch.sync_time[rows] = np.where(same, sync[..., None, :], -np.inf).max(axis=-1)
-    # One component holds the whole team of two or more (often, near home).
+    # One component holds the whole team of two or more (often, near home): one group.
     whole = ~labels.any(axis=-1) & (labels.shape[-1] > 1)
-    if whole.any():  # their known maps merge in one operation
-        at = np.flatnonzero(whole) if isinstance(rows, slice) else rows[whole]
-        known = batch.sensor.known
-        known[at] = known[at].max(axis=1, keepdims=True)
-    # The other worlds' groups: every group of s robots, over all these worlds, merges in
-    # one gather (groups are disjoint, so the order of the merges does not matter).
-    n = labels.shape[-1]
-    team = _whole_team(n)
+    # Every group of s robots, over all these worlds, merges its known maps in one gather
+    # (groups are disjoint, so the order of the merges does not matter).
+    team = [index_range(labels.shape[-1])]
     world_of = range(len(members)) if isinstance(rows, slice) else rows.tolist()
     by_size: dict[int, tuple[list, list]] = {}
     for w, row, linked, one in zip(members, world_of, adj.any(axis=(-2, -1)).tolist(),
@@ -215,20 +208,14 @@ def merge_stacked(batch, rows, members: list, adj: np.ndarray) -> None:
         # No link: no group; the whole team: one group (groups()'s answers, without the
         # search).
         w.groups = team if one else groups_of(w.labels) if linked else []
-        if not one:
-            for group in w.groups:
-                at_row, at_robot = by_size.setdefault(len(group), ([], []))
-                at_row.append(row)
-                at_robot.append(group)
+        for group in w.groups:
+            at_row, at_robot = by_size.setdefault(len(group), ([], []))
+            at_row.append(row)
+            at_robot.append(group)
     maps = batch.sensor.known
     for at_row, at_robot in by_size.values():
         world, robot = np.array(at_row)[:, None], np.array(at_robot)  # (G, 1), (G, s)
         maps[world, robot] = maps[world, robot].max(axis=1, keepdims=True)
-
-
-def _whole_team(n: int) -> list[np.ndarray]:
-    """``groups`` of a team of n all in one component (cached, read-only)."""
-    return _TEAMS.get(n, lambda: _read_only(([np.arange(n)],))[0])
 
 
 def groups_of(labels: np.ndarray) -> list[np.ndarray]:

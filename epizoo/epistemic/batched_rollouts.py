@@ -34,7 +34,7 @@ def roll_all(parts: list[Particles], worlds: list, rows: RowStacks) -> np.ndarra
     (:func:`displacement_across`; the same operations element by element as
     :func:`rollout_pair`, so the same floats), a robot's own row where it is. Each
     ``parts[e]``'s belief, empathy and empathy age become row e of stacked arrays (last
-    step's, refilled, where it still holds their rows: :meth:`RowStacks.reusable`);
+    step's, refilled, where it still holds their rows: :meth:`RowStacks.refill`);
     returns the stacked beliefs ``(E, N, N, H, 2)``."""
     n = len(worlds[0].positions)
     kbs = [p.kb for p in parts]
@@ -64,15 +64,11 @@ def roll_all(parts: list[Particles], worlds: list, rows: RowStacks) -> np.ndarra
                          speed[1] * np.maximum(empathy_age, 0.0)[..., None]], axis=1)
     moved = pos[..., None, :] + displacement_across([kb.plans for kb in kbs], plan, arc, ds)
     # Copied into last step's stacks where the particles still hold their rows.
-    belief, empathy, ages = (rows.reusable(key, [getattr(p, key) for p in parts], shape)
-                             for key, shape in (("belief", moved[:, :n].shape),
-                                                ("empathy", moved[:, n:].shape),
-                                                ("empathy_age", empathy_age.shape)))
+    belief, empathy, ages = _particle_stacks(rows, parts, moved[:, :n].shape,
+                                             empathy_age.shape)
     belief[...], empathy[...], ages[...] = moved[:, :n], moved[:, n:], empathy_age
     eye = np.arange(n)
     belief[:, eye, eye] = stacked(worlds, "positions")[:, :, None, :]
-    for key, base in (("belief", belief), ("empathy", empathy), ("empathy_age", ages)):
-        rows.adopt(key, base, parts, key)
     return belief
 
 
@@ -92,15 +88,18 @@ def rest_all(parts: list[Particles], worlds: list, rows: RowStacks) -> np.ndarra
         src_pos = rows.stack("snap_pos", [kb.snap_pos for kb in kbs])[:, :, :, 0]
     # Written into last step's stacks where the particles still hold their rows (x + 0.0,
     # the broadcast of the former sum with zeros: the same floats).
-    belief, empathy, age = (rows.reusable(key, [getattr(p, key) for p in parts], shape)
-                            for key, shape in (("belief", (e, n, n, h, 2)),
-                                               ("empathy", (e, n, n, h, 2)),
-                                               ("empathy_age", (e, n, n))))
+    belief, empathy, age = _particle_stacks(rows, parts, (e, n, n, h, 2), (e, n, n))
     np.add(stacked(worlds, "kb_pos")[..., None, :], 0.0, out=belief)
     np.add(src_pos[..., None, :], 0.0, out=empathy)
     eye = np.arange(n)
     belief[:, eye, eye] = stacked(worlds, "positions")[:, :, None, :]
     np.subtract(np.array([float(w.time) for w in worlds])[:, None, None], src_time, out=age)
-    for key, base in (("belief", belief), ("empathy", empathy), ("empathy_age", age)):
-        rows.adopt(key, base, parts, key)
     return belief
+
+
+def _particle_stacks(rows: RowStacks, parts: list[Particles], particles: tuple[int, ...],
+                     ages: tuple[int, ...]) -> list[np.ndarray]:
+    """The stacks (:meth:`RowStacks.refill`) whose rows ``parts[e]``'s belief, empathy
+    (``particles`` shape) and empathy age (``ages`` shape) are, for the caller to fill."""
+    return [rows.refill(key, parts, shape) for key, shape in
+            (("belief", particles), ("empathy", particles), ("empathy_age", ages))]

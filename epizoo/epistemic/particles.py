@@ -182,9 +182,7 @@ class Particles:
         # Rows of the stacks: nothing else holds a particle array between steps.
         rows.adopt("refuted", refuted, parts, "refuted")
         # (into last step's stack while the particles hold its rows: nothing to hand out)
-        last = rows.reusable("last_time", [p._last_time for p in parts], times.shape)
-        last[...] = times
-        rows.adopt("last_time", last, parts, "_last_time")
+        rows.refill("last_time", parts, times.shape, "_last_time")[...] = times
         for p, w, (roll, apart), row in zip(parts, worlds, preds, new, strict=True):
             p._finish(w, roll, apart, row)
         return list(new)
